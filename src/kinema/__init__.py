@@ -1,0 +1,38 @@
+"""kinema: skeletal character animation in Python.
+
+The core (skeleton, motion, rotations, kinematics) knows nothing about files or
+screens; formats live in :mod:`kinema.io`, the command line in :mod:`kinema.cli`.
+"""
+
+from importlib.resources import files as _files
+
+from . import rotations
+from .io import BVHError, BVHWarning, parse_bvh, read_bvh, write_bvh, write_csv, write_npz
+from .kinematics import WorldPose, forward_kinematics, transform_points
+from .motion import Motion
+from .skeleton import Skeleton
+
+__version__ = "0.1.0"
+
+
+def sample_path() -> str:
+    """Path of the bundled sample: CMU Graphics Lab motion capture, subject 12, trial 01."""
+    return str(_files("kinema") / "data" / "cmu_12_01.bvh")
+
+
+__all__ = [
+    "BVHError",
+    "BVHWarning",
+    "Motion",
+    "Skeleton",
+    "WorldPose",
+    "forward_kinematics",
+    "parse_bvh",
+    "read_bvh",
+    "rotations",
+    "sample_path",
+    "transform_points",
+    "write_bvh",
+    "write_csv",
+    "write_npz",
+]

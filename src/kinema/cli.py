@@ -1,0 +1,164 @@
+"""The ``kinema`` command line: thin wrappers over the library, at the edge."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import warnings
+from collections import Counter
+from collections.abc import Callable, Sequence
+
+from . import __version__, sample_path
+from .io.bvh import BVHError, BVHWarning, read_bvh, write_bvh
+from .io.export import write_csv, write_npz
+from .motion import Motion
+from .skeleton import guess_units
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as one line, exit status 2."""
+
+
+def _add_read_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--offsets",
+        choices=("replace", "add"),
+        default="replace",
+        help="how position channels combine with OFFSET: replace the component (default; Blender, "
+        "Mixamo, LAFAN1, MotionBuilder) or add to it (original Biovision reading)",
+    )
+    parser.add_argument("--strict", action="store_true", help="treat every warning about the file as an error")
+
+
+def load(path: str, args: argparse.Namespace) -> Motion:
+    """Read a BVH file with the common ``--offsets``/``--strict`` options."""
+    try:
+        return read_bvh(path, offsets=args.offsets, strict=args.strict)
+    except OSError as exc:
+        raise CommandError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def describe(motion: Motion, path: str) -> dict:
+    """What ``kinema info`` reports about one motion."""
+    skel = motion.skeleton
+    up = motion.guess_up_axis()
+    height = motion.rest_height(up)
+    unit, metres = guess_units(height)
+    orders = Counter(o for o in skel.rotation_orders if o)
+    return {
+        "file": os.path.basename(path),
+        "frames": motion.num_frames,
+        "fps": motion.fps,
+        "joints": skel.num_joints,
+        "joint_names": list(skel.names),
+        "channels_per_frame": skel.num_channels,
+        "rotation_orders": dict(orders),
+        "frame_time": motion.frame_time,
+        "duration": motion.duration,
+        "end_sites": [
+            {"joint": skel.names[p], "name": n} for p, n in zip(skel.end_parents.tolist(), skel.end_names)
+        ],
+        "rest_height": height,
+        "up_axis": up,
+        "units": unit,
+        "metres_per_unit": metres,
+    }
+
+
+def _print_info(info: dict) -> None:
+    print(f"File: {info['file']}")
+    print(f"Frames: {info['frames']}")
+    print(f"FPS: {info['fps']:g}")
+    print(f"Joints: {info['joints']}")
+    print("Joint names: " + ", ".join(info["joint_names"]))
+    orders = ", ".join(f"{o} x{n}" for o, n in info["rotation_orders"].items()) or "none"
+    ends = ", ".join(e["joint"] + (f" ({e['name']})" if e["name"] else "") for e in info["end_sites"])
+    print(f"Channels per frame: {info['channels_per_frame']}")
+    print(f"Rotation orders: {orders}")
+    print(f"Duration: {info['duration']:.3f} s ({info['frame_time']:g} s per frame)")
+    print(f"End Sites: {len(info['end_sites'])}" + (f" on {ends}" if ends else ""))
+    print(f"Rest-pose height: {info['rest_height']:.4g}")
+    print(f"Up axis (guess): {info['up_axis']}")
+    print(f"Units (guess): {info['units']} ({info['metres_per_unit']:.4g} m per unit)")
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    paths = args.files or [sample_path()]
+    infos, status = [], 0
+    for path in paths:
+        try:
+            infos.append(describe(load(path, args), path))
+        except (BVHError, CommandError) as exc:
+            print(exc, file=sys.stderr)
+            status = 2
+    if args.json:
+        print(json.dumps(infos if len(paths) > 1 else (infos[0] if infos else None), indent=2))
+    else:
+        for k, info in enumerate(infos):
+            if k:
+                print()
+            _print_info(info)
+    return status
+
+
+_EXPORTERS: dict[str, Callable[..., None]] = {".npz": write_npz, ".csv": write_csv}
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext not in (".npz", ".csv", ".bvh"):
+        raise CommandError(f"{args.output}: expected an output ending in .npz, .csv or .bvh")
+    motion = load(args.file, args)
+    if ext == ".bvh":
+        write_bvh(motion, args.output, precision=args.precision)
+    else:
+        _EXPORTERS[ext](motion, args.output)
+    print(f"wrote {args.output} ({motion.num_frames} frames, {motion.skeleton.num_joints} joints)", file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="kinema", description="Skeletal character animation: BVH tools.")
+    parser.add_argument("--version", action="version", version=f"kinema {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("info", help="summarize BVH files", description="Summarize BVH files (the bundled sample "
+                       "when none is given): frames, FPS, joints, channels, rotation orders, units.")
+    p.add_argument("files", nargs="*", metavar="FILE")
+    p.add_argument("--json", action="store_true", help="print the same as JSON")
+    _add_read_options(p)
+    p.set_defaults(run=cmd_info)
+
+    p = sub.add_parser("export", help="write world-space joint data (NPZ, CSV) or BVH again",
+                       description="Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
+                       epilog="example: kinema export walk.bvh -o walk.npz")
+    p.add_argument("file", metavar="FILE.bvh")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.npz, OUT.csv or OUT.bvh")
+    p.add_argument("--precision", type=int, default=None, metavar="N",
+                   help="decimals for BVH output (default: shortest exact form)")
+    _add_read_options(p)
+    p.set_defaults(run=cmd_export)
+    return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    prefix = "warning: " if issubclass(category, BVHWarning) else f"{category.__name__}: "
+    print(prefix + str(message), file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    warnings.showwarning = _show_warning
+    try:
+        return args.run(args)
+    except (BVHError, CommandError) as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,565 @@
+"""Reading and writing Biovision BVH files.
+
+The reader accepts what real files contain: any keyword case, any whitespace,
+LF/CRLF/CR line endings, braces on the name's line, named End Sites, any
+channel layout per joint, ``Frames: 0``. What a lenient reader can safely accept
+(a wrong ``Frames:`` count, short junk rows after the data, duplicate joint
+names) is a :class:`BVHWarning`; ``strict=True`` makes those errors too. Every
+failure is a :class:`BVHError` reading ``FILE:LINE:COL: expected ..., found ...``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import warnings
+from bisect import bisect_right
+from dataclasses import dataclass, field
+from typing import IO
+
+import numpy as np
+
+from ..motion import OFFSET_RULES, Motion
+from ..skeleton import CHANNEL_NAMES, Skeleton
+
+PathLike = str | os.PathLike
+
+
+class BVHError(ValueError):
+    """A BVH file that cannot be read; the message starts with ``FILE:LINE:COL:``."""
+
+    def __init__(self, source: str, line: int, col: int, message: str) -> None:
+        super().__init__(f"{source}:{line}:{col}: {message}")
+        self.source, self.line, self.col, self.message = source, line, col, message
+
+
+class BVHWarning(UserWarning):
+    """Something a lenient reader accepted; the message starts with ``FILE:LINE:COL:``."""
+
+
+_CHANNEL_BY_KEY = {c.lower(): c for c in CHANNEL_NAMES}
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+_DATA_NUMBER = re.compile(rb"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\Z", re.IGNORECASE)
+_TOKEN = re.compile(r"[{}]|[^\s{}]+")
+_MOTION = re.compile(rb"(?:\A|[\r\n])[ \t]*MOTION[ \t]*(?=[\r\n]|\Z)", re.IGNORECASE)
+_LINE_BREAK = re.compile(rb"\r\n|\r|\n")
+
+
+@dataclass
+class _Reader:
+    """State of one parse: where we are, and how to report."""
+
+    source: str
+    strict: bool
+
+    def error(self, line: int, col: int, message: str) -> BVHError:
+        return BVHError(self.source, line, col, message)
+
+    def warn(self, line: int, col: int, message: str) -> None:
+        if self.strict:
+            raise self.error(line, col, message + " (strict mode)")
+        warnings.warn(BVHWarning(f"{self.source}:{line}:{col}: {message}"), stacklevel=4)
+
+
+@dataclass
+class _Token:
+    text: str
+    line: int
+    col: int
+
+
+def _describe(tok: _Token | None) -> str:
+    return "end of file" if tok is None else repr(tok.text)
+
+
+class _Tokens:
+    """The HIERARCHY section as tokens that know their line and column."""
+
+    def __init__(self, text: str, first_line: int, reader: _Reader) -> None:
+        self.reader = reader
+        line_starts = [0] + [m.end() for m in re.finditer(r"\n", text)]
+        self.tokens = []
+        for m in _TOKEN.finditer(text):
+            line = bisect_right(line_starts, m.start()) - 1
+            self.tokens.append(_Token(m.group(), first_line + line, m.start() - line_starts[line] + 1))
+        self.pos = 0
+        self.end_line = first_line + len(line_starts) - 1
+        self.end_col = len(text) - line_starts[-1] + 1
+
+    def peek(self) -> _Token | None:
+        return self.tokens[self.pos] if self.pos < len(self.tokens) else None
+
+    def next(self, expected: str) -> _Token:
+        tok = self.peek()
+        if tok is None:
+            raise self.reader.error(self.end_line, self.end_col, f"expected {expected}, found end of file")
+        self.pos += 1
+        return tok
+
+    def expect_keyword(self, word: str) -> _Token:
+        tok = self.next(repr(word))
+        if tok.text.upper() != word.upper():
+            raise self.reader.error(tok.line, tok.col, f"expected {word!r}, found {tok.text!r}")
+        return tok
+
+    def rest_of_line(self, line: int) -> list[_Token]:
+        """Tokens that follow on ``line`` up to (not including) a ``{``."""
+        out = []
+        while (tok := self.peek()) is not None and tok.line == line and tok.text != "{":
+            out.append(tok)
+            self.pos += 1
+        return out
+
+    def number(self, what: str) -> float:
+        tok = self.next(what)
+        if not _NUMBER.match(tok.text):
+            raise self.reader.error(tok.line, tok.col, f"expected {what}, found {tok.text!r}")
+        return float(tok.text)
+
+    def integer(self, what: str) -> int:
+        tok = self.next(what)
+        if not tok.text.isdigit():
+            raise self.reader.error(tok.line, tok.col, f"expected {what}, found {tok.text!r}")
+        return int(tok.text)
+
+
+@dataclass
+class _Hierarchy:
+    names: list[str] = field(default_factory=list)
+    name_tokens: list[_Token] = field(default_factory=list)
+    parents: list[int] = field(default_factory=list)
+    offsets: list[tuple[float, float, float]] = field(default_factory=list)
+    channels: list[tuple[str, ...]] = field(default_factory=list)
+    end_parents: list[int] = field(default_factory=list)
+    end_offsets: list[tuple[float, float, float]] = field(default_factory=list)
+    end_names: list[str] = field(default_factory=list)
+
+
+def _parse_hierarchy(tokens: _Tokens, reader: _Reader) -> _Hierarchy:
+    """ROOT/JOINT/End Site blocks, parsed with an explicit stack (any depth)."""
+    h = _Hierarchy()
+    tokens.expect_keyword("HIERARCHY")
+    # stack of (joint index, token that opened it, whether OFFSET seen, whether CHANNELS seen)
+    stack: list[list] = []
+    while True:
+        tok = tokens.peek()
+        if not stack:
+            if tok is None:
+                if not h.names:
+                    raise tokens.reader.error(tokens.end_line, tokens.end_col, "expected 'ROOT', found end of file")
+                return h
+            if tok.text.upper() != "ROOT":
+                expected = "'ROOT' or 'MOTION'" if h.names else "'ROOT'"
+                raise reader.error(tok.line, tok.col, f"expected {expected}, found {tok.text!r}")
+            tokens.pos += 1
+            stack.append(_open_joint(tokens, reader, h, tok, parent=-1))
+            continue
+        top = stack[-1]
+        tok = tokens.next("OFFSET, CHANNELS, JOINT, End Site or '}'")
+        word = tok.text.upper()
+        if word == "OFFSET":
+            if top[2]:
+                raise reader.error(tok.line, tok.col, f"expected one OFFSET for joint {h.names[top[0]]!r}, found a second")
+            h.offsets[top[0]] = tuple(tokens.number("a number for OFFSET") for _ in range(3))
+            top[2] = True
+        elif word == "CHANNELS":
+            if top[3]:
+                raise reader.error(tok.line, tok.col, f"expected one CHANNELS for joint {h.names[top[0]]!r}, found a second")
+            h.channels[top[0]] = _parse_channels(tokens, reader)
+            top[3] = True
+        elif word == "JOINT":
+            _require_offset(reader, h, top, tok)
+            stack.append(_open_joint(tokens, reader, h, tok, parent=top[0]))
+        elif word == "END":
+            _require_offset(reader, h, top, tok)
+            _parse_end_site(tokens, reader, h, tok, parent=top[0])
+        elif word == "}":
+            _require_offset(reader, h, top, tok)
+            stack.pop()
+        else:
+            raise reader.error(tok.line, tok.col, f"expected OFFSET, CHANNELS, JOINT, End Site or '}}', found {tok.text!r}")
+
+
+def _open_joint(tokens: _Tokens, reader: _Reader, h: _Hierarchy, keyword: _Token, parent: int) -> list:
+    name_tokens = tokens.rest_of_line(keyword.line)
+    if not name_tokens:
+        tok = tokens.peek()
+        line, col = (tok.line, tok.col) if tok else (tokens.end_line, tokens.end_col)
+        raise reader.error(line, col, f"expected a joint name after {keyword.text!r}, found {_describe(tok)}")
+    brace = tokens.next("'{'")
+    if brace.text != "{":
+        raise reader.error(brace.line, brace.col, f"expected '{{', found {brace.text!r}")
+    h.names.append(" ".join(t.text for t in name_tokens))
+    h.name_tokens.append(name_tokens[0])
+    h.parents.append(parent)
+    h.offsets.append((0.0, 0.0, 0.0))
+    h.channels.append(())
+    return [len(h.names) - 1, keyword, False, False]
+
+
+def _require_offset(reader: _Reader, h: _Hierarchy, top: list, tok: _Token) -> None:
+    if not top[2]:
+        raise reader.error(tok.line, tok.col, f"expected OFFSET for joint {h.names[top[0]]!r}, found {tok.text!r}")
+
+
+def _parse_channels(tokens: _Tokens, reader: _Reader) -> tuple[str, ...]:
+    count_tok = tokens.peek()
+    count = tokens.integer("the number of channels")
+    if count > 6:
+        raise reader.error(count_tok.line, count_tok.col, f"expected at most 6 channels, found {count}")
+    names: list[str] = []
+    for _ in range(count):
+        tok = tokens.next("a channel name")
+        name = _CHANNEL_BY_KEY.get(tok.text.lower())
+        if name is None:
+            raise reader.error(
+                tok.line, tok.col, f"expected {count} channel names such as Xposition or Zrotation, found {tok.text!r}"
+            )
+        if name in names:
+            raise reader.error(tok.line, tok.col, f"expected each channel once, found {tok.text!r} twice")
+        names.append(name)
+    return tuple(names)
+
+
+def _parse_end_site(tokens: _Tokens, reader: _Reader, h: _Hierarchy, keyword: _Token, parent: int) -> None:
+    site = tokens.next("'Site'")
+    if site.text.upper() != "SITE":
+        raise reader.error(site.line, site.col, f"expected 'Site' after 'End', found {site.text!r}")
+    name_tokens = tokens.rest_of_line(site.line)
+    brace = tokens.next("'{'")
+    if brace.text != "{":
+        raise reader.error(brace.line, brace.col, f"expected '{{', found {brace.text!r}")
+    offset = None
+    while True:
+        tok = tokens.next("OFFSET or '}'")
+        word = tok.text.upper()
+        if word == "OFFSET" and offset is None:
+            offset = tuple(tokens.number("a number for OFFSET") for _ in range(3))
+        elif word == "}" and offset is not None:
+            break
+        elif word == "CHANNELS" and tokens.peek() is not None and tokens.peek().text == "0":
+            tokens.pos += 1  # "CHANNELS 0" inside an End Site says nothing
+        else:
+            expected = "'}'" if offset is not None else "OFFSET"
+            raise reader.error(tok.line, tok.col, f"expected {expected} in End Site, found {tok.text!r}")
+    h.end_parents.append(parent)
+    h.end_offsets.append(offset)
+    h.end_names.append(" ".join(t.text for t in name_tokens))
+
+
+def _unique_names(h: _Hierarchy, reader: _Reader) -> list[str]:
+    """Rename repeated joint names deterministically: the second ``Name`` becomes ``Name.001``."""
+    taken = set(h.names)
+    seen: set[str] = set()
+    out = []
+    for name, tok in zip(h.names, h.name_tokens):
+        if name in seen:
+            n = 1
+            while f"{name}.{n:03d}" in taken:
+                n += 1
+            new = f"{name}.{n:03d}"
+            taken.add(new)
+            reader.warn(tok.line, tok.col, f"expected unique joint names, found a second {name!r}; renamed it {new!r}")
+            name = new
+        seen.add(name)
+        out.append(name)
+    return out
+
+
+def _line_of(data: bytes, pos: int) -> int:
+    """1-based line number of byte ``pos`` (CRLF, CR and LF each end one line)."""
+    return len(_LINE_BREAK.findall(data, 0, pos)) + 1
+
+
+def _decode(data: bytes, reader: _Reader) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = _line_of(data, exc.start)
+        reader.warn(line, 1, "expected UTF-8 text, found other bytes; decoded the hierarchy as Latin-1")
+        return data.decode("latin-1")
+
+
+def _header_value(line: bytes, pattern: re.Pattern[bytes]) -> bytes | None:
+    m = pattern.match(line)
+    return m.group(1) if m else None
+
+
+_FRAMES = re.compile(rb"[ \t]*frames[ \t]*:?[ \t]*(\S*)[ \t]*\Z", re.IGNORECASE)
+_FRAME_TIME = re.compile(rb"[ \t]*frame[ \t]*time[ \t]*:?[ \t]*(\S*)[ \t]*\Z", re.IGNORECASE)
+
+
+def _next_line(data: bytes, pos: int) -> tuple[bytes, int, int]:
+    """The line starting at ``pos``, where it ends and where the next one starts."""
+    m = _LINE_BREAK.search(data, pos)
+    if m is None:
+        return data[pos:], len(data), len(data)
+    return data[pos : m.start()], m.start(), m.end()
+
+
+def _read_motion_header(
+    data: bytes, pos: int, line: int, reader: _Reader
+) -> tuple[int, float, int, int, int, int]:
+    """Parse ``Frames:`` and ``Frame Time:``.
+
+    Returns frames, frame time, the data's byte offset and first line, and where the
+    ``Frames:`` value stands (for the mismatch warning).
+    """
+    values = []
+    for what, pattern in (("Frames:", _FRAMES), ("Frame Time:", _FRAME_TIME)):
+        while True:
+            if pos >= len(data):
+                raise reader.error(line, 1, f"expected '{what}', found end of file")
+            text, end, nxt = _next_line(data, pos)
+            if text.strip():
+                break
+            pos, line = nxt, line + 1
+        value = _header_value(text, pattern)
+        if value is None:
+            found = text.strip().decode("utf-8", "replace")
+            raise reader.error(line, len(text) - len(text.lstrip()) + 1, f"expected '{what}', found {found!r}")
+        col = text.index(value) + 1 if value else len(text) + 1
+        token = value.decode("latin-1")
+        if what == "Frames:":
+            if not token.isdigit():
+                raise reader.error(line, col, f"expected a whole number of frames, found {token or 'nothing'!r}")
+            values.append((int(token), line, col))
+        else:
+            if not _NUMBER.match(token):
+                raise reader.error(line, col, f"expected a frame time in seconds, found {token or 'nothing'!r}")
+            frame_time = float(token)
+            if frame_time <= 0:
+                reader.warn(line, col, f"expected a positive frame time, found {token}")
+            values.append((frame_time, line, col))
+        pos, line = nxt, line + 1
+    (frames, frames_line, frames_col), (frame_time, _, _) = values
+    return frames, frame_time, pos, line, frames_line, frames_col
+
+
+def _parse_rows_fast(data: bytes, channels: int) -> np.ndarray | None:
+    """All rows with NumPy's C parser, or None when anything is irregular."""
+    if b"\r" in data:
+        data = data.replace(b"\r", b"\n")  # same length; CRLF becomes a blank line, which is skipped
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            rows = np.loadtxt(io.BytesIO(data), dtype=np.float64, comments=None, ndmin=2, encoding="latin-1")
+    except (ValueError, UserWarning):
+        return None
+    if rows.shape[1] != channels:
+        return None
+    return rows
+
+
+def _parse_rows_exact(data: bytes, channels: int, first_line: int, reader: _Reader) -> np.ndarray:
+    """Row by row, for files the fast path refused: find the exact line and column of what is wrong."""
+    lines = _LINE_BREAK.split(data)
+    counts, bad = [], []
+    for text in lines:
+        fields = text.split()
+        counts.append(len(fields))
+        bad.append(next((f for f in fields if not _DATA_NUMBER.match(f)), None))
+    complete = [i for i, n in enumerate(counts) if n == channels and bad[i] is None]
+    # with no complete row at all, the first row is wrong, not junk
+    last = complete[-1] if complete else next((i for i, n in enumerate(counts) if n), -1)
+    for i in range(last + 1):
+        if counts[i] == 0:
+            continue
+        if bad[i] is not None or counts[i] != channels:
+            text = lines[i]
+            if bad[i] is not None:
+                col = _column_of_field(text, bad[i])
+                raise reader.error(first_line + i, col, f"expected a number, found {bad[i].decode('latin-1')!r}")
+            col = len(text.rstrip()) + 1 if counts[i] < channels else _column_of_nth(text, channels)
+            raise reader.error(
+                first_line + i, col, f"expected {channels} values in this frame row, found {counts[i]}"
+            )
+    junk = [i for i in range(last + 1, len(lines)) if counts[i]]
+    if junk:
+        long_rows = [i for i in junk if counts[i] > channels]
+        if long_rows:
+            i = long_rows[0]
+            raise reader.error(first_line + i, _column_of_nth(lines[i], channels),
+                               f"expected {channels} values in this frame row, found {counts[i]}")
+        reader.warn(first_line + junk[0], 1,
+                    f"expected {channels} values per frame row, found {len(junk)} short row(s) after the last "
+                    f"complete frame; ignored them")
+    rows = [lines[i] for i in complete]
+    if not rows:
+        return np.zeros((0, channels))
+    return np.loadtxt(io.BytesIO(b"\n".join(rows)), dtype=np.float64, comments=None, ndmin=2, encoding="latin-1")
+
+
+def _column_of_field(text: bytes, field_: bytes) -> int:
+    for m in re.finditer(rb"\S+", text):
+        if m.group() == field_:
+            return m.start() + 1
+    return 1
+
+
+def _column_of_nth(text: bytes, n: int) -> int:
+    """Column where the (n+1)-th field starts."""
+    fields = list(re.finditer(rb"\S+", text))
+    return fields[n].start() + 1 if len(fields) > n else len(text) + 1
+
+
+def parse_bvh(data: bytes, *, source: str = "<bytes>", offsets: str = "replace", strict: bool = False) -> Motion:
+    """Parse the bytes of a BVH file (see :func:`read_bvh`)."""
+    if offsets not in OFFSET_RULES:
+        raise ValueError(f"offsets must be one of {OFFSET_RULES}, got {offsets!r}")
+    reader = _Reader(source, strict)
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    motion_match = _MOTION.search(data)
+    header_end = motion_match.start() if motion_match else len(data)
+    if motion_match and data[header_end : header_end + 1] in (b"\r", b"\n"):
+        header_end += 1  # the line break before MOTION belongs to the header
+    header = _decode(data[:header_end], reader).replace("\r\n", "\n").replace("\r", "\n")
+    tokens = _Tokens(header, 1, reader)
+    h = _parse_hierarchy(tokens, reader)
+    if tokens.peek() is not None:  # only reached when MOTION is missing
+        tok = tokens.peek()
+        raise reader.error(tok.line, tok.col, f"expected 'MOTION', found {tok.text!r}")
+    names = _unique_names(h, reader)
+    skeleton = Skeleton(
+        names=names,
+        parents=np.array(h.parents, dtype=np.int64),
+        offsets=np.array(h.offsets, dtype=np.float64).reshape(-1, 3),
+        channels=h.channels,
+        end_parents=np.array(h.end_parents, dtype=np.int64),
+        end_offsets=np.array(h.end_offsets, dtype=np.float64).reshape(-1, 3),
+        end_names=h.end_names,
+    )
+    if motion_match is None:
+        reader.warn(tokens.end_line, tokens.end_col, "expected a MOTION section, found end of file; read the skeleton with 0 frames")
+        return Motion(skeleton, np.zeros((0, skeleton.num_channels)), 1 / 30, offset_rule=offsets)
+    motion_line = tokens.end_line
+    after = _next_line(data, motion_match.end())[2] if motion_match.end() < len(data) else len(data)
+    frames, frame_time, data_pos, data_line, frames_line, frames_col = _read_motion_header(
+        data, after, motion_line + 1, reader
+    )
+    block = data[data_pos:]
+    channels = skeleton.num_channels
+    if channels == 0:
+        values = np.zeros((frames, 0))
+    else:
+        values = _parse_rows_fast(block, channels)
+        if values is None:
+            values = _parse_rows_exact(block, channels, data_line, reader)
+    if len(values) != frames:
+        reader.warn(frames_line, frames_col,
+                    f"expected {frames} frames as 'Frames:' declares, found {len(values)} complete rows; kept them all")
+    return Motion(skeleton, values, frame_time, offset_rule=offsets)
+
+
+def read_bvh(path: PathLike, *, offsets: str = "replace", strict: bool = False) -> Motion:
+    """Read a BVH file into a :class:`~kinema.Motion`.
+
+    ``offsets`` says how position channels combine with OFFSET: ``"replace"``
+    (default; Blender, BVHView, bvhio, and what Mixamo, LAFAN1, Bandai-Namco and
+    MotionBuilder files need) or ``"add"`` (the original Biovision description,
+    for files whose root OFFSET is meant as a base the channels move from).
+    ``strict=True`` raises :class:`BVHError` for what would otherwise be a
+    :class:`BVHWarning`.
+    """
+    with open(path, "rb") as f:
+        data = f.read()
+    return parse_bvh(data, source=os.fspath(path), offsets=offsets, strict=strict)
+
+
+# -- writing ------------------------------------------------------------------
+
+def _format_numbers(values: np.ndarray, precision: int | None) -> str:
+    """Numbers separated by spaces: shortest exact form, or fixed ``precision`` decimals."""
+    flat = np.asarray(values, dtype=np.float64).ravel().tolist()
+    if precision is None:
+        return repr(flat)[1:-1].replace(",", "")
+    return " ".join([f"{v:.{precision}f}" for v in flat])
+
+
+def format_hierarchy(skeleton: Skeleton, precision: int | None = None) -> str:
+    """The HIERARCHY section for a skeleton, children in index order."""
+    out = ["HIERARCHY"]
+    kids = skeleton.child_lists
+    ends: list[list[int]] = [[] for _ in range(len(skeleton))]
+    for e, p in enumerate(skeleton.end_parents.tolist()):
+        ends[p].append(e)
+    offset_digits = None if precision is None else max(precision, 6)
+    # explicit stack of (joint, depth, closing?) so any depth works
+    stack: list[tuple[int, int, bool]] = [(int(r), 0, False) for r in skeleton.roots[::-1]]
+    while stack:
+        j, depth, closing = stack.pop()
+        pad = "\t" * depth
+        if closing:
+            out.append(pad + "}")
+            continue
+        out.append(f"{pad}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
+        out.append(pad + "{")
+        out.append(f"{pad}\tOFFSET {_format_numbers(skeleton.offsets[j], offset_digits)}")
+        chans = skeleton.channels[j]
+        out.append(f"{pad}\tCHANNELS {len(chans)}" + "".join(" " + c for c in chans))
+        for e in ends[j]:
+            name = skeleton.end_names[e]
+            out.append(f"{pad}\tEnd Site{' ' + name if name else ''}")
+            out.append(f"{pad}\t{{")
+            out.append(f"{pad}\t\tOFFSET {_format_numbers(skeleton.end_offsets[e], offset_digits)}")
+            out.append(f"{pad}\t}}")
+        stack.append((j, depth, True))
+        stack.extend((k, depth + 1, False) for k in reversed(kids[j]))
+    return "\n".join(out) + "\n"
+
+
+_WRITE_BLOCK = 4096
+
+
+def write_bvh(motion: Motion, path: PathLike | IO[str], *, precision: int | None = None) -> None:
+    """Write a motion as BVH.
+
+    By default numbers are written in their shortest exact form, so reading the
+    file again gives back every value bit for bit; ``precision=N`` writes N
+    decimals instead, for smaller files. Joints must be in hierarchy order
+    (every parent before its children and each subtree contiguous), as
+    :func:`read_bvh` gives them.
+    """
+    skeleton = motion.skeleton
+    _check_writable_order(skeleton)
+    if any(("\n" in n or "{" in n or "}" in n or not n.strip()) for n in skeleton.names):
+        raise ValueError("joint names must be non-empty and contain no line breaks or braces to be written as BVH")
+    header = format_hierarchy(skeleton, precision)
+    header += f"MOTION\nFrames: {motion.num_frames}\nFrame Time: {motion.frame_time!r}\n"
+    if isinstance(path, (str, os.PathLike)):
+        with open(path, "w", encoding="utf-8", newline="\n") as f:
+            _write_rows(f, header, motion.values, precision)
+    else:
+        _write_rows(path, header, motion.values, precision)
+
+
+def _write_rows(f: IO[str], header: str, values: np.ndarray, precision: int | None) -> None:
+    f.write(header)
+    if values.shape[1] == 0:
+        f.write("\n" * values.shape[0])
+        return
+    for start in range(0, len(values), _WRITE_BLOCK):
+        block = values[start : start + _WRITE_BLOCK]
+        if precision is None:
+            # list repr formats every float in its shortest round-trip form, in C
+            text = repr(block.tolist())[2:-2].replace("], [", "\n").replace(",", "")
+        else:
+            row = " ".join([f"%.{precision}f"] * block.shape[1])
+            text = "\n".join([row] * len(block)) % tuple(block.ravel().tolist())
+        f.write(text)
+        f.write("\n")
+
+
+def _check_writable_order(skeleton: Skeleton) -> None:
+    """BVH lists joints depth first; our order must be that order to keep channels aligned."""
+    expected: list[int] = []
+    kids = skeleton.child_lists
+    stack = [int(r) for r in skeleton.roots[::-1]]
+    while stack:
+        j = stack.pop()
+        expected.append(j)
+        stack.extend(reversed(kids[j]))
+    if expected != list(range(len(skeleton))):
+        raise ValueError("joints must be in depth-first hierarchy order to be written as BVH")

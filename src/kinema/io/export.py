@@ -1,0 +1,40 @@
+"""World-space exports: forward-kinematics results as NPZ arrays or a CSV table."""
+
+from __future__ import annotations
+
+import csv
+import os
+
+import numpy as np
+
+from ..motion import Motion
+
+
+def write_npz(motion: Motion, path: str | os.PathLike) -> None:
+    """World positions and rotations of every joint and End Site, all frames.
+
+    Keys: ``names`` (J,), ``parents`` (J,) int, ``frame_time`` float,
+    ``positions`` (F, J, 3), ``rotations`` (F, J, 3, 3), ``end_parents`` (E,) int,
+    ``end_positions`` (F, E, 3), all float64 in the file's units.
+    """
+    pose = motion.world()
+    skeleton = motion.skeleton
+    np.savez(
+        path,
+        names=np.array(skeleton.names, dtype=str),
+        parents=skeleton.parents,
+        frame_time=np.float64(motion.frame_time),
+        positions=pose.positions,
+        rotations=pose.rotations,
+        end_parents=skeleton.end_parents,
+        end_positions=pose.end_positions,
+    )
+
+
+def write_csv(motion: Motion, path: str | os.PathLike) -> None:
+    """One row per frame, columns ``<joint>.x,<joint>.y,<joint>.z`` of world positions."""
+    positions = motion.world().positions.reshape(motion.num_frames, -1)
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow([f"{name}.{axis}" for name in motion.skeleton.names for axis in "xyz"])
+        writer.writerows(positions.tolist())

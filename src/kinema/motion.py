@@ -1,0 +1,250 @@
+"""The motion: a skeleton's channel values over time (the joint transformations J).
+
+A :class:`Motion` holds a :class:`~kinema.skeleton.Skeleton`, the frame time in
+seconds and the channel values as a ``(frames, channels)`` float64 array, exactly
+as a BVH MOTION block lists them (rotations in degrees, positions in the file's
+units). Everything else (local translations and rotations, world poses) is derived
+from those values on demand.
+
+**Position channels and OFFSET.** With ``offset_rule="replace"`` (the default,
+and what Blender, BVHView and bvhio do) a position channel's value takes the
+place of that component of the joint's OFFSET; with ``"add"`` (the original
+Biovision description) it is added to the OFFSET.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .kinematics import WorldPose, end_site_pose, forward_kinematics
+from .rotations import euler_from_matrix, euler_unroll, matrix_from_euler, quat_from_matrix, quat_unroll
+from .skeleton import Skeleton, guess_up_axis
+
+OFFSET_RULES = ("replace", "add")
+
+# Frames per block in world(): small enough to stay in cache, large enough that
+# the per-joint loop costs nothing; blocks run on all cores (NumPy releases the GIL).
+_BLOCK = 2048
+
+
+class Motion:
+    """Channel values of a skeleton over time."""
+
+    def __init__(
+        self, skeleton: Skeleton, values: np.ndarray, frame_time: float, *, offset_rule: str = "replace"
+    ) -> None:
+        values = np.asarray(values, dtype=np.float64)
+        if values.ndim != 2 or values.shape[1] != skeleton.num_channels:
+            raise ValueError(f"values must be (frames, {skeleton.num_channels}), got {values.shape}")
+        if offset_rule not in OFFSET_RULES:
+            raise ValueError(f"offset_rule must be one of {OFFSET_RULES}, got {offset_rule!r}")
+        self.skeleton = skeleton
+        self.values = values
+        self.frame_time = float(frame_time)
+        self.offset_rule = offset_rule
+
+    def __repr__(self) -> str:
+        return f"Motion({self.num_frames} frames at {self.fps:g} fps, {self.skeleton.num_joints} joints)"
+
+    def __len__(self) -> int:
+        return self.num_frames
+
+    def __getitem__(self, frames: slice | int | np.ndarray) -> Motion:
+        """The frames selected by a slice, an index array or one index (a posture)."""
+        values = self.values[frames]
+        if values.ndim == 1:
+            values = values[None]
+        return self.replace(values=values)
+
+    def replace(
+        self,
+        *,
+        skeleton: Skeleton | None = None,
+        values: np.ndarray | None = None,
+        frame_time: float | None = None,
+        offset_rule: str | None = None,
+    ) -> Motion:
+        """A new motion with the given fields changed (the others shared with this one)."""
+        return Motion(
+            self.skeleton if skeleton is None else skeleton,
+            self.values if values is None else values,
+            self.frame_time if frame_time is None else frame_time,
+            offset_rule=self.offset_rule if offset_rule is None else offset_rule,
+        )
+
+    def copy(self) -> Motion:
+        return self.replace(values=self.values.copy())
+
+    # -- time ---------------------------------------------------------------
+    @property
+    def num_frames(self) -> int:
+        return self.values.shape[0]
+
+    @property
+    def fps(self) -> float:
+        """Frames per second, ``1 / frame_time``."""
+        return 1.0 / self.frame_time if self.frame_time > 0 else float("inf")
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds, ``num_frames * frame_time``."""
+        return self.num_frames * self.frame_time
+
+    @property
+    def times(self) -> np.ndarray:
+        """Time of each frame in seconds, starting at 0."""
+        return np.arange(self.num_frames) * self.frame_time
+
+    # -- postures -----------------------------------------------------------
+    def posture(self, frame: int) -> Motion:
+        """The posture at ``frame``, as a one-frame motion."""
+        if not -self.num_frames <= frame < self.num_frames:
+            raise IndexError(f"frame {frame} out of range for {self.num_frames} frames")
+        return self[frame]
+
+    def rest_pose(self) -> Motion:
+        """The rest pose as a one-frame motion: no rotation, every joint at its OFFSET.
+
+        That is all channel values zero, except that under ``offset_rule="replace"``
+        position channels hold their OFFSET component (the value that leaves it alone).
+        """
+        values = np.zeros((1, self.skeleton.num_channels))
+        if self.offset_rule == "replace":
+            joints, axes, cols = self.skeleton.position_channels
+            values[0, cols] = self.skeleton.offsets[joints, axes]
+        return self.replace(values=values)
+
+    # -- local transforms (the joint transformations J) ---------------------
+    def local_translations(self, values: np.ndarray | None = None) -> np.ndarray:
+        """Each joint's translation from its parent ``(frames, J, 3)``: OFFSET with position channels applied."""
+        values = self.values if values is None else values
+        joints, axes, cols = self.skeleton.position_channels
+        t = np.repeat(self.skeleton.offsets[None], values.shape[0], axis=0)
+        if self.offset_rule == "replace":
+            t[:, joints, axes] = values[:, cols]
+        else:
+            t[:, joints, axes] += values[:, cols]
+        return t
+
+    def root_translations(self) -> np.ndarray:
+        """The first root's translation ``(frames, 3)``."""
+        return self.local_translations()[:, self.skeleton.roots[0]]
+
+    def local_rotations(self, values: np.ndarray | None = None) -> np.ndarray:
+        """Each joint's rotation relative to its parent, as matrices ``(frames, J, 3, 3)``."""
+        values = self.values if values is None else values
+        r = np.zeros((values.shape[0], self.skeleton.num_joints, 3, 3))
+        r[..., 0, 0] = r[..., 1, 1] = r[..., 2, 2] = 1.0
+        for order, joints, cols in self.skeleton.rotation_groups:
+            r[:, joints] = matrix_from_euler(values[:, cols], order, degrees=True)
+        return r
+
+    def local_quaternions(self) -> np.ndarray:
+        """Each joint's local rotation as unit quaternions ``(frames, J, 4)``, continuous in time."""
+        return quat_unroll(quat_from_matrix(self.local_rotations()), axis=0)
+
+    def euler(self, joint: int | str) -> np.ndarray:
+        """One joint's rotation channel values ``(frames, k)`` in degrees, in its channel order."""
+        j = self.skeleton.index(joint) if isinstance(joint, str) else joint
+        for _, joints, cols in self.skeleton.rotation_groups:
+            hit = np.flatnonzero(joints == j)
+            if len(hit):
+                return self.values[:, cols[hit[0]]]
+        return np.zeros((self.num_frames, 0))
+
+    # -- world space ----------------------------------------------------------
+    def world(self) -> WorldPose:
+        """Forward kinematics: world positions and rotations of all joints and End Sites, all frames."""
+        skel = self.skeleton
+        frames, joints = self.num_frames, skel.num_joints
+        rotations = np.empty((frames, joints, 3, 3))
+        positions = np.empty((frames, joints, 3))
+
+        def block(start: int) -> None:
+            rows = self.values[start : start + _BLOCK]
+            stop = start + len(rows)
+            forward_kinematics(
+                skel.parents,
+                self.local_rotations(rows),
+                self.local_translations(rows),
+                out=(rotations[start:stop], positions[start:stop]),
+            )
+
+        starts = range(0, frames, _BLOCK)
+        workers = min(len(starts), os.cpu_count() or 1)
+        if workers > 1:
+            with ThreadPoolExecutor(workers) as pool:
+                list(pool.map(block, starts))
+        else:
+            for start in starts:
+                block(start)
+        end_positions, end_rotations = end_site_pose(rotations, positions, skel.end_parents, skel.end_offsets)
+        return WorldPose(positions, rotations, end_positions, end_rotations, skel.end_parents)
+
+    def guess_up_axis(self) -> str:
+        """The signed axis that points up (``"+Y"``, ``"+Z"``, ...), guessed from the first frame."""
+        if self.num_frames == 0:
+            positions, _ = self.skeleton.rest_positions()
+        else:
+            positions = self[0].world().positions[0]
+        return guess_up_axis(positions, self.skeleton.names)
+
+    def rest_height(self, up: str | None = None) -> float:
+        """Extent of the rest pose (joints and End Sites) along the up axis, in file units."""
+        up = up or self.guess_up_axis()
+        joints, ends = self.skeleton.rest_positions()
+        return float(np.ptp(np.concatenate([joints, ends])[:, "XYZ".index(up[-1])]))
+
+    # -- building motions from transforms -----------------------------------
+    def with_local(
+        self, rotations: np.ndarray | None = None, translations: np.ndarray | None = None
+    ) -> Motion:
+        """A new motion whose channels encode the given local transforms.
+
+        ``rotations`` ``(frames, J, 3, 3)`` become each joint's Euler angles in its own
+        channel order, kept continuous from frame to frame; ``translations``
+        ``(frames, J, 3)`` fill the position channels. Joints without the channels to
+        express a transform keep only the part they can express. Omitted arrays keep
+        this motion's values (the frame count must then match).
+        """
+        skel = self.skeleton
+        given = [len(a) for a in (rotations, translations) if a is not None]
+        frames = given[0] if given else self.num_frames
+        if any(n != frames for n in given) or (len(given) < 2 and frames != self.num_frames):
+            raise ValueError("rotations and translations must have the same number of frames as each other, "
+                             "and as this motion when one of them is omitted")
+        values = self.values.copy() if frames == self.num_frames else np.zeros((frames, skel.num_channels))
+        if rotations is not None:
+            rotations = np.asarray(rotations, dtype=np.float64)
+            for order, joints, cols in skel.rotation_groups:
+                angles = euler_from_matrix(rotations[:, joints], order, degrees=True)
+                values[:, cols] = euler_unroll(angles, order, degrees=True, axis=0)
+        if translations is not None:
+            translations = np.asarray(translations, dtype=np.float64)
+            joints, axes, cols = skel.position_channels
+            t = translations[:, joints, axes]
+            values[:, cols] = t if self.offset_rule == "replace" else t - skel.offsets[joints, axes]
+        return self.replace(values=values)
+
+    @classmethod
+    def from_local(
+        cls,
+        skeleton: Skeleton,
+        rotations: np.ndarray,
+        translations: np.ndarray | None = None,
+        frame_time: float = 1 / 30,
+        *,
+        offset_rule: str = "replace",
+    ) -> Motion:
+        """A motion from local rotations ``(frames, J, 3, 3)`` and translations ``(frames, J, 3)``.
+
+        Without ``translations`` every joint stays at its OFFSET.
+        """
+        rotations = np.asarray(rotations, dtype=np.float64)
+        if translations is None:
+            translations = np.broadcast_to(skeleton.offsets, rotations.shape[:-2] + (3,))
+        empty = cls(skeleton, np.zeros((len(rotations), skeleton.num_channels)), frame_time, offset_rule=offset_rule)
+        return empty.with_local(rotations, translations)

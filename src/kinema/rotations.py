@@ -1,0 +1,275 @@
+"""Rotation conversions, vectorized over any leading axes (``...``).
+
+Conventions, stated once for the whole package:
+
+* Angles are in **radians** unless a function takes ``degrees=True``.
+* Rotation matrices act on column vectors: ``v_parent = R @ v_local``.
+* Quaternions are **scalar first**, ``(w, x, y, z)``, unit length.
+* Euler orders are **intrinsic**, as in BVH: ``order="ZXY"`` means
+  ``R = Rz(a0) @ Rx(a1) @ Ry(a2)``, i.e. the channels are applied in the order
+  they are listed. An order may have 1 to 3 axes (BVH joints with one or two
+  rotation channels).
+* Axis-angle is a rotation vector: unit axis times angle (radians).
+* The 6D representation (Zhou et al. 2019) is the first two columns of the
+  matrix, ``(..., 6)`` as ``[c0x, c0y, c0z, c1x, c1y, c1z]``.
+
+Simple closed-form maps (Euler to matrix, quaternion algebra, slerp) are written
+in NumPy so they broadcast and stay fast; the numerically delicate inverse maps
+(matrix to quaternion, matrix to Euler) go through ``scipy.spatial.transform``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+_AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _check_order(order: str) -> str:
+    order = order.upper()
+    if not 1 <= len(order) <= 3 or any(a not in _AXIS_INDEX for a in order):
+        raise ValueError(f"Euler order must be 1 to 3 of the letters X, Y, Z, got {order!r}")
+    return order
+
+
+def matrix_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` from intrinsic Euler angles ``(..., len(order))``."""
+    order = _check_order(order)
+    angles = np.asarray(angles, dtype=np.float64)
+    if angles.shape[-1:] != (len(order),):
+        raise ValueError(f"angles must end in an axis of {len(order)} for order {order!r}, got {angles.shape}")
+    if degrees:
+        angles = np.radians(angles)
+    cos, sin = np.cos(angles), np.sin(angles)
+    m = np.zeros(angles.shape[:-1] + (3, 3))
+    m[..., 0, 0] = m[..., 1, 1] = m[..., 2, 2] = 1.0
+    for n, axis in enumerate(order):
+        # Right-multiplying by an elementary rotation about `axis` mixes the
+        # other two columns i and k: R[i,i]=c, R[i,k]=-s, R[k,i]=s, R[k,k]=c.
+        a = _AXIS_INDEX[axis]
+        i, k = (a + 1) % 3, (a + 2) % 3
+        c, s = cos[..., n, None], sin[..., n, None]
+        col_i, col_k = m[..., :, i].copy(), m[..., :, k]
+        m[..., :, i] = col_i * c + col_k * s
+        m[..., :, k] = col_k * c - col_i * s
+    return m
+
+
+def euler_from_matrix(matrix: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
+    """Intrinsic Euler angles ``(..., len(order))`` from rotation matrices ``(..., 3, 3)``.
+
+    For orders of fewer than three axes the rotation is projected: the angles of a
+    three-axis decomposition that starts with ``order`` are kept and the rest
+    dropped, which is exact whenever the rotation is representable.
+    """
+    order = _check_order(order)
+    matrix = np.asarray(matrix, dtype=np.float64)
+    full = (order + "".join(a for a in "XYZ" if a not in order))[:3]
+    shape = matrix.shape[:-2]
+    flat = matrix.reshape(-1, 3, 3)
+    if flat.shape[0] == 0:
+        return np.zeros(shape + (len(order),))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # scipy's gimbal-lock notice
+        angles = Rotation.from_matrix(flat).as_euler(full, degrees=degrees)
+    return angles[:, : len(order)].reshape(shape + (len(order),))
+
+
+def quat_from_matrix(matrix: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(..., 4)`` (w, x, y, z) with ``w >= 0`` from matrices ``(..., 3, 3)``."""
+    matrix = np.asarray(matrix, dtype=np.float64)
+    shape = matrix.shape[:-2]
+    flat = matrix.reshape(-1, 3, 3)
+    if flat.shape[0] == 0:
+        return np.zeros(shape + (4,))
+    xyzw = Rotation.from_matrix(flat).as_quat(canonical=True)
+    return np.roll(xyzw, 1, axis=-1).reshape(shape + (4,))
+
+
+def matrix_from_quat(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` from quaternions ``(..., 4)`` (normalized first)."""
+    q = quat_normalize(quat)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (yy + zz)
+    m[..., 0, 1] = 2 * (xy - wz)
+    m[..., 0, 2] = 2 * (xz + wy)
+    m[..., 1, 0] = 2 * (xy + wz)
+    m[..., 1, 1] = 1 - 2 * (xx + zz)
+    m[..., 1, 2] = 2 * (yz - wx)
+    m[..., 2, 0] = 2 * (xz - wy)
+    m[..., 2, 1] = 2 * (yz + wx)
+    m[..., 2, 2] = 1 - 2 * (xx + yy)
+    return m
+
+
+def quat_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
+    """Quaternions ``(..., 4)`` from intrinsic Euler angles ``(..., len(order))``."""
+    order = _check_order(order)
+    angles = np.asarray(angles, dtype=np.float64)
+    if degrees:
+        angles = np.radians(angles)
+    q = np.zeros(angles.shape[:-1] + (4,))
+    q[..., 0] = 1.0
+    for n, axis in enumerate(order):
+        half = angles[..., n] * 0.5
+        e = np.zeros(angles.shape[:-1] + (4,))
+        e[..., 0] = np.cos(half)
+        e[..., 1 + _AXIS_INDEX[axis]] = np.sin(half)
+        q = quat_mul(q, e)
+    return q
+
+
+def euler_from_quat(quat: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
+    """Intrinsic Euler angles ``(..., len(order))`` from quaternions ``(..., 4)``."""
+    return euler_from_matrix(matrix_from_quat(quat), order, degrees=degrees)
+
+
+def quat_normalize(quat: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Quaternions scaled to unit length."""
+    q = np.asarray(quat, dtype=np.float64)
+    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (rotate by ``b`` first, then ``a``)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_inv(quat: np.ndarray) -> np.ndarray:
+    """Inverse of unit quaternions (the conjugate)."""
+    q = np.array(quat, dtype=np.float64)
+    q[..., 1:] *= -1
+    return q
+
+
+def quat_rotate(quat: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``(..., 3)`` by unit quaternions ``(..., 4)``."""
+    q = np.asarray(quat, dtype=np.float64)
+    v = np.asarray(vectors, dtype=np.float64)
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_from_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
+    """Quaternions ``(..., 4)`` from rotation vectors ``(..., 3)`` (axis times angle)."""
+    v = np.asarray(axis_angle, dtype=np.float64)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(half)/angle, with its limit 1/2 at angle 0
+    scale = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 1e-8, angle, 1.0), 0.5 - angle**2 / 48.0)
+    return np.concatenate([np.cos(half), v * scale], axis=-1)
+
+
+def axis_angle_from_quat(quat: np.ndarray) -> np.ndarray:
+    """Rotation vectors ``(..., 3)`` with angle in ``[0, pi]`` from quaternions ``(..., 4)``."""
+    q = quat_normalize(quat)
+    q = np.where(q[..., :1] < 0, -q, q)
+    sin_half = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(sin_half, q[..., :1])
+    scale = np.where(sin_half > 1e-8, angle / np.where(sin_half > 1e-8, sin_half, 1.0), 2.0)
+    return q[..., 1:] * scale
+
+
+def matrix_from_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` from rotation vectors ``(..., 3)``."""
+    return matrix_from_quat(quat_from_axis_angle(axis_angle))
+
+
+def axis_angle_from_matrix(matrix: np.ndarray) -> np.ndarray:
+    """Rotation vectors ``(..., 3)`` from rotation matrices ``(..., 3, 3)``."""
+    return axis_angle_from_quat(quat_from_matrix(matrix))
+
+
+def sixd_from_matrix(matrix: np.ndarray) -> np.ndarray:
+    """The 6D representation ``(..., 6)``: the matrix's first two columns."""
+    m = np.asarray(matrix, dtype=np.float64)
+    return np.concatenate([m[..., :, 0], m[..., :, 1]], axis=-1)
+
+
+def matrix_from_sixd(sixd: np.ndarray) -> np.ndarray:
+    """Rotation matrices from 6D vectors by Gram-Schmidt (any two independent columns)."""
+    x = np.asarray(sixd, dtype=np.float64)
+    a, b = x[..., :3], x[..., 3:]
+    c0 = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b - np.sum(c0 * b, axis=-1, keepdims=True) * c0
+    c1 = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    c2 = np.cross(c0, c1)
+    return np.stack([c0, c1, c2], axis=-1)
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Spherical linear interpolation along the shorter arc; ``t`` broadcasts (``t[..., None]``)."""
+    q0, q1 = quat_normalize(q0), quat_normalize(q1)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    close = sin_theta < 1e-6
+    safe = np.where(close, 1.0, sin_theta)
+    w0 = np.where(close, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    w1 = np.where(close, t, np.sin(t * theta) / safe)
+    return quat_normalize(w0 * q0 + w1 * q1)
+
+
+def quat_unroll(quat: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Flip quaternion signs along ``axis`` (time) so neighbours are on the same hemisphere."""
+    q = np.moveaxis(np.asarray(quat, dtype=np.float64), axis, 0)
+    if q.shape[0] < 2:
+        return np.moveaxis(q.copy(), 0, axis)
+    flips = np.sum(q[1:] * q[:-1], axis=-1) < 0
+    sign = np.concatenate([np.ones((1,) + flips.shape[1:]), np.where(np.cumsum(flips, axis=0) % 2, -1.0, 1.0)])
+    return np.moveaxis(q * sign[..., None], 0, axis)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def euler_unroll(angles: np.ndarray, order: str, *, degrees: bool = False, axis: int = 0) -> np.ndarray:
+    """Make an Euler-angle sequence continuous along ``axis`` (time) without changing the rotations.
+
+    Each triple is replaced by the equivalent one (the other Euler branch, and any
+    multiple of a full turn per angle) closest to its predecessor, so written
+    curves have no 360- or 180-degree jumps. One- and two-axis orders only unwrap.
+    """
+    order = _check_order(order)
+    a = np.moveaxis(np.asarray(angles, dtype=np.float64), axis, 0)
+    if degrees:
+        a = np.radians(a)
+    if a.shape[0] >= 2 and len(order) == 3:
+        proper = order[0] == order[2]
+        alt = a + np.pi
+        alt[..., 1] = -a[..., 1] if proper else np.pi - a[..., 1]
+
+        def distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+            return np.sum(np.abs(_wrap(p - q)), axis=-1)
+
+        switch = distance(a[1:], alt[:-1]) + 1e-9 < distance(a[1:], a[:-1])
+        use_alt = np.concatenate([np.zeros((1,) + switch.shape[1:], bool), np.cumsum(switch, axis=0) % 2 == 1])
+        a = np.where(use_alt[..., None], alt, a)
+    if a.shape[0] >= 2:
+        a = np.unwrap(a, axis=0)
+    if degrees:
+        a = np.degrees(a)
+    return np.moveaxis(a, 0, axis)
