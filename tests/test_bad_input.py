@@ -1,0 +1,279 @@
+"""Bad input: a clear BVHError naming file, line and column, or a valid motion, never anything else."""
+
+from __future__ import annotations
+
+import tracemalloc
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import kinema
+from kinema import BVHError, BVHWarning, parse_bvh
+
+from .conftest import corpus_file
+
+SMALL = b"""HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Chest
+  {
+    OFFSET 0 5 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 3 0
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.04
+0 1 2 10 20 30 1 2 3
+0 1 2 11 21 31 1 2 3
+0 1 2 12 22 32 1 2 3
+"""
+
+
+def parse(data: bytes, **kw):
+    return parse_bvh(data, source="t.bvh", **kw)
+
+
+def parse_or_error(data: bytes, **kw):
+    """Parse, turning warnings into a list; any exception but BVHError fails the test."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            motion = parse(data, **kw)
+        except BVHError as exc:
+            assert str(exc).startswith("t.bvh:")
+            line, col = exc.line, exc.col
+            assert line >= 1 and col >= 1
+            return exc
+    for w in caught:
+        assert issubclass(w.category, BVHWarning), w
+    assert motion.values.shape == (motion.num_frames, motion.skeleton.num_channels)
+    return motion
+
+
+def _error(data: bytes, **kw) -> BVHError:
+    with pytest.raises(BVHError) as info:
+        parse(data, **kw)
+    return info.value
+
+
+def test_small_file_reads():
+    m = parse(SMALL)
+    assert m.num_frames == 3 and m.skeleton.names == ("Hips", "Chest")
+    np.testing.assert_array_equal(m.values[2], [0, 1, 2, 12, 22, 32, 1, 2, 3])
+
+
+def test_every_truncation_is_an_error_or_a_valid_motion():
+    for cut in range(len(SMALL) + 1):
+        result = parse_or_error(SMALL[:cut])
+        if isinstance(result, kinema.Motion):
+            # a cut file keeps only complete rows, never invents values
+            assert result.num_frames <= 3
+            np.testing.assert_array_equal(result.values, parse(SMALL).values[: result.num_frames])
+
+
+def test_every_truncation_of_a_real_file(corpus):
+    data = corpus_file("jalderson_oneFrame.bvh").read_bytes()
+    for cut in range(len(data) + 1):
+        parse_or_error(data[:cut])
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.integers(0, len(SMALL) - 1), st.integers(0, 255)), min_size=1, max_size=6))
+def test_random_byte_changes(changes):
+    data = bytearray(SMALL)
+    for pos, byte in changes:
+        data[pos] = byte
+    parse_or_error(bytes(data))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.binary(max_size=300))
+def test_random_bytes(data):
+    parse_or_error(data)
+
+
+def test_stray_token_names_line_and_column():
+    bad = SMALL.replace(b"  JOINT Chest", b"  z\n  JOINT Chest")
+    err = _error(bad)
+    assert (err.line, err.col) == (6, 3)
+    assert str(err) == "t.bvh:6:3: expected OFFSET, CHANNELS, JOINT, End Site or '}', found 'z'"
+
+
+def test_bad_number_in_offset():
+    err = _error(SMALL.replace(b"OFFSET 0 5 0", b"OFFSET 0 five 0"))
+    assert (err.line, err.col) == (8, 14) and "expected a number for OFFSET, found 'five'" in str(err)
+
+
+def test_unknown_channel():
+    err = _error(SMALL.replace(b"Zrotation Xrotation Yrotation\n  JOINT", b"Zrotation Xrotation Wrotation\n  JOINT"))
+    assert err.line == 5 and "found 'Wrotation'" in str(err)
+
+
+def test_bad_value_in_the_middle_of_the_data():
+    err = _error(SMALL.replace(b"0 1 2 11 21 31", b"0 1 2 11 2x 31"))
+    assert (err.line, err.col) == (20, 10) and "expected a number, found '2x'" in str(err)
+
+
+def test_short_row_in_the_middle_is_an_error():
+    err = _error(SMALL.replace(b"0 1 2 11 21 31 1 2 3", b"0 1 2 11 21 31 1 2"))
+    assert err.line == 20 and "expected 9 values in this frame row, found 8" in str(err)
+
+
+def test_long_row_is_an_error():
+    err = _error(SMALL.replace(b"0 1 2 12 22 32 1 2 3", b"0 1 2 12 22 32 1 2 3 4"))
+    assert (err.line, err.col) == (21, 22) and "found 10" in str(err)
+
+
+def test_short_junk_rows_at_the_end_are_ignored_with_a_warning():
+    data = SMALL + b"1 2\n3\n"
+    with pytest.warns(BVHWarning, match=r"t\.bvh:22:1: .*2 short row\(s\)"):
+        m = parse(data)
+    assert m.num_frames == 3
+    err = _error(data, strict=True)
+    assert err.line == 22 and "strict" in str(err)
+
+
+def test_frames_header_disagreeing_with_rows():
+    with pytest.warns(BVHWarning, match=r"t\.bvh:17:9: expected 5 frames .* found 3"):
+        m = parse(SMALL.replace(b"Frames: 3", b"Frames: 5"))
+    assert m.num_frames == 3
+    with pytest.warns(BVHWarning, match="expected 2 frames"):
+        assert parse(SMALL.replace(b"Frames: 3", b"Frames: 2")).num_frames == 3  # keep every complete row
+    with pytest.raises(BVHError, match="strict"):
+        parse(SMALL.replace(b"Frames: 3", b"Frames: 2"), strict=True)
+
+
+def test_huge_frames_header_reserves_nothing():
+    data = SMALL.replace(b"Frames: 3", b"Frames: 999999999")
+    tracemalloc.start()
+    with pytest.warns(BVHWarning):
+        m = parse(data)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert m.num_frames == 3
+    assert peak < 5_000_000
+
+
+def test_missing_motion_section_warns_and_gives_a_skeleton():
+    data = SMALL[: SMALL.index(b"MOTION")]
+    with pytest.warns(BVHWarning, match="expected a MOTION section"):
+        m = parse(data)
+    assert m.num_frames == 0 and m.skeleton.num_joints == 2
+    with pytest.raises(BVHError):
+        parse(data, strict=True)
+
+
+def test_missing_brace_at_end_of_file():
+    err = _error(SMALL[: SMALL.index(b"    }\n  }\n}")])
+    assert "found end of file" in str(err)
+
+
+def test_empty_file():
+    err = _error(b"")
+    assert (err.line, err.col) == (1, 1) and "expected 'HIERARCHY', found end of file" in str(err)
+
+
+def test_bad_frames_and_frame_time_lines():
+    assert "expected a whole number of frames, found 'x'" in str(_error(SMALL.replace(b"Frames: 3", b"Frames: x")))
+    err = _error(SMALL.replace(b"Frame Time: 0.04", b"Frame Tim: 0.04"))
+    assert err.line == 18 and "expected 'Frame Time:'" in str(err)
+    assert "expected a frame time" in str(_error(SMALL.replace(b"Frame Time: 0.04", b"Frame Time: fast")))
+
+
+def test_deep_hierarchy_parses_without_recursion():
+    depth = 30000
+    lines = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0", "CHANNELS 3 Xposition Yposition Zposition"]
+    for k in range(1, depth):
+        lines += [f"JOINT j{k}", "{", "OFFSET 0 1 0", "CHANNELS 1 Zrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * depth
+    lines += ["MOTION", "Frames: 2", "Frame Time: 0.1", " ".join(["0"] * (depth + 2)), " ".join(["1"] * (depth + 2))]
+    m = parse("\n".join(lines).encode())
+    assert m.skeleton.num_joints == depth and m.skeleton.depths[-1] == depth - 1
+    pose = m.world()
+    assert pose.positions.shape == (2, depth, 3)
+    np.testing.assert_allclose(pose.positions[0, -1], [0, depth - 1, 0])
+
+
+def test_duplicate_names_are_renamed_with_a_warning():
+    data = SMALL.replace(b"JOINT Chest", b"JOINT Hips")
+    with pytest.warns(BVHWarning, match=r"t\.bvh:6:9: .*second 'Hips'; renamed it 'Hips\.001'"):
+        m = parse(data)
+    assert m.skeleton.names == ("Hips", "Hips.001")
+    with pytest.raises(BVHError):
+        parse(data, strict=True)
+
+
+def test_lenient_syntax_variants():
+    variant = (
+        SMALL.replace(b"ROOT Hips\n{", b"root Hips {")
+        .replace(b"Xposition Yposition", b"XPOSITION\typosition")
+        .replace(b"End Site", b"End Site Chest_end")
+        .replace(b"\n", b"\r\n")
+        .replace(b"Frame Time: 0.04", b"Frame Time:\t.04")
+        .replace(b"0 1 2 10 20 30", b"0\t1  2 1.0e1 20 30")
+        .rstrip()
+    )
+    m = parse(variant)
+    ref = parse(SMALL)
+    assert m.skeleton.end_names == ("Chest_end",)
+    assert m.frame_time == 0.04
+    np.testing.assert_array_equal(m.values, ref.values)
+    cr_only = parse(SMALL.replace(b"\n", b"\r"))
+    np.testing.assert_array_equal(cr_only.values, ref.values)
+    mixed = parse(SMALL.replace(b"\n", b"\r\n", 5))
+    np.testing.assert_array_equal(mixed.values, ref.values)
+
+
+def test_channel_layouts():
+    data = b"""HIERARCHY
+ROOT Dummy
+{
+OFFSET 1 2 3
+CHANNELS 0
+JOINT Hips:mix-amo.1
+{
+OFFSET 0 0 0
+CHANNELS 6 Zrotation Xrotation Yrotation Xposition Yposition Zposition
+JOINT Arm
+{
+OFFSET 1 0 0
+CHANNELS 2 Yrotation Xrotation
+End Site
+{
+OFFSET 1 0 0
+}
+}
+}
+}
+MOTION
+Frames: 1
+Frame Time: 0.1
+90 0 0 5 6 7 0 0
+"""
+    m = parse(data)
+    assert m.skeleton.channels[0] == ()
+    assert m.skeleton.rotation_orders == ("", "ZXY", "YX")
+    pose = m.world()
+    np.testing.assert_allclose(pose.positions[0, 1], [1 + 5, 2 + 6, 3 + 7])  # replace: channels are the offset
+    np.testing.assert_allclose(pose.positions[0, 2], [6, 9, 10], atol=1e-12)  # Z rotated 90: x -> y
+    added = parse(data, offsets="add")
+    np.testing.assert_allclose(added.world().positions[0, 1], [6, 8, 10])
+
+
+def test_read_bvh_names_the_file(tmp_path):
+    path = tmp_path / "broken.bvh"
+    path.write_bytes(SMALL.replace(b"OFFSET 0 5 0", b"OFFSET 0 5"))
+    with pytest.raises(BVHError) as info:
+        kinema.read_bvh(path)
+    assert str(info.value).startswith(f"{path}:9:5: expected a number for OFFSET, found 'CHANNELS'")
+    assert isinstance(info.value, ValueError)

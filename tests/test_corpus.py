@@ -1,0 +1,137 @@
+"""Every real file in the corpus: loads (or fails or warns as it should), agrees with
+Blender's importer, and survives a write/read round trip bit for bit."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import kinema
+from kinema import BVHError, BVHWarning
+
+from .conftest import CORPUS_FILES, ORACLE
+
+# Files that are broken on purpose, and what a reader must do with them.
+EXPECTED_ERRORS = {"jalderson_kick_MALFORMED.bvh": (35, 1, "found 'z'")}
+EXPECTED_WARNINGS = {
+    "opencollar_oc_stand_boy01.bvh": "short row(s) after the last complete frame",
+    "assimp_Boxing_Toes.bvh": "expected 3069 frames",
+}
+EXPECTED_FRAMES = {"opencollar_oc_stand_boy01.bvh": 100, "assimp_Boxing_Toes.bvh": 3070, "noitom_PNS.bvh": 0}
+
+FILES = [pytest.param(p, id=p.name) for p in CORPUS_FILES]
+GOOD = [pytest.param(p, id=p.name) for p in CORPUS_FILES if p.name not in EXPECTED_ERRORS]
+ORACLE_FILES = [pytest.param(p, id=p.name) for p in CORPUS_FILES if (ORACLE / (p.stem + ".npz")).exists()]
+
+
+def test_corpus_present():
+    assert len(CORPUS_FILES) >= 54
+
+
+def _read_quietly(path, **kw):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        motion = kinema.read_bvh(path, **kw)
+    return motion, [w for w in caught if issubclass(w.category, BVHWarning)]
+
+
+@pytest.mark.parametrize("path", FILES)
+def test_loads_or_fails_as_expected(path):
+    if path.name in EXPECTED_ERRORS:
+        line, col, text = EXPECTED_ERRORS[path.name]
+        with pytest.raises(BVHError) as info:
+            kinema.read_bvh(path)
+        assert (info.value.line, info.value.col) == (line, col)
+        assert str(info.value).startswith(f"{path}:{line}:{col}: expected ")
+        assert text in str(info.value)
+        return
+    motion, caught = _read_quietly(path)
+    if path.name in EXPECTED_WARNINGS:
+        assert len(caught) == 1, [str(w.message) for w in caught]
+        message = str(caught[0].message)
+        assert message.startswith(str(path) + ":") and EXPECTED_WARNINGS[path.name] in message
+        with pytest.raises(BVHError):
+            kinema.read_bvh(path, strict=True)
+    else:
+        assert caught == [], [str(w.message) for w in caught]
+        kinema.read_bvh(path, strict=True)
+    assert motion.values.dtype == np.float64
+    assert motion.values.shape == (motion.num_frames, motion.skeleton.num_channels)
+    if path.name in EXPECTED_FRAMES:
+        assert motion.num_frames == EXPECTED_FRAMES[path.name]
+    assert np.isfinite(motion.values).all()
+
+
+def _manifest():
+    import csv
+
+    from .conftest import CORPUS
+
+    with open(CORPUS / "MANIFEST.tsv", newline="") as f:
+        return {row["file"]: row for row in csv.DictReader(f, delimiter="\t")}
+
+
+@pytest.mark.parametrize("path", GOOD)
+def test_matches_manifest(path):
+    row = _manifest()[path.name]
+    motion, _ = _read_quietly(path)
+    assert motion.skeleton.num_joints == int(row["joints"])
+    assert motion.skeleton.num_channels == int(row["channels_per_frame"])
+    assert len(motion.skeleton.end_parents) == int(row["end_sites"])
+    assert motion.frame_time == pytest.approx(float(row["frame_time"]))
+
+
+def _scale(motion, pose):
+    """The skeleton's size: the larger of its rest extent and its extent in the sampled frames."""
+    rest, ends = motion.skeleton.rest_positions()
+    extent = np.ptp(np.concatenate([rest, ends]), axis=0).max()
+    return max(extent, np.ptp(pose.positions.reshape(-1, 3), axis=0).max())
+
+
+@pytest.mark.parametrize("path", ORACLE_FILES)
+def test_agrees_with_blender(path):
+    oracle = np.load(ORACLE / (path.stem + ".npz"))
+    motion, _ = _read_quietly(path)
+    assert list(motion.skeleton.names) == [str(n) for n in oracle["names"]]
+    assert list(motion.skeleton.end_parents) == list(oracle["end_parents"])
+    assert motion.frame_time == pytest.approx(float(oracle["frame_time"]))
+    frames = oracle["frame_indices"]
+    pose = motion[frames].world()
+    tol = 1e-4 * _scale(motion, pose)
+    np.testing.assert_allclose(pose.positions, oracle["positions"], rtol=0, atol=tol)
+    np.testing.assert_allclose(pose.rotations, oracle["rotations"], rtol=0, atol=1e-4)
+    ends = oracle["end_positions"]
+    known = ~np.isnan(ends).any(axis=-1)
+    np.testing.assert_allclose(pose.end_positions[known], ends[known], rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("path", GOOD)
+def test_round_trip_is_exact(path, tmp_path):
+    motion, _ = _read_quietly(path)
+    out = tmp_path / "again.bvh"
+    kinema.write_bvh(motion, out)
+    again = kinema.read_bvh(out, strict=True)
+    a, b = motion.skeleton, again.skeleton
+    assert a.names == b.names
+    assert a.channels == b.channels
+    assert a.end_names == b.end_names
+    np.testing.assert_array_equal(a.parents, b.parents)
+    np.testing.assert_array_equal(a.offsets, b.offsets)
+    np.testing.assert_array_equal(a.end_parents, b.end_parents)
+    np.testing.assert_array_equal(a.end_offsets, b.end_offsets)
+    assert again.frame_time == motion.frame_time
+    assert again.values.shape == motion.values.shape
+    assert np.array_equal(again.values, motion.values)
+
+
+@pytest.mark.parametrize("path", GOOD[::6])
+def test_round_trip_with_precision(path, tmp_path):
+    motion, _ = _read_quietly(path)
+    out = tmp_path / "small.bvh"
+    kinema.write_bvh(motion, out, precision=4)
+    again = kinema.read_bvh(out, strict=True)
+    np.testing.assert_allclose(again.values, motion.values, rtol=0, atol=0.5e-4 + 1e-12)
+    if motion.num_frames:
+        assert out.stat().st_size < path.stat().st_size * 1.5

@@ -1,0 +1,153 @@
+"""Property tests for the rotation conversions, checked against scipy and against each other."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from scipy.spatial.transform import Rotation
+
+from kinema import rotations as rot
+
+ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
+angles3 = arrays(np.float64, (5, 3), elements=st.floats(-720, 720, allow_nan=False))
+unit_quats = arrays(np.float64, (6, 4), elements=st.floats(-1, 1, allow_nan=False)).filter(
+    lambda q: np.all(np.linalg.norm(q, axis=-1) > 0.1)
+)
+
+
+def is_rotation(m):
+    return np.allclose(m @ np.swapaxes(m, -1, -2), np.eye(3), atol=1e-9) and np.allclose(np.linalg.det(m), 1)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@given(angles=angles3)
+def test_euler_to_matrix_matches_scipy_intrinsic(order, angles):
+    ours = rot.matrix_from_euler(angles, order, degrees=True)
+    theirs = Rotation.from_euler(order, angles, degrees=True).as_matrix()
+    np.testing.assert_allclose(ours, theirs, atol=1e-12)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_order_means_channels_applied_in_listed_order(order):
+    angles = np.array([30.0, -50.0, 70.0])
+    expected = np.eye(3)
+    for axis, a in zip(order, angles):
+        expected = expected @ rot.matrix_from_euler([a], axis, degrees=True)
+    np.testing.assert_allclose(rot.matrix_from_euler(angles, order, degrees=True), expected, atol=1e-12)
+    # a single axis rotation is the textbook one
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    np.testing.assert_allclose(rot.matrix_from_euler([30.0], "Z", degrees=True), [[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@given(angles=angles3)
+def test_euler_round_trip_gives_same_rotation(order, angles):
+    m = rot.matrix_from_euler(angles, order, degrees=True)
+    back = rot.euler_from_matrix(m, order, degrees=True)
+    np.testing.assert_allclose(rot.matrix_from_euler(back, order, degrees=True), m, atol=1e-9)
+
+
+@pytest.mark.parametrize("order", ["X", "ZX", "YZ"])
+def test_fewer_axes_round_trip(order):
+    angles = np.random.default_rng(1).uniform(-80, 80, (20, len(order)))
+    m = rot.matrix_from_euler(angles, order, degrees=True)
+    np.testing.assert_allclose(rot.euler_from_matrix(m, order, degrees=True), angles, atol=1e-9)
+
+
+@given(q=unit_quats)
+def test_quaternion_matrix_round_trip(q):
+    q = rot.quat_normalize(q)
+    m = rot.matrix_from_quat(q)
+    assert is_rotation(m)
+    back = rot.quat_from_matrix(m)
+    # q and -q are the same rotation
+    assert np.allclose(np.abs(np.sum(back * q, axis=-1)), 1, atol=1e-9)
+    np.testing.assert_allclose(m, Rotation.from_quat(np.roll(q, -1, axis=-1)).as_matrix(), atol=1e-12)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@given(angles=angles3)
+def test_quat_from_euler_agrees_with_matrix(order, angles):
+    q = rot.quat_from_euler(angles, order, degrees=True)
+    np.testing.assert_allclose(rot.matrix_from_quat(q), rot.matrix_from_euler(angles, order, degrees=True), atol=1e-12)
+
+
+@given(q=unit_quats, v=arrays(np.float64, (6, 3), elements=st.floats(-10, 10, allow_nan=False)))
+def test_quat_mul_and_rotate(q, v):
+    q = rot.quat_normalize(q)
+    p = rot.quat_normalize(np.roll(q, 1, axis=0))
+    np.testing.assert_allclose(
+        rot.matrix_from_quat(rot.quat_mul(q, p)), rot.matrix_from_quat(q) @ rot.matrix_from_quat(p), atol=1e-12
+    )
+    np.testing.assert_allclose(rot.quat_rotate(q, v), (rot.matrix_from_quat(q) @ v[..., None])[..., 0], atol=1e-9)
+    np.testing.assert_allclose(rot.quat_mul(q, rot.quat_inv(q)), np.tile([1.0, 0, 0, 0], (6, 1)), atol=1e-12)
+
+
+@given(v=arrays(np.float64, (6, 3), elements=st.floats(-3, 3, allow_nan=False)))
+def test_axis_angle_round_trip(v):
+    m = rot.matrix_from_axis_angle(v)
+    np.testing.assert_allclose(m, Rotation.from_rotvec(v).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(rot.matrix_from_axis_angle(rot.axis_angle_from_matrix(m)), m, atol=1e-9)
+
+
+@given(q=unit_quats)
+def test_sixd_round_trip(q):
+    m = rot.matrix_from_quat(q)
+    six = rot.sixd_from_matrix(m)
+    assert six.shape == (6, 6)
+    np.testing.assert_allclose(rot.matrix_from_sixd(six), m, atol=1e-12)
+
+
+@given(q=unit_quats, t=st.floats(0, 1))
+def test_slerp_matches_scipy_and_endpoints(q, t):
+    from scipy.spatial.transform import Slerp
+
+    a, b = rot.quat_normalize(q[:3]), rot.quat_normalize(q[3:])
+    np.testing.assert_allclose(np.abs(np.sum(rot.slerp(a, b, 0.0) * a, -1)), 1, atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.sum(rot.slerp(a, b, 1.0) * b, -1)), 1, atol=1e-9)
+    for k in range(3):
+        pair = Rotation.from_quat(np.roll(np.stack([a[k], b[k]]), -1, axis=-1))
+        expected = Slerp([0, 1], pair)([t]).as_matrix()[0]
+        np.testing.assert_allclose(rot.matrix_from_quat(rot.slerp(a[k], b[k], t)), expected, atol=1e-7)
+
+
+def test_quat_unroll_removes_sign_flips():
+    rng = np.random.default_rng(0)
+    angles = np.cumsum(rng.normal(0, 3, (200, 3)), axis=0)
+    q = rot.quat_from_euler(angles, "ZYX", degrees=True)
+    flipped = q * rng.choice([-1.0, 1.0], size=(200, 1))
+    unrolled = rot.quat_unroll(flipped)
+    assert np.all(np.sum(unrolled[1:] * unrolled[:-1], axis=-1) > 0)
+    np.testing.assert_allclose(np.abs(unrolled), np.abs(q))
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_unroll_is_continuous_and_same_rotation(order):
+    # a smooth rotation whose middle angle passes beyond 90 degrees: scipy's canonical
+    # decomposition jumps by 180/360 degrees there, the unrolled curve must not.
+    t = np.linspace(0, 1, 400)
+    angles = np.stack([200 * t - 40, 160 * np.sin(3 * t), 500 * t], axis=-1)
+    m = rot.matrix_from_euler(angles, order, degrees=True)
+    raw = rot.euler_from_matrix(m, order, degrees=True)
+    assert np.abs(np.diff(raw, axis=0)).max() > 90  # the problem exists
+    unrolled = rot.euler_unroll(raw, order, degrees=True)
+    assert np.abs(np.diff(unrolled, axis=0)).max() < 15
+    np.testing.assert_allclose(rot.matrix_from_euler(unrolled, order, degrees=True), m, atol=1e-9)
+
+
+def test_shapes_broadcast_over_leading_axes():
+    angles = np.zeros((2, 3, 4, 3))
+    assert rot.matrix_from_euler(angles, "XYZ").shape == (2, 3, 4, 3, 3)
+    assert rot.quat_from_euler(angles, "XYZ").shape == (2, 3, 4, 4)
+    assert rot.euler_from_matrix(np.broadcast_to(np.eye(3), (2, 3, 3, 3)), "ZXY").shape == (2, 3, 3)
+    assert rot.quat_from_matrix(np.zeros((0, 3, 3))).shape == (0, 4)
+
+
+def test_bad_order_is_a_clear_error():
+    with pytest.raises(ValueError, match="Euler order"):
+        rot.matrix_from_euler([1, 2, 3], "XYW")
+    with pytest.raises(ValueError, match="angles must end"):
+        rot.matrix_from_euler([1, 2], "XYZ")
