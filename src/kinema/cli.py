@@ -57,9 +57,7 @@ def describe(motion: Motion, path: str) -> dict:
         "rotation_orders": dict(orders),
         "frame_time": motion.frame_time,
         "duration": motion.duration,
-        "end_sites": [
-            {"joint": skel.names[p], "name": n} for p, n in zip(skel.end_parents.tolist(), skel.end_names)
-        ],
+        "end_sites": [{"joint": skel.names[p], "name": n} for p, n in zip(skel.end_parents.tolist(), skel.end_names)],
         "rest_height": height,
         "up_axis": up,
         "units": unit,
@@ -124,20 +122,32 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"kinema {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("info", help="summarize BVH files", description="Summarize BVH files (the bundled sample "
-                       "when none is given): frames, FPS, joints, channels, rotation orders, units.")
+    p = sub.add_parser(
+        "info",
+        help="summarize BVH files",
+        description="Summarize BVH files (the bundled sample "
+        "when none is given): frames, FPS, joints, channels, rotation orders, units.",
+    )
     p.add_argument("files", nargs="*", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print the same as JSON")
     _add_read_options(p)
     p.set_defaults(run=cmd_info)
 
-    p = sub.add_parser("export", help="write world-space joint data (NPZ, CSV) or BVH again",
-                       description="Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
-                       epilog="example: kinema export walk.bvh -o walk.npz")
+    p = sub.add_parser(
+        "export",
+        help="write world-space joint data (NPZ, CSV) or BVH again",
+        description="Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
+        epilog="example: kinema export walk.bvh -o walk.npz",
+    )
     p.add_argument("file", metavar="FILE.bvh")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.npz, OUT.csv or OUT.bvh")
-    p.add_argument("--precision", type=int, default=None, metavar="N",
-                   help="decimals for BVH output (default: shortest exact form)")
+    p.add_argument(
+        "--precision",
+        type=int,
+        default=None,
+        metavar="N",
+        help="decimals for BVH output (default: shortest exact form)",
+    )
     _add_read_options(p)
     p.set_defaults(run=cmd_export)
     return parser

@@ -199,9 +199,7 @@ class Motion:
         return float(np.ptp(np.concatenate([joints, ends])[:, "XYZ".index(up[-1])]))
 
     # -- building motions from transforms -----------------------------------
-    def with_local(
-        self, rotations: np.ndarray | None = None, translations: np.ndarray | None = None
-    ) -> Motion:
+    def with_local(self, rotations: np.ndarray | None = None, translations: np.ndarray | None = None) -> Motion:
         """A new motion whose channels encode the given local transforms.
 
         ``rotations`` ``(frames, J, 3, 3)`` become each joint's Euler angles in its own
@@ -214,8 +212,10 @@ class Motion:
         given = [len(a) for a in (rotations, translations) if a is not None]
         frames = given[0] if given else self.num_frames
         if any(n != frames for n in given) or (len(given) < 2 and frames != self.num_frames):
-            raise ValueError("rotations and translations must have the same number of frames as each other, "
-                             "and as this motion when one of them is omitted")
+            raise ValueError(
+                "rotations and translations must have the same number of frames as each other, "
+                "and as this motion when one of them is omitted"
+            )
         values = self.values.copy() if frames == self.num_frames else np.zeros((frames, skel.num_channels))
         if rotations is not None:
             rotations = np.asarray(rotations, dtype=np.float64)

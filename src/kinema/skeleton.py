@@ -157,7 +157,9 @@ class Skeleton:
 
     def rest_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """World positions of joints ``(J, 3)`` and End Sites ``(E, 3)`` in the rest pose."""
-        rotations, positions = forward_kinematics(self.parents, np.broadcast_to(np.eye(3), (len(self), 3, 3)), self.offsets)
+        rotations, positions = forward_kinematics(
+            self.parents, np.broadcast_to(np.eye(3), (len(self), 3, 3)), self.offsets
+        )
         ends, _ = end_site_pose(rotations, positions, self.end_parents, self.end_offsets)
         return positions, ends
 

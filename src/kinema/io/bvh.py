@@ -160,12 +160,16 @@ def _parse_hierarchy(tokens: _Tokens, reader: _Reader) -> _Hierarchy:
         word = tok.text.upper()
         if word == "OFFSET":
             if top[2]:
-                raise reader.error(tok.line, tok.col, f"expected one OFFSET for joint {h.names[top[0]]!r}, found a second")
+                raise reader.error(
+                    tok.line, tok.col, f"expected one OFFSET for joint {h.names[top[0]]!r}, found a second"
+                )
             h.offsets[top[0]] = tuple(tokens.number("a number for OFFSET") for _ in range(3))
             top[2] = True
         elif word == "CHANNELS":
             if top[3]:
-                raise reader.error(tok.line, tok.col, f"expected one CHANNELS for joint {h.names[top[0]]!r}, found a second")
+                raise reader.error(
+                    tok.line, tok.col, f"expected one CHANNELS for joint {h.names[top[0]]!r}, found a second"
+                )
             h.channels[top[0]] = _parse_channels(tokens, reader)
             top[3] = True
         elif word == "JOINT":
@@ -178,7 +182,9 @@ def _parse_hierarchy(tokens: _Tokens, reader: _Reader) -> _Hierarchy:
             _require_offset(reader, h, top, tok)
             stack.pop()
         else:
-            raise reader.error(tok.line, tok.col, f"expected OFFSET, CHANNELS, JOINT, End Site or '}}', found {tok.text!r}")
+            raise reader.error(
+                tok.line, tok.col, f"expected OFFSET, CHANNELS, JOINT, End Site or '}}', found {tok.text!r}"
+            )
 
 
 def _open_joint(tokens: _Tokens, reader: _Reader, h: _Hierarchy, keyword: _Token, parent: int) -> list:
@@ -298,9 +304,7 @@ def _next_line(data: bytes, pos: int) -> tuple[bytes, int, int]:
     return data[pos : m.start()], m.start(), m.end()
 
 
-def _read_motion_header(
-    data: bytes, pos: int, line: int, reader: _Reader
-) -> tuple[int, float, int, int, int, int]:
+def _read_motion_header(data: bytes, pos: int, line: int, reader: _Reader) -> tuple[int, float, int, int, int, int]:
     """Parse ``Frames:`` and ``Frame Time:``.
 
     Returns frames, frame time, the data's byte offset and first line, and where the
@@ -372,19 +376,23 @@ def _parse_rows_exact(data: bytes, channels: int, first_line: int, reader: _Read
                 col = _column_of_field(text, bad[i])
                 raise reader.error(first_line + i, col, f"expected a number, found {bad[i].decode('latin-1')!r}")
             col = len(text.rstrip()) + 1 if counts[i] < channels else _column_of_nth(text, channels)
-            raise reader.error(
-                first_line + i, col, f"expected {channels} values in this frame row, found {counts[i]}"
-            )
+            raise reader.error(first_line + i, col, f"expected {channels} values in this frame row, found {counts[i]}")
     junk = [i for i in range(last + 1, len(lines)) if counts[i]]
     if junk:
         long_rows = [i for i in junk if counts[i] > channels]
         if long_rows:
             i = long_rows[0]
-            raise reader.error(first_line + i, _column_of_nth(lines[i], channels),
-                               f"expected {channels} values in this frame row, found {counts[i]}")
-        reader.warn(first_line + junk[0], 1,
-                    f"expected {channels} values per frame row, found {len(junk)} short row(s) after the last "
-                    f"complete frame; ignored them")
+            raise reader.error(
+                first_line + i,
+                _column_of_nth(lines[i], channels),
+                f"expected {channels} values in this frame row, found {counts[i]}",
+            )
+        reader.warn(
+            first_line + junk[0],
+            1,
+            f"expected {channels} values per frame row, found {len(junk)} short row(s) after the last "
+            f"complete frame; ignored them",
+        )
     rows = [lines[i] for i in complete]
     if not rows:
         return np.zeros((0, channels))
@@ -432,7 +440,11 @@ def parse_bvh(data: bytes, *, source: str = "<bytes>", offsets: str = "replace",
         end_names=h.end_names,
     )
     if motion_match is None:
-        reader.warn(tokens.end_line, tokens.end_col, "expected a MOTION section, found end of file; read the skeleton with 0 frames")
+        reader.warn(
+            tokens.end_line,
+            tokens.end_col,
+            "expected a MOTION section, found end of file; read the skeleton with 0 frames",
+        )
         return Motion(skeleton, np.zeros((0, skeleton.num_channels)), 1 / 30, offset_rule=offsets)
     motion_line = tokens.end_line
     after = _next_line(data, motion_match.end())[2] if motion_match.end() < len(data) else len(data)
@@ -448,8 +460,11 @@ def parse_bvh(data: bytes, *, source: str = "<bytes>", offsets: str = "replace",
         if values is None:
             values = _parse_rows_exact(block, channels, data_line, reader)
     if len(values) != frames:
-        reader.warn(frames_line, frames_col,
-                    f"expected {frames} frames as 'Frames:' declares, found {len(values)} complete rows; kept them all")
+        reader.warn(
+            frames_line,
+            frames_col,
+            f"expected {frames} frames as 'Frames:' declares, found {len(values)} complete rows; kept them all",
+        )
     return Motion(skeleton, values, frame_time, offset_rule=offsets)
 
 
@@ -470,6 +485,7 @@ def read_bvh(path: PathLike, *, offsets: str = "replace", strict: bool = False) 
 
 # -- writing ------------------------------------------------------------------
 
+
 def _format_numbers(values: np.ndarray, precision: int | None) -> str:
     """Numbers separated by spaces: shortest exact form, or fixed ``precision`` decimals."""
     flat = np.asarray(values, dtype=np.float64).ravel().tolist()
@@ -485,13 +501,27 @@ def format_hierarchy(skeleton: Skeleton, precision: int | None = None) -> str:
     ends: list[list[int]] = [[] for _ in range(len(skeleton))]
     for e, p in enumerate(skeleton.end_parents.tolist()):
         ends[p].append(e)
+    # lowest End Site index in each subtree: a joint's End Sites are written
+    # among its children where that keeps End Sites in index order on reading back
+    first_end = [min(e) if e else len(skeleton.end_parents) for e in ends]
+    for j in range(len(skeleton) - 1, 0, -1):
+        p = int(skeleton.parents[j])
+        if p >= 0:
+            first_end[p] = min(first_end[p], first_end[j])
     offset_digits = None if precision is None else max(precision, 6)
-    # explicit stack of (joint, depth, closing?) so any depth works
-    stack: list[tuple[int, int, bool]] = [(int(r), 0, False) for r in skeleton.roots[::-1]]
+    # explicit stack of ("joint" | "end" | "close", index, depth) so any depth works
+    stack: list[tuple[str, int, int]] = [("joint", int(r), 0) for r in skeleton.roots[::-1]]
     while stack:
-        j, depth, closing = stack.pop()
+        kind, j, depth = stack.pop()
         pad = "\t" * depth
-        if closing:
+        if kind == "close":
+            out.append(pad + "}")
+            continue
+        if kind == "end":
+            name = skeleton.end_names[j]
+            out.append(f"{pad}End Site{' ' + name if name else ''}")
+            out.append(pad + "{")
+            out.append(f"{pad}\tOFFSET {_format_numbers(skeleton.end_offsets[j], offset_digits)}")
             out.append(pad + "}")
             continue
         out.append(f"{pad}{'ROOT' if skeleton.parents[j] < 0 else 'JOINT'} {skeleton.names[j]}")
@@ -499,14 +529,15 @@ def format_hierarchy(skeleton: Skeleton, precision: int | None = None) -> str:
         out.append(f"{pad}\tOFFSET {_format_numbers(skeleton.offsets[j], offset_digits)}")
         chans = skeleton.channels[j]
         out.append(f"{pad}\tCHANNELS {len(chans)}" + "".join(" " + c for c in chans))
-        for e in ends[j]:
-            name = skeleton.end_names[e]
-            out.append(f"{pad}\tEnd Site{' ' + name if name else ''}")
-            out.append(f"{pad}\t{{")
-            out.append(f"{pad}\t\tOFFSET {_format_numbers(skeleton.end_offsets[e], offset_digits)}")
-            out.append(f"{pad}\t}}")
-        stack.append((j, depth, True))
-        stack.extend((k, depth + 1, False) for k in reversed(kids[j]))
+        body: list[tuple[str, int, int]] = []
+        pending = list(ends[j])
+        for k in kids[j]:
+            while pending and pending[0] < first_end[k]:
+                body.append(("end", pending.pop(0), depth + 1))
+            body.append(("joint", k, depth + 1))
+        body.extend(("end", e, depth + 1) for e in pending)
+        stack.append(("close", j, depth))
+        stack.extend(reversed(body))
     return "\n".join(out) + "\n"
 
 
