@@ -21,32 +21,47 @@ def forward_kinematics(
     parents: np.ndarray,
     rotations: np.ndarray,
     translations: np.ndarray,
-    *,
-    out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """World rotations ``(..., J, 3, 3)`` and positions ``(..., J, 3)`` from local ones.
 
     ``rotations`` is ``(..., J, 3, 3)`` and ``translations`` ``(..., J, 3)``; leading
-    axes broadcast. ``parents[j] < j`` must hold (``-1`` for roots). Pass ``out``
-    to write into existing arrays.
+    axes broadcast. ``parents[j] < j`` must hold (``-1`` for roots).
     """
     rotations = np.asarray(rotations, dtype=np.float64)
     translations = np.asarray(translations, dtype=np.float64)
     lead = np.broadcast_shapes(rotations.shape[:-3], translations.shape[:-2])
     joints = len(parents)
-    if out is None:
-        world_rot = np.empty(lead + (joints, 3, 3))
-        world_pos = np.empty(lead + (joints, 3))
-    else:
-        world_rot, world_pos = out
+    rotations = np.broadcast_to(rotations, lead + (joints, 3, 3)).reshape(-1, joints, 3, 3)
+    translations = np.broadcast_to(translations, lead + (joints, 3)).reshape(-1, joints, 3)
+    # joints-first layout with frames last: every entry is one contiguous run of frames
+    world_rot, world_pos = forward_kinematics_soa(
+        parents,
+        np.ascontiguousarray(rotations.transpose(1, 2, 3, 0)),
+        np.ascontiguousarray(translations.transpose(1, 2, 0)),
+    )
+    return (
+        world_rot.transpose(3, 0, 1, 2).reshape(lead + (joints, 3, 3)),
+        world_pos.transpose(2, 0, 1).reshape(lead + (joints, 3)),
+    )
+
+
+def forward_kinematics_soa(
+    parents: np.ndarray, rotations: np.ndarray, translations: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The same product in the layout that makes it fast: ``rotations (J, 3, 3, N)``,
+    ``translations (J, 3, N)`` with the N frames last; returns arrays of those shapes."""
+    world_rot = np.empty_like(rotations)
+    world_pos = np.empty_like(translations)
     for j, p in enumerate(np.asarray(parents).tolist()):
         if p < 0:
-            world_rot[..., j, :, :] = rotations[..., j, :, :]
-            world_pos[..., j, :] = translations[..., j, :]
+            world_rot[j] = rotations[j]
+            world_pos[j] = translations[j]
         else:
-            parent_rot = world_rot[..., p, :, :]
-            np.matmul(parent_rot, rotations[..., j, :, :], out=world_rot[..., j, :, :])
-            world_pos[..., j, :] = world_pos[..., p, :] + np.matmul(parent_rot, translations[..., j, :, None])[..., 0]
+            parent = world_rot[p]
+            # (R_p @ R_j)[r, c] = sum_k R_p[r, k] R_j[k, c], each entry a run of frames
+            np.sum(parent[:, :, None, :] * rotations[j][None, :, :, :], axis=1, out=world_rot[j])
+            np.sum(parent * translations[j][None, :, :], axis=1, out=world_pos[j])
+            world_pos[j] += world_pos[p]
     return world_rot, world_pos
 
 

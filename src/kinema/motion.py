@@ -19,8 +19,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .kinematics import WorldPose, end_site_pose, forward_kinematics
-from .rotations import euler_from_matrix, euler_unroll, matrix_from_euler, quat_from_matrix, quat_unroll
+from .kinematics import WorldPose, end_site_pose, forward_kinematics_soa
+from .rotations import euler_from_matrix, euler_matrix_entries, euler_unroll, quat_from_matrix, quat_unroll
 from .skeleton import Skeleton, guess_up_axis
 
 OFFSET_RULES = ("replace", "add")
@@ -118,29 +118,42 @@ class Motion:
         return self.replace(values=values)
 
     # -- local transforms (the joint transformations J) ---------------------
-    def local_translations(self, values: np.ndarray | None = None) -> np.ndarray:
-        """Each joint's translation from its parent ``(frames, J, 3)``: OFFSET with position channels applied."""
-        values = self.values if values is None else values
-        joints, axes, cols = self.skeleton.position_channels
-        t = np.repeat(self.skeleton.offsets[None], values.shape[0], axis=0)
+    # Local transforms are built frames-last, ``(J, 3, 3, F)`` and ``(J, 3, F)``: every
+    # matrix entry is then one contiguous run of frames, the layout forward kinematics
+    # is fastest in. The public views transpose them to frames-first.
+    def _local_rotations_soa(self, values: np.ndarray) -> np.ndarray:
+        skel = self.skeleton
+        rotations = np.zeros((skel.num_joints, 3, 3, values.shape[0]))
+        rotations[:, 0, 0] = rotations[:, 1, 1] = rotations[:, 2, 2] = 1.0
+        for order, joints, cols in skel.rotation_groups:
+            angles = np.radians(values[:, cols].transpose(2, 1, 0))  # (axis, joint, frame)
+            entries = euler_matrix_entries(angles, order)
+            for r in range(3):
+                for c in range(3):
+                    rotations[joints, r, c] = entries[r][c]
+        return rotations
+
+    def _local_translations_soa(self, values: np.ndarray) -> np.ndarray:
+        skel = self.skeleton
+        translations = np.repeat(skel.offsets[:, :, None], values.shape[0], axis=2)
+        joints, axes, cols = skel.position_channels
         if self.offset_rule == "replace":
-            t[:, joints, axes] = values[:, cols]
+            translations[joints, axes] = values[:, cols].T
         else:
-            t[:, joints, axes] += values[:, cols]
-        return t
+            translations[joints, axes] += values[:, cols].T
+        return translations
+
+    def local_translations(self) -> np.ndarray:
+        """Each joint's translation from its parent ``(frames, J, 3)``: OFFSET with position channels applied."""
+        return np.ascontiguousarray(self._local_translations_soa(self.values).transpose(2, 0, 1))
 
     def root_translations(self) -> np.ndarray:
         """The first root's translation ``(frames, 3)``."""
         return self.local_translations()[:, self.skeleton.roots[0]]
 
-    def local_rotations(self, values: np.ndarray | None = None) -> np.ndarray:
+    def local_rotations(self) -> np.ndarray:
         """Each joint's rotation relative to its parent, as matrices ``(frames, J, 3, 3)``."""
-        values = self.values if values is None else values
-        r = np.zeros((values.shape[0], self.skeleton.num_joints, 3, 3))
-        r[..., 0, 0] = r[..., 1, 1] = r[..., 2, 2] = 1.0
-        for order, joints, cols in self.skeleton.rotation_groups:
-            r[:, joints] = matrix_from_euler(values[:, cols], order, degrees=True)
-        return r
+        return np.ascontiguousarray(self._local_rotations_soa(self.values).transpose(3, 0, 1, 2))
 
     def local_quaternions(self) -> np.ndarray:
         """Each joint's local rotation as unit quaternions ``(frames, J, 4)``, continuous in time."""
@@ -166,12 +179,11 @@ class Motion:
         def block(start: int) -> None:
             rows = self.values[start : start + _BLOCK]
             stop = start + len(rows)
-            forward_kinematics(
-                skel.parents,
-                self.local_rotations(rows),
-                self.local_translations(rows),
-                out=(rotations[start:stop], positions[start:stop]),
+            world_rot, world_pos = forward_kinematics_soa(
+                skel.parents, self._local_rotations_soa(rows), self._local_translations_soa(rows)
             )
+            rotations[start:stop] = world_rot.transpose(3, 0, 1, 2)
+            positions[start:stop] = world_pos.transpose(2, 0, 1)
 
         starts = range(0, frames, _BLOCK)
         workers = min(len(starts), os.cpu_count() or 1)

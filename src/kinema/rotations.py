@@ -41,21 +41,44 @@ def matrix_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) 
     angles = np.asarray(angles, dtype=np.float64)
     if angles.shape[-1:] != (len(order),):
         raise ValueError(f"angles must end in an axis of {len(order)} for order {order!r}, got {angles.shape}")
+    per_axis = np.moveaxis(angles, -1, 0)
     if degrees:
-        angles = np.radians(angles)
+        per_axis = np.radians(per_axis)
+    entries = [np.broadcast_to(e, angles.shape[:-1]) for row in euler_matrix_entries(per_axis, order) for e in row]
+    return np.stack(entries, axis=-1).reshape(angles.shape[:-1] + (3, 3))
+
+
+def euler_matrix_entries(angles: np.ndarray, order: str) -> list[list[np.ndarray | float]]:
+    """The nine entries of ``matrix_from_euler`` as separate arrays, for angles given
+    axis first (``angles[n]`` is the n-th angle of ``order``, radians).
+
+    Entries that are constant stay the floats 0 or 1. Right-multiplying by an
+    elementary rotation about axis a mixes the other two columns i, k of every row:
+    ``col_i' = c col_i + s col_k``, ``col_k' = c col_k - s col_i``.
+    """
     cos, sin = np.cos(angles), np.sin(angles)
-    m = np.zeros(angles.shape[:-1] + (3, 3))
-    m[..., 0, 0] = m[..., 1, 1] = m[..., 2, 2] = 1.0
+    m: list[list[np.ndarray | float]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     for n, axis in enumerate(order):
-        # Right-multiplying by an elementary rotation about `axis` mixes the
-        # other two columns i and k: R[i,i]=c, R[i,k]=-s, R[k,i]=s, R[k,k]=c.
         a = _AXIS_INDEX[axis]
         i, k = (a + 1) % 3, (a + 2) % 3
-        c, s = cos[..., n, None], sin[..., n, None]
-        col_i, col_k = m[..., :, i].copy(), m[..., :, k]
-        m[..., :, i] = col_i * c + col_k * s
-        m[..., :, k] = col_k * c - col_i * s
+        c, s, minus_s = cos[n], sin[n], -sin[n]
+        for row in m:
+            row[i], row[k] = _mix(row[i], c, row[k], s), _mix(row[k], c, row[i], minus_s)
     return m
+
+
+def _mix(x: np.ndarray | float, c: np.ndarray, y: np.ndarray | float, s: np.ndarray) -> np.ndarray | float:
+    """``x * c + y * s``, skipping the terms whose constant factor is 0 (or 1)."""
+    terms = [t for t in (_scale(x, c), _scale(y, s)) if t is not None]
+    if not terms:
+        return 0.0
+    return terms[0] if len(terms) == 1 else terms[0] + terms[1]
+
+
+def _scale(x: np.ndarray | float, f: np.ndarray) -> np.ndarray | None:
+    if isinstance(x, float):
+        return None if x == 0.0 else (f if x == 1.0 else f * x)
+    return x * f
 
 
 def euler_from_matrix(matrix: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:

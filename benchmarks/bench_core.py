@@ -1,0 +1,174 @@
+#!/usr/bin/env python3
+"""Core benchmark: read, write, forward kinematics and peak memory, side by side with peers.
+
+    python benchmarks/bench_core.py [--frames 50000] [--repeat 3]
+
+Input: ``../shared/bench/make_big_bvh.py`` (a CMU skeleton, 31 joints, rows repeated).
+Peers (pybvh, bvhio) install from PyPI into their own virtual environment
+(``benchmarks/out/peers``), never into kinema's. Every measurement runs in a fresh
+process, in one run, and the best of ``--repeat`` runs is reported. Goals (issue 2):
+read >= 1.5x faster than pybvh, FK >= 10x faster than pybvh, write >= 5x faster than the
+fastest peer writer, peak memory while reading <= 3x the float64 channel array.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+SHARED = ROOT.parent / "shared"
+PEERS = HERE / "out" / "peers"
+
+# Each task runs in its own process: `setup` is untimed, `run` is timed, and the
+# peak resident memory of `run` above the memory before it is reported too.
+TASKS = {
+    "numpy floor (loadtxt of MOTION rows)": (
+        "kinema",
+        """
+import io, numpy as np
+data = open(PATH, 'rb').read()
+start = data.index(b'Frame Time'); start = data.index(b'\\n', start) + 1
+block = data[start:]
+""",
+        "np.loadtxt(io.BytesIO(block), comments=None, ndmin=2)",
+    ),
+    "kinema read": ("kinema", "import kinema", "kinema.read_bvh(PATH)"),
+    "kinema FK": ("kinema", "import kinema; m = kinema.read_bvh(PATH)", "m.world()"),
+    "kinema write": ("kinema", "import kinema; m = kinema.read_bvh(PATH)", "kinema.write_bvh(m, OUT)"),
+    "pybvh read": ("peers", "import pybvh", "pybvh.read_bvh_file(PATH)"),
+    "pybvh FK": ("peers", "import pybvh; b = pybvh.read_bvh_file(PATH)", "b.joint_positions()"),
+    "pybvh write": ("peers", "import pybvh; b = pybvh.read_bvh_file(PATH)", "b.write(OUT)"),
+    "bvhio read": ("peers", "import bvhio", "bvhio.readAsBvh(PATH)"),
+    "bvhio write": ("peers", "import bvhio; b = bvhio.readAsBvh(PATH)", "bvhio.writeBvh(OUT, b)"),
+    # bvhio poses one frame at a time in Python: time SUBSET frames and scale up
+    "bvhio FK": (
+        "peers",
+        """
+import bvhio
+root = bvhio.readAsHierarchy(PATH)
+joints = [j for j, *_ in root.layout()]
+def fk():
+    out = []
+    for f in range(SUBSET):
+        root.loadPose(f)
+        out.append([tuple(j.PositionWorld) for j in joints])
+    return out
+""",
+        "fk()",
+    ),
+}
+
+WORKER = """
+import json, resource, sys, time, gc
+PATH, OUT, SUBSET, REPEAT = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+{setup}
+def rss():
+    with open('/proc/self/statm') as f:
+        return int(f.read().split()[1]) * resource.getpagesize()
+gc.collect()
+before = rss()
+t = time.perf_counter()
+result = {run}
+best = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps({{"seconds": best, "peak_bytes": max(0, peak - before)}}))
+"""
+
+
+def ensure_peers(python: str) -> str | None:
+    """The peers' own virtual environment (created on first use)."""
+    exe = PEERS / "bin" / "python"
+    if not exe.exists():
+        print(f"creating {PEERS} with pybvh and bvhio from PyPI ...", file=sys.stderr)
+        subprocess.run([python, "-m", "venv", str(PEERS)], check=True)
+        proc = subprocess.run([str(exe), "-m", "pip", "install", "-q", "pybvh", "bvhio"])
+        if proc.returncode != 0:
+            return None
+    return str(exe)
+
+
+def run_task(python: str, name: str, path: Path, out: Path, subset: int, repeat: int) -> dict | None:
+    _, setup, run = TASKS[name]
+    code = WORKER.format(setup=textwrap.dedent(setup).strip(), run=run)
+    runs = []
+    for _ in range(repeat):  # a fresh process each time: no warm caches inside the library
+        proc = subprocess.run(
+            [python, "-c", code, str(path), str(out), str(subset), "1"], capture_output=True, text=True
+        )
+        if proc.returncode != 0:
+            print(f"  {name}: failed: {proc.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+            return None
+        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return {"seconds": min(r["seconds"] for r in runs), "peak_bytes": min(r["peak_bytes"] for r in runs)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=50000)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--subset", type=int, default=500, help="frames for bvhio's per-frame FK (scaled up)")
+    parser.add_argument("--no-peers", action="store_true")
+    parser.add_argument("--only", default="", help="run only the tasks whose name contains this text")
+    args = parser.parse_args()
+
+    work = Path(tempfile.mkdtemp(prefix="kinema-bench-"))
+    big = work / "big.bvh"
+    subprocess.run([sys.executable, str(SHARED / "bench" / "make_big_bvh.py"), str(big), "--frames", str(args.frames)],
+                   check=True)
+    pythons = {"kinema": sys.executable}
+    if not args.no_peers:
+        peer = ensure_peers(sys.executable)
+        if peer:
+            pythons["peers"] = peer
+
+    results: dict[str, dict] = {}
+    for name, (env, _, _) in TASKS.items():
+        if env not in pythons or args.only not in name:
+            continue
+        res = run_task(pythons[env], name, big, work / f"out-{len(results)}.bvh", args.subset, args.repeat)
+        if res is None:
+            continue
+        if name == "bvhio FK":
+            res["seconds"] *= args.frames / args.subset
+            res["note"] = f"measured on {args.subset} frames, scaled"
+        results[name] = res
+        print(f"  {name:40s} {res['seconds']:8.3f} s  peak +{res['peak_bytes'] / 1e6:7.1f} MB", file=sys.stderr)
+
+    channels = args.frames * 96 * 8
+    print(f"\ninput: {args.frames} frames x 96 channels, {big.stat().st_size / 1e6:.1f} MB of text; "
+          f"float64 channel array {channels / 1e6:.1f} MB; cpus {os.cpu_count()}")
+    print(f"{'task':42s} {'seconds':>9s} {'peak MB':>9s}")
+    for name, res in results.items():
+        note = f"  ({res['note']})" if "note" in res else ""
+        print(f"{name:42s} {res['seconds']:9.3f} {res['peak_bytes'] / 1e6:9.1f}{note}")
+
+    def ratio(peer: str, ours: str) -> str:
+        if peer in results and ours in results:
+            return f"{results[peer]['seconds'] / results[ours]['seconds']:.2f}x"
+        return "n/a"
+
+    print("\nratios (peer time / kinema time; higher is better for kinema):")
+    print(f"  read  vs pybvh:  {ratio('pybvh read', 'kinema read')}   (goal >= 1.5x)")
+    print(f"  read  vs bvhio:  {ratio('bvhio read', 'kinema read')}")
+    print(f"  read  vs numpy floor: {ratio('numpy floor (loadtxt of MOTION rows)', 'kinema read')}")
+    print(f"  FK    vs pybvh:  {ratio('pybvh FK', 'kinema FK')}   (goal >= 10x)")
+    print(f"  FK    vs bvhio:  {ratio('bvhio FK', 'kinema FK')}")
+    writers = [w for w in ("pybvh write", "bvhio write") if w in results]
+    if writers:
+        fastest = min(writers, key=lambda w: results[w]["seconds"])
+        print(f"  write vs fastest peer ({fastest}): {ratio(fastest, 'kinema write')}   (goal >= 5x)")
+    if "kinema read" in results:
+        print(f"  peak memory while reading: {results['kinema read']['peak_bytes'] / channels:.2f}x the channel array"
+              "   (goal <= 3x)")
+
+
+if __name__ == "__main__":
+    main()
