@@ -121,8 +121,9 @@ def main() -> None:
 
     work = Path(tempfile.mkdtemp(prefix="kinema-bench-"))
     big = work / "big.bvh"
-    subprocess.run([sys.executable, str(SHARED / "bench" / "make_big_bvh.py"), str(big), "--frames", str(args.frames)],
-                   check=True)
+    subprocess.run(
+        [sys.executable, str(SHARED / "bench" / "make_big_bvh.py"), str(big), "--frames", str(args.frames)], check=True
+    )
     pythons = {"kinema": sys.executable}
     if not args.no_peers:
         peer = ensure_peers(sys.executable)
@@ -143,8 +144,10 @@ def main() -> None:
         print(f"  {name:40s} {res['seconds']:8.3f} s  peak +{res['peak_bytes'] / 1e6:7.1f} MB", file=sys.stderr)
 
     channels = args.frames * 96 * 8
-    print(f"\ninput: {args.frames} frames x 96 channels, {big.stat().st_size / 1e6:.1f} MB of text; "
-          f"float64 channel array {channels / 1e6:.1f} MB; cpus {os.cpu_count()}")
+    print(
+        f"\ninput: {args.frames} frames x 96 channels, {big.stat().st_size / 1e6:.1f} MB of text; "
+        f"float64 channel array {channels / 1e6:.1f} MB; cpus {os.cpu_count()}"
+    )
     print(f"{'task':42s} {'seconds':>9s} {'peak MB':>9s}")
     for name, res in results.items():
         note = f"  ({res['note']})" if "note" in res else ""
@@ -166,8 +169,10 @@ def main() -> None:
         fastest = min(writers, key=lambda w: results[w]["seconds"])
         print(f"  write vs fastest peer ({fastest}): {ratio(fastest, 'kinema write')}   (goal >= 5x)")
     if "kinema read" in results:
-        print(f"  peak memory while reading: {results['kinema read']['peak_bytes'] / channels:.2f}x the channel array"
-              "   (goal <= 3x)")
+        print(
+            f"  peak memory while reading: {results['kinema read']['peak_bytes'] / channels:.2f}x the channel array"
+            "   (goal <= 3x)"
+        )
 
 
 if __name__ == "__main__":

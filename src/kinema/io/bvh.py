@@ -15,6 +15,7 @@ import os
 import re
 import warnings
 from bisect import bisect_right
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import IO
 
@@ -22,6 +23,8 @@ import numpy as np
 
 from ..motion import OFFSET_RULES, Motion
 from ..skeleton import CHANNEL_NAMES, Skeleton
+from ._rows import parse_rows
+from ._text import format_block
 
 PathLike = str | os.PathLike
 
@@ -341,21 +344,6 @@ def _read_motion_header(data: bytes, pos: int, line: int, reader: _Reader) -> tu
     return frames, frame_time, pos, line, frames_line, frames_col
 
 
-def _parse_rows_fast(data: bytes, channels: int) -> np.ndarray | None:
-    """All rows with NumPy's C parser, or None when anything is irregular."""
-    if b"\r" in data:
-        data = data.replace(b"\r", b"\n")  # same length; CRLF becomes a blank line, which is skipped
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            rows = np.loadtxt(io.BytesIO(data), dtype=np.float64, comments=None, ndmin=2, encoding="latin-1")
-    except (ValueError, UserWarning):
-        return None
-    if rows.shape[1] != channels:
-        return None
-    return rows
-
-
 def _parse_rows_exact(data: bytes, channels: int, first_line: int, reader: _Reader) -> np.ndarray:
     """Row by row, for files the fast path refused: find the exact line and column of what is wrong."""
     lines = _LINE_BREAK.split(data)
@@ -451,14 +439,13 @@ def parse_bvh(data: bytes, *, source: str = "<bytes>", offsets: str = "replace",
     frames, frame_time, data_pos, data_line, frames_line, frames_col = _read_motion_header(
         data, after, motion_line + 1, reader
     )
-    block = data[data_pos:]
     channels = skeleton.num_channels
     if channels == 0:
         values = np.zeros((frames, 0))
     else:
-        values = _parse_rows_fast(block, channels)
+        values = parse_rows(data, data_pos, channels)
         if values is None:
-            values = _parse_rows_exact(block, channels, data_line, reader)
+            values = _parse_rows_exact(data[data_pos:], channels, data_line, reader)
     if len(values) != frames:
         reader.warn(
             frames_line,
@@ -541,7 +528,7 @@ def format_hierarchy(skeleton: Skeleton, precision: int | None = None) -> str:
     return "\n".join(out) + "\n"
 
 
-_WRITE_BLOCK = 4096
+_WRITE_BLOCK = 2048
 
 
 def write_bvh(motion: Motion, path: PathLike | IO[str], *, precision: int | None = None) -> None:
@@ -560,27 +547,23 @@ def write_bvh(motion: Motion, path: PathLike | IO[str], *, precision: int | None
     header = format_hierarchy(skeleton, precision)
     header += f"MOTION\nFrames: {motion.num_frames}\nFrame Time: {motion.frame_time!r}\n"
     if isinstance(path, (str, os.PathLike)):
-        with open(path, "w", encoding="utf-8", newline="\n") as f:
+        with open(path, "wb") as f:
             _write_rows(f, header, motion.values, precision)
     else:
         _write_rows(path, header, motion.values, precision)
 
 
-def _write_rows(f: IO[str], header: str, values: np.ndarray, precision: int | None) -> None:
-    f.write(header)
+def _write_rows(f: IO, header: str, values: np.ndarray, precision: int | None) -> None:
+    text_mode = isinstance(f, io.TextIOBase)
+    f.write(header if text_mode else header.encode("utf-8"))
     if values.shape[1] == 0:
-        f.write("\n" * values.shape[0])
+        f.write(("\n" if text_mode else b"\n") * values.shape[0])
         return
-    for start in range(0, len(values), _WRITE_BLOCK):
-        block = values[start : start + _WRITE_BLOCK]
-        if precision is None:
-            # list repr formats every float in its shortest round-trip form, in C
-            text = repr(block.tolist())[2:-2].replace("], [", "\n").replace(",", "")
-        else:
-            row = " ".join([f"%.{precision}f"] * block.shape[1])
-            text = "\n".join([row] * len(block)) % tuple(block.ravel().tolist())
-        f.write(text)
-        f.write("\n")
+    blocks = [values[start : start + _WRITE_BLOCK] for start in range(0, len(values), _WRITE_BLOCK)]
+    workers = min(len(blocks), os.cpu_count() or 1)
+    with ThreadPoolExecutor(max(workers, 1)) as pool:  # NumPy releases the GIL while it formats
+        for text in pool.map(lambda block: format_block(block, precision), blocks):
+            f.write(text.decode("ascii") if text_mode else text)
 
 
 def _check_writable_order(skeleton: Skeleton) -> None:

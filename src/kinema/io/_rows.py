@@ -1,0 +1,119 @@
+"""Fast parsing of the MOTION rows: NumPy's C text parser, on both cores for large files.
+
+The rows are parsed with ``numpy.loadtxt`` (C, exact float conversion). NumPy holds
+the GIL while it parses, so threads do not help; for a large block on Linux the
+first half is parsed in a forked child process while this process parses the
+second, and the child sends its rows back through a pipe straight into the result
+array. Anything irregular (a bad token, a row of the wrong length, a child that
+fails) returns None, and the caller's exact row-by-row parser reports it.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+import sys
+import warnings
+
+import numpy as np
+
+PARALLEL_MIN_BYTES = 4 << 20
+_HEADER = struct.Struct("<qq")  # status, rows
+
+
+def _workers() -> int:
+    env = os.environ.get("KINEMA_READ_WORKERS")
+    if env and env.isdigit():
+        return max(1, int(env))
+    return min(2, os.cpu_count() or 1)
+
+
+def _loadtxt(data: bytes, start: int = 0) -> np.ndarray | None:
+    """Rows of ``data[start:]`` without copying it, or None if NumPy refuses them."""
+    stream = io.BytesIO(data)  # shares the bytes object; no copy
+    stream.seek(start)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            return np.loadtxt(stream, dtype=np.float64, comments=None, ndmin=2, encoding="latin-1")
+    except (ValueError, UserWarning):
+        return None
+
+
+def parse_rows(data: bytes, start: int, channels: int) -> np.ndarray | None:
+    """All rows of ``data[start:]`` as a ``(rows, channels)`` array, or None when irregular."""
+    crs = data.count(b"\r", start)
+    if crs and crs != data.count(b"\r\n", start):
+        # lone CRs end lines too; NumPy only knows LF and CRLF (same-length replace)
+        data, start = data[start:].replace(b"\r", b"\n"), 0
+    if len(data) - start >= PARALLEL_MIN_BYTES and _workers() > 1 and sys.platform.startswith("linux"):
+        rows = _parse_in_two_processes(data, start, channels)
+    else:
+        rows = _loadtxt(data, start)
+    if rows is None or (rows.size and rows.shape[1] != channels):
+        return None
+    return rows.reshape(-1, channels)
+
+
+def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarray | None:
+    mid = data.find(b"\n", start + (len(data) - start) // 2) + 1
+    if mid <= start:
+        return _loadtxt(data, start)
+    first_lines = data.count(b"\n", start, mid)
+    out = np.empty((first_lines + data.count(b"\n", mid) + 1, channels))  # at most one row per line
+    read_fd, write_fd = os.pipe()
+    with warnings.catch_warnings():
+        # Python 3.12+ warns about fork() in a process with threads; the child only
+        # parses numbers and writes to a pipe, touching no lock another thread may hold.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:  # child: parse the first half, send it, exit without cleanup
+        status = 1
+        try:
+            os.close(read_fd)
+            rows = _loadtxt(data[start:mid])
+            ok = rows is not None and rows.shape[1:] == (channels,) and len(rows) <= first_lines
+            _write_all(write_fd, _HEADER.pack(0 if ok else 1, len(rows) if ok else 0))
+            if ok:
+                _write_all(write_fd, memoryview(np.ascontiguousarray(rows)).cast("B"))
+            status = 0
+        finally:
+            os._exit(status)
+    os.close(write_fd)
+    reaped = False
+    try:
+        second = _loadtxt(data, mid)
+        with os.fdopen(read_fd, "rb") as pipe:
+            header = pipe.read(_HEADER.size)
+            if len(header) < _HEADER.size:
+                return None
+            status, n_first = _HEADER.unpack(header)
+            if status != 0:
+                return None
+            target = memoryview(out[:n_first]).cast("B")
+            got = 0
+            while got < len(target):
+                n = pipe.readinto(target[got:])
+                if not n:
+                    return None
+                got += n
+        os.waitpid(pid, 0)
+        reaped = True
+        if second is None or (second.size and second.shape[1] != channels):
+            return None
+        out[n_first : n_first + len(second)] = second.reshape(-1, channels)
+        return out[: n_first + len(second)]
+    finally:
+        if not reaped:
+            try:
+                os.kill(pid, 9)
+                os.waitpid(pid, 0)
+            except (ProcessLookupError, ChildProcessError):
+                pass
+
+
+def _write_all(fd: int, buffer: bytes | memoryview) -> None:
+    view = memoryview(buffer)
+    while view:
+        view = view[os.write(fd, view) :]
