@@ -140,6 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="decimals for BVH output (default: shortest exact form)")
     _add_read_options(p)
     p.set_defaults(run=cmd_export)
+
+    from .viewer.cli import register as register_viewer  # no GL imports: the view extra stays optional
+
+    register_viewer(sub)
     return parser
 
 

@@ -1,0 +1,139 @@
+"""The interactive window: glfw events in, :class:`~.state.ViewerState` handlers, :class:`~.renderer.Renderer` out."""
+
+from __future__ import annotations
+
+import time
+
+import glfw
+import moderngl
+
+from .renderer import Renderer
+from .state import ViewerState
+
+# glfw key codes -> the names ViewerState.key understands
+_KEYS = {
+    glfw.KEY_SPACE: "space", glfw.KEY_LEFT: "left", glfw.KEY_RIGHT: "right", glfw.KEY_HOME: "home",
+    glfw.KEY_END: "end", glfw.KEY_LEFT_BRACKET: "[", glfw.KEY_RIGHT_BRACKET: "]", glfw.KEY_TAB: "tab",
+    glfw.KEY_ESCAPE: "escape", glfw.KEY_F1: "f1", glfw.KEY_KP_1: "front", glfw.KEY_KP_3: "side",
+    glfw.KEY_KP_7: "top",
+}
+_KEYS.update({getattr(glfw, f"KEY_{c}"): c for c in "123"})
+_KEYS.update({getattr(glfw, f"KEY_{c.upper()}"): c for c in "vftcrogehnlbxq"})
+_BUTTONS = {glfw.MOUSE_BUTTON_LEFT: "left", glfw.MOUSE_BUTTON_RIGHT: "right", glfw.MOUSE_BUTTON_MIDDLE: "middle"}
+
+
+def key_name(key: int, mods: int) -> str | None:
+    """The handler's name for a glfw key (``?`` is Shift + ``/``)."""
+    if key == glfw.KEY_SLASH and mods & glfw.MOD_SHIFT:
+        return "?"
+    return _KEYS.get(key)
+
+
+class ViewerApp:
+    """A glfw window with an OpenGL 3.3 core context showing a :class:`ViewerState`."""
+
+    def __init__(self, state: ViewerState, size: tuple[int, int] = (1280, 720), title: str = "kinema view") -> None:
+        if not glfw.init():
+            raise RuntimeError("cannot open a window: glfw could not initialise (no display? try kinema render)")
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
+        self.window = glfw.create_window(size[0], size[1], title, None, None)
+        if not self.window:
+            glfw.terminate()
+            raise RuntimeError("cannot open a window with an OpenGL 3.3 core context")
+        glfw.make_context_current(self.window)
+        glfw.swap_interval(0)
+        self.ctx = moderngl.create_context(require=330)
+        self.state = state
+        state.resize(*glfw.get_window_size(self.window))
+        fb_w, _ = glfw.get_framebuffer_size(self.window)
+        self.renderer = Renderer(self.ctx, ui_scale=fb_w / max(state.size[0], 1))
+        self.frames = 0
+        self.fps = 0.0
+        self._fps_clock = (time.perf_counter(), 0)
+        w = self.window
+        glfw.set_key_callback(w, self.on_key)
+        glfw.set_drop_callback(w, self.on_drop)
+        glfw.set_mouse_button_callback(w, self.on_mouse_button)
+        glfw.set_cursor_pos_callback(w, self.on_cursor)
+        glfw.set_scroll_callback(w, self.on_scroll)
+        glfw.set_window_size_callback(w, self.on_resize)
+
+    # -- glfw callbacks (also called directly by tests) ---------------------------------
+    def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:  # noqa: ANN001
+        if action not in (glfw.PRESS, glfw.REPEAT):
+            return
+        name = key_name(key, mods)
+        if name in ("front", "side", "top"):
+            self.state.camera.view(name)
+        elif name is not None:
+            self.state.key(name, shift=bool(mods & glfw.MOD_SHIFT), ctrl=bool(mods & glfw.MOD_CONTROL))
+        if self.state.quit:
+            glfw.set_window_should_close(self.window, True)
+
+    def on_drop(self, window, paths: list[str]) -> None:  # noqa: ANN001
+        ctrl = (glfw.get_key(self.window, glfw.KEY_LEFT_CONTROL) == glfw.PRESS
+                or glfw.get_key(self.window, glfw.KEY_RIGHT_CONTROL) == glfw.PRESS)
+        self.state.drop(list(paths), ctrl=ctrl)
+
+    def on_mouse_button(self, window, button: int, action: int, mods: int) -> None:  # noqa: ANN001
+        if action == glfw.PRESS and button in _BUTTONS:
+            x, y = glfw.get_cursor_pos(self.window)
+            self.state.press(_BUTTONS[button], x, y)
+        elif action == glfw.RELEASE:
+            self.state.release(_BUTTONS.get(button))
+
+    def on_cursor(self, window, x: float, y: float) -> None:  # noqa: ANN001
+        self.state.move(x, y)
+
+    def on_scroll(self, window, dx: float, dy: float) -> None:  # noqa: ANN001
+        self.state.wheel(dy)
+
+    def on_resize(self, window, width: int, height: int) -> None:  # noqa: ANN001
+        self.state.resize(width, height)
+
+    # -- the loop --------------------------------------------------------------------
+    def draw(self) -> None:
+        """Draw one frame into the window's framebuffer (its own size: high-DPI aware) and show it."""
+        size = glfw.get_framebuffer_size(self.window)
+        if size[0] > 0 and size[1] > 0:
+            self.renderer.draw(self.state, self.ctx.screen, size, self.fps)
+        glfw.swap_buffers(self.window)
+        self.frames += 1
+        start, count = self._fps_clock
+        now = time.perf_counter()
+        if now - start >= 0.5:
+            self.fps = (self.frames - count) / (now - start)
+            self._fps_clock = (now, self.frames)
+
+    def step(self, seconds: float) -> None:
+        """Process events, let ``seconds`` of wall-clock time pass on the clock, and draw."""
+        glfw.poll_events()
+        self.state.tick(seconds)
+        self.draw()
+
+    def run(self, max_seconds: float | None = None) -> None:
+        """The render loop: the clock advances by measured wall-clock time, until the window closes."""
+        began = last = time.perf_counter()
+        try:
+            while not glfw.window_should_close(self.window):
+                now = time.perf_counter()
+                self.step(now - last)
+                last = now
+                if max_seconds is not None and now - began >= max_seconds:
+                    break
+        finally:
+            self.close()
+
+    def screenshot(self) -> bytes:
+        """The window's framebuffer as RGB bytes, bottom row first."""
+        return self.ctx.screen.read(components=3, alignment=1)
+
+    def close(self) -> None:
+        if self.window:
+            glfw.destroy_window(self.window)
+            self.window = None
+        glfw.terminate()

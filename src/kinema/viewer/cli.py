@@ -1,0 +1,236 @@
+"""``kinema view`` and ``kinema render``: registered on the main parser without importing GL.
+
+moderngl, glfw and imageio are the optional ``view`` extra; they are imported inside
+the commands, so ``kinema info`` works without them and a missing extra is one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+
+import numpy as np
+
+MODES = ("lines", "boxes", "capsules")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise argparse.ArgumentTypeError(f"size must be between 16 and 8192 pixels each way, got {text!r}")
+    return w, h
+
+
+def _scale(text: str) -> float | None:
+    if text == "auto":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected auto or metres per file unit, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError("scale must be positive")
+    return value
+
+
+def _up(text: str) -> str | None:
+    from .scene import parse_up
+
+    try:
+        return parse_up(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _vector(text: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (3,):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z such as 0,1,0, got {text!r}")
+    return v
+
+
+def _add_scene_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("files", nargs="*", metavar="FILE", help="BVH files, up to 8 (default: the bundled sample)")
+    p.add_argument("--up", type=_up, default=None, metavar="AXIS",
+                   help="the file's up axis: y, z, -z, ... or auto (default: guessed from the rest pose)")
+    p.add_argument("--scale", type=_scale, default=None, metavar="M",
+                   help="metres per file unit, or auto (default: guessed so the figure is human-sized)")
+    p.add_argument("--arrange", choices=("side", "overlay"), default="side",
+                   help="several motions side by side (default) or overlaid")
+    from ..cli import _add_read_options
+
+    _add_read_options(p)
+
+
+def _need_extra() -> None:
+    missing = []
+    for module in ("moderngl", "glfw", "imageio", "PIL"):
+        try:
+            __import__(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        from ..cli import CommandError
+
+        raise CommandError(f"the viewer needs the view extra ({', '.join(missing)} missing): "
+                           "pip install 'kinema[view]'")
+
+
+def _state(args: argparse.Namespace, mode: str):  # noqa: ANN202 - ViewerState, imported lazily
+    from .. import sample_path
+    from ..cli import CommandError, load
+    from .scene import MAX_FIGURES, Figure
+    from .state import ViewerState
+
+    paths = args.files or [sample_path()]
+    if len(paths) > MAX_FIGURES:
+        raise CommandError(f"at most {MAX_FIGURES} motions at once, got {len(paths)}")
+    state = ViewerState(up=args.up, scale=args.scale, mode=mode, arrange=args.arrange, offsets=args.offsets)
+    figures = [Figure(load(path, args), path, up=args.up, scale=args.scale) for path in paths]
+    state.set_figures(figures)
+    return state, figures
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    _need_extra()
+    state, figures = _state(args, args.mode)
+    for fig in figures:
+        print(fig.describe(), flush=True)
+    from ..cli import CommandError
+    from .app import ViewerApp
+
+    try:
+        app = ViewerApp(state, size=args.size, title="kinema view")
+    except RuntimeError as exc:
+        raise CommandError(str(exc)) from None
+    app.run(max_seconds=args.seconds)
+    return 0
+
+
+def _aim(state, args: argparse.Namespace, positions: np.ndarray | None) -> None:  # noqa: ANN001
+    """Point the render's camera: framed on the drawn poses unless told otherwise."""
+    cam = state.camera
+    cam.azimuth, cam.elevation = math.radians(args.azimuth), math.radians(args.elevation)
+    cam.orbit(0.0, 0.0)  # clamps the elevation
+    cam.ortho = args.ortho
+    if positions is None:
+        pts = np.concatenate([fig.points(None) for fig in state.figures])
+    else:
+        state.animated, state.playback.smooth = True, True
+        poses = []
+        for pos in positions[:: max(len(positions) // 200, 1)]:
+            state.playback.position = float(pos)
+            poses += [p for _, p in state.poses()]
+        pts = np.concatenate(poses)
+    if args.follow is not None:
+        fig = state.figure
+        names = fig.motion.skeleton.names
+        joint = args.follow or names[0]
+        if joint not in names:
+            from ..cli import CommandError
+
+            raise CommandError(f"--follow: no joint named {joint!r} in {fig.name}")
+        state.follow, state.follow_joint = True, names.index(joint)
+        h = fig.height
+        cam.frame(np.full(3, -h / 2), np.full(3, h / 2), margin=1.0)
+    else:
+        cam.frame(pts.min(0), pts.max(0), margin=1.1)
+    if args.target is not None:
+        cam.target = args.target
+    if args.distance is not None:
+        cam.distance = args.distance
+    cam.set_home()
+    state.update_follow()
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from ..cli import CommandError
+
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext not in (".png", ".gif", ".mp4"):
+        raise CommandError(f"{args.output}: expected an output ending in .png, .gif or .mp4")
+    _need_extra()
+    state, _ = _state(args, args.mode)
+    state.show_overlay = args.overlay
+    state.show_labels = args.labels
+    state.show_ground = args.ground
+    fig = state.figure
+    from .offscreen import Offscreen, frame_positions, render_clip, write_images, write_png
+
+    last = max(fig.num_frames - 1, 0)
+    try:
+        offscreen = Offscreen(args.size)
+    except RuntimeError as exc:
+        raise CommandError(str(exc)) from None
+    if ext == ".png":
+        if args.frame is not None and not -fig.num_frames <= args.frame < max(fig.num_frames, 1):
+            raise CommandError(f"--frame {args.frame}: {fig.name} has frames 0..{last}")
+        positions = None if args.frame is None else np.array([float(args.frame % max(fig.num_frames, 1))])
+        _aim(state, args, positions)
+        if positions is None:
+            image = offscreen.render(state)
+        else:
+            image = next(render_clip(state, offscreen, positions))
+        write_png(args.output, image)
+        print(f"wrote {args.output} ({args.size[0]}x{args.size[1]}, "
+              + ("rest pose" if positions is None else f"frame {args.frame}") + ")", file=sys.stderr)
+        return 0
+    start = args.start if args.start is not None else 0
+    end = args.end if args.end is not None else last
+    if not 0 <= start <= end <= last:
+        raise CommandError(f"--start {start} --end {end}: {fig.name} has frames 0..{last}")
+    native = fig.motion.fps if math.isfinite(fig.motion.fps) else 30.0
+    fps = args.fps or min(native, 60.0 if ext == ".mp4" else 30.0)
+    positions = frame_positions(state, start, end, None if abs(fps - native) < 1e-6 else fps)
+    _aim(state, args, positions)
+    write_images(args.output, render_clip(state, offscreen, positions), len(positions), fps)
+    print(f"wrote {args.output} ({len(positions)} frames at {fps:g} fps, {args.size[0]}x{args.size[1]})",
+          file=sys.stderr)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``view`` and ``render`` to the ``kinema`` command's subparsers."""
+    p = sub.add_parser("view", help="open BVH files in an interactive viewer window",
+                       description="An OpenGL viewer: orbit, pan and zoom, play, scrub, three drawing modes, "
+                       "several motions at once. Drop .bvh files on the window to open them; press ? for keys.",
+                       epilog="example: kinema view walk.bvh run.bvh --mode capsules")
+    _add_scene_options(p)
+    p.add_argument("--mode", choices=MODES, default="lines", help="drawing mode at start (keys 1/2/3)")
+    p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="window size (default 1280x720)")
+    p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # close after this long (tests)
+    p.set_defaults(run=cmd_view)
+
+    p = sub.add_parser("render", help="render BVH files to PNG, GIF or MP4 without a display",
+                       description="Draw what the viewer shows into an image or video, offscreen (EGL; no display "
+                       "needed). PNG shows one frame (the rest pose unless --frame); GIF and MP4 a range.",
+                       epilog="example: kinema render walk.bvh -o walk.mp4 --start 0 --end 299 --follow")
+    _add_scene_options(p)
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.png, OUT.gif or OUT.mp4")
+    p.add_argument("--frame", type=int, default=None, metavar="N", help="PNG: frame N (0-based); default rest pose")
+    p.add_argument("--start", type=int, default=None, metavar="N", help="GIF/MP4: first frame (0-based)")
+    p.add_argument("--end", type=int, default=None, metavar="N", help="GIF/MP4: last frame, inclusive")
+    p.add_argument("--fps", type=float, default=None,
+                   help="GIF/MP4 frame rate; other than the file's rate, poses are slerped "
+                   "(default: the file's, at most 60 for MP4 and 30 for GIF)")
+    p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
+    p.add_argument("--mode", choices=MODES, default="capsules", help="drawing mode (default capsules)")
+    p.add_argument("--azimuth", type=float, default=30.0, metavar="DEG", help="camera azimuth (default 30)")
+    p.add_argument("--elevation", type=float, default=15.0, metavar="DEG", help="camera elevation (default 15)")
+    p.add_argument("--distance", type=float, default=None, metavar="M", help="camera distance (default: fit)")
+    p.add_argument("--target", type=_vector, default=None, metavar="X,Y,Z", help="camera target (default: fit)")
+    p.add_argument("--follow", nargs="?", const="", default=None, metavar="JOINT",
+                   help="keep a joint of the first motion in view (the root if no name)")
+    p.add_argument("--ortho", action="store_true", help="orthographic instead of perspective")
+    p.add_argument("--labels", action="store_true", help="joint names")
+    p.add_argument("--no-overlay", dest="overlay", action="store_false", help="no text or timeline")
+    p.add_argument("--no-ground", dest="ground", action="store_false", help="no grid or ground")
+    p.set_defaults(run=cmd_render)

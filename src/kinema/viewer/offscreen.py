@@ -1,0 +1,128 @@
+"""Headless rendering through EGL (no display): PNG stills, GIF and MP4 clips.
+
+The same :class:`~.renderer.Renderer` as the window draws into an offscreen
+framebuffer; Mesa's software rasterizer (llvmpipe) serves machines without a GPU.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterator
+
+import moderngl
+import numpy as np
+
+from .renderer import Renderer
+from .state import ViewerState
+
+
+def create_context() -> moderngl.Context:
+    """A standalone OpenGL 3.3 core context: EGL first (no display needed), then the platform default."""
+    errors = []
+    for kwargs in ({"backend": "egl"}, {}):
+        try:
+            return moderngl.create_standalone_context(require=330, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - each backend fails in its own way
+            errors.append(f"{kwargs.get('backend', 'default')}: {exc}")
+    raise RuntimeError("no OpenGL 3.3 context (install Mesa's EGL, e.g. libegl1 libgl1-mesa-dri): " + "; ".join(errors))
+
+
+class Offscreen:
+    """An offscreen framebuffer of a fixed size with a renderer bound to it."""
+
+    def __init__(self, size: tuple[int, int] = (1280, 720), ctx: moderngl.Context | None = None) -> None:
+        self.ctx = ctx or create_context()
+        self.size = (int(size[0]), int(size[1]))
+        self.fbo = self.ctx.framebuffer(
+            color_attachments=[self.ctx.renderbuffer(self.size, 4)],
+            depth_attachment=self.ctx.depth_renderbuffer(self.size),
+        )
+        self.renderer = Renderer(self.ctx)
+
+    def render(self, state: ViewerState, fps: float | None = None) -> np.ndarray:
+        """The state drawn as an RGB image ``(height, width, 3)`` uint8, top row first."""
+        state.resize(*self.size)
+        self.renderer.draw(state, self.fbo, self.size, fps)
+        raw = self.fbo.read(components=3, alignment=1)
+        return np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+
+    def release(self) -> None:
+        self.fbo.release()
+        self.ctx.release()
+
+
+def frame_positions(state: ViewerState, start: int, end: int, fps: float | None) -> np.ndarray:
+    """The selected motion's frame positions from ``start`` to ``end`` sampled at ``fps`` (its own rate if ``None``)."""
+    clock = state.playback
+    if fps is None or abs(fps * clock.frame_time - 1) < 1e-6:
+        return np.arange(start, end + 1, dtype=np.float64)
+    step = 1.0 / (fps * clock.frame_time)
+    return np.arange(start, end + 1e-9, step)
+
+
+def render_clip(state: ViewerState, offscreen: Offscreen, positions: np.ndarray) -> Iterator[np.ndarray]:
+    """Images of the selected motion at each frame position (slerped between frames)."""
+    clock = state.playback
+    state.animated = True
+    clock.smooth = True
+    for pos in positions:
+        clock.position = float(pos)
+        state.update_follow()
+        yield offscreen.render(state)
+
+
+class Progress:
+    """A progress bar on stderr (tqdm when installed and stderr is a terminal or CI log)."""
+
+    def __init__(self, total: int, label: str) -> None:
+        self.total, self.label, self.done = total, label, 0
+        try:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, unit="frame", file=sys.stderr, leave=True,
+                             disable=total < 30)
+        except ImportError:
+            self._bar = None
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        if self._bar is not None:
+            self._bar.update(n)
+        elif self.total >= 30 and (self.done % max(self.total // 20, 1) == 0 or self.done == self.total):
+            width = 30
+            full = int(width * self.done / self.total)
+            print(f"\r{self.label} [{'#' * full}{'.' * (width - full)}] {self.done}/{self.total}", end="",
+                  file=sys.stderr, flush=True)
+            if self.done == self.total:
+                print(file=sys.stderr)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def write_images(path: str, images: Iterator[np.ndarray], count: int, fps: float) -> None:
+    """Write frames to ``.gif`` or ``.mp4`` (H.264 through imageio-ffmpeg), with a progress bar."""
+    import imageio.v2 as imageio
+
+    ext = os.path.splitext(path)[1].lower()
+    bar = Progress(count, os.path.basename(path))
+    try:
+        if ext == ".mp4":
+            writer = imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8,
+                                        pixelformat="yuv420p", ffmpeg_log_level="error")
+        else:
+            writer = imageio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
+        with writer:
+            for image in images:
+                writer.append_data(image)
+                bar.update()
+    finally:
+        bar.close()
+
+
+def write_png(path: str, image: np.ndarray) -> None:
+    from PIL import Image
+
+    Image.fromarray(image).save(path, optimize=True)

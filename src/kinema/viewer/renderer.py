@@ -1,0 +1,559 @@
+"""OpenGL 3.3 core drawing with moderngl, shared by the window and the offscreen renderer.
+
+Bones are drawn instanced: one draw call per primitive for all bones of all figures,
+from instance arrays gathered with NumPy from the precomputed FK of the shown frame.
+Modes: ``lines`` (GL_LINES and joint points), ``boxes`` (a box per bone, Phong
+illumination with per-fragment Phong shading) and ``capsules`` (cylinders with
+spheres at every joint, soft PCF shadow on a checker ground).
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+from .camera import look_at, orthographic
+from .state import CONTROLS, ViewerState
+
+BACKGROUND = (0.17, 0.18, 0.20)
+LIGHT = np.array([0.35, 1.0, 0.45]) / np.linalg.norm([0.35, 1.0, 0.45])
+SHADOW_SIZE = 1024
+
+_PHONG_FS = """
+#version 330 core
+in vec3 v_world;
+in vec3 v_normal;
+in vec3 v_color;
+uniform vec3 eye;
+uniform vec3 light_dir;
+out vec4 frag;
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 l = normalize(light_dir);
+    vec3 v = normalize(eye - v_world);
+    if (dot(n, v) < 0.0) n = -n;  // two-sided: light the side that faces the eye
+    vec3 r = reflect(-l, n);
+    float diffuse = max(dot(n, l), 0.0);
+    float fill = 0.3 * max(dot(n, v), 0.0);
+    float spec = diffuse > 0.0 ? pow(max(dot(r, v), 0.0), 32.0) : 0.0;
+    vec3 c = v_color * (0.25 + 0.65 * diffuse + fill) + vec3(0.35) * spec;
+    frag = vec4(c, 1.0);
+}
+"""
+
+_BONE_VS = """
+#version 330 core
+in vec3 in_pos;
+in vec3 in_normal;
+in vec3 a;
+in vec3 b;
+in float radius;
+in vec3 color;
+uniform mat4 vp;
+out vec3 v_world;
+out vec3 v_normal;
+out vec3 v_color;
+void main() {
+    vec3 d = b - a;
+    float len = length(d);
+    vec3 dir = len > 1e-7 ? d / len : vec3(0.0, 1.0, 0.0);
+    vec3 helper = abs(dir.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
+    vec3 u = normalize(cross(helper, dir));
+    vec3 w = cross(dir, u);
+    float r = len > 1e-7 ? radius : 0.0;
+    vec3 p = a + u * (in_pos.x * r) + dir * (in_pos.y * len) + w * (in_pos.z * r);
+    v_world = p;
+    v_normal = u * in_normal.x + dir * in_normal.y + w * in_normal.z;
+    v_color = color;
+    gl_Position = vp * vec4(p, 1.0);
+}
+"""
+
+_SPHERE_VS = """
+#version 330 core
+in vec3 in_pos;
+in vec3 in_normal;
+in vec3 centre;
+in float radius;
+in vec3 color;
+uniform mat4 vp;
+out vec3 v_world;
+out vec3 v_normal;
+out vec3 v_color;
+void main() {
+    vec3 p = centre + radius * in_pos;
+    v_world = p;
+    v_normal = in_normal;
+    v_color = color;
+    gl_Position = vp * vec4(p, 1.0);
+}
+"""
+
+_DEPTH_FS = """
+#version 330 core
+in vec3 v_world;
+in vec3 v_normal;
+in vec3 v_color;
+void main() { }
+"""
+
+_LINE_VS = """
+#version 330 core
+in vec3 in_pos;
+in vec3 in_color;
+uniform mat4 vp;
+uniform float point_size;
+out vec3 v_color;
+void main() {
+    v_color = in_color;
+    gl_PointSize = point_size;
+    gl_Position = vp * vec4(in_pos, 1.0);
+}
+"""
+
+_LINE_FS = """
+#version 330 core
+in vec3 v_color;
+out vec4 frag;
+void main() { frag = vec4(v_color, 1.0); }
+"""
+
+_GROUND_VS = """
+#version 330 core
+in vec3 in_pos;
+uniform mat4 vp;
+out vec3 v_world;
+void main() {
+    v_world = in_pos;
+    gl_Position = vp * vec4(in_pos, 1.0);
+}
+"""
+
+_GROUND_FS = """
+#version 330 core
+in vec3 v_world;
+uniform sampler2DShadow shadow_map;
+uniform mat4 light_vp;
+uniform float cell;
+uniform vec2 centre;
+uniform float fade;
+uniform vec3 background;
+uniform float texel;
+out vec4 frag;
+void main() {
+    vec2 c = floor(v_world.xz / cell);
+    float checker = mod(c.x + c.y, 2.0);
+    vec3 base = mix(vec3(0.42), vec3(0.52), checker);
+    vec4 lp = light_vp * vec4(v_world, 1.0);
+    vec3 s = lp.xyz / lp.w * 0.5 + 0.5;
+    float lit = 0.0;
+    for (int i = -1; i <= 2; ++i)
+        for (int j = -1; j <= 2; ++j)
+            lit += texture(shadow_map, vec3(s.xy + (vec2(i, j) - 0.5) * 2.5 * texel, s.z - 0.002));
+    lit /= 16.0;
+    float shade = mix(0.5, 1.0, lit);
+    float f = smoothstep(0.55 * fade, fade, length(v_world.xz - centre));
+    frag = vec4(mix(base * shade, background, f), 1.0);
+}
+"""
+
+_UI_VS = """
+#version 330 core
+in vec2 in_pos;
+in vec2 in_uv;
+in vec4 in_color;
+uniform vec2 screen;
+out vec2 v_uv;
+out vec4 v_color;
+void main() {
+    v_uv = in_uv;
+    v_color = in_color;
+    gl_Position = vec4(in_pos.x / screen.x * 2.0 - 1.0, 1.0 - in_pos.y / screen.y * 2.0, 0.0, 1.0);
+}
+"""
+
+_UI_FS = """
+#version 330 core
+in vec2 v_uv;
+in vec4 v_color;
+uniform sampler2D atlas;
+out vec4 frag;
+void main() {
+    if (v_uv.x < 0.0) frag = v_color;
+    else frag = vec4(v_color.rgb, v_color.a * texture(atlas, v_uv).r);
+}
+"""
+
+
+# -- unit shapes: positions and normals, (V, 6) float32 triangles ---------------------
+def box_mesh() -> np.ndarray:
+    """A box ``x, z`` in [-1, 1], ``y`` in [0, 1] (a bone from its base along +y)."""
+    corner = (np.array([-1.0, 0.0, -1.0]), np.array([1.0, 1.0, 1.0]))
+    tris = []
+    for axis in range(3):
+        for side in (0, 1):
+            normal = np.zeros(3)
+            normal[axis] = 1.0 if side else -1.0
+            u, v = (i for i in range(3) if i != axis)
+            quad = []
+            for cu, cv in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                p = np.empty(3)
+                p[axis], p[u], p[v] = corner[side][axis], corner[cu][u], corner[cv][v]
+                quad.append(p)
+            tris += [np.r_[quad[i], normal] for i in (0, 1, 2, 0, 2, 3)]
+    return np.array(tris, np.float32)
+
+
+def cylinder_mesh(segments: int = 14) -> np.ndarray:
+    """An open cylinder of radius 1 around +y, ``y`` in [0, 1]."""
+    ang = np.linspace(0, 2 * np.pi, segments + 1)
+    ring = np.stack([np.cos(ang), np.zeros_like(ang), np.sin(ang)], -1)
+    tris = []
+    for k in range(segments):
+        p0, p1 = ring[k], ring[k + 1]
+        q0, q1 = p0 + [0, 1, 0], p1 + [0, 1, 0]
+        for p, n in ((p0, p0), (q0, p0), (p1, p1), (p1, p1), (q0, p0), (q1, p1)):
+            tris.append(np.r_[p, n])
+    return np.array(tris, np.float32)
+
+
+def sphere_mesh(rings: int = 8, segments: int = 12) -> np.ndarray:
+    """A unit sphere (normals equal positions)."""
+    theta = np.linspace(0, np.pi, rings + 1)
+    phi = np.linspace(0, 2 * np.pi, segments + 1)
+    grid = np.stack(
+        [np.sin(theta)[:, None] * np.cos(phi), np.cos(theta)[:, None] + 0 * phi, np.sin(theta)[:, None] * np.sin(phi)],
+        -1,
+    )
+    tris = []
+    for i in range(rings):
+        for j in range(segments):
+            a, b, c, d = grid[i, j], grid[i + 1, j], grid[i, j + 1], grid[i + 1, j + 1]
+            tris += [a, b, c, c, b, d]
+    tris = np.array(tris)
+    return np.concatenate([tris, tris], axis=1).astype(np.float32)
+
+
+def _f4(matrix: np.ndarray) -> bytes:
+    """A NumPy (row-major) matrix as the column-major float32 bytes GL expects."""
+    return np.ascontiguousarray(matrix.T, dtype=np.float32).tobytes()
+
+
+class Font:
+    """A glyph atlas of printable ASCII drawn with Pillow's bundled font."""
+
+    def __init__(self, ctx: moderngl.Context, size: int = 14) -> None:
+        from PIL import Image, ImageDraw, ImageFont
+
+        font = ImageFont.load_default(size=size)
+        chars = [chr(c) for c in range(32, 127)]
+        ascent, descent = font.getmetrics()
+        self.height = ascent + descent
+        self.advance = np.array([font.getlength(ch) for ch in chars], np.float32)
+        self.cell = int(math.ceil(max(font.getbbox(ch)[2] for ch in chars))) + 2
+        cols = 16
+        rows = math.ceil(len(chars) / cols)
+        image = Image.new("L", (cols * self.cell, rows * self.height), 0)
+        draw = ImageDraw.Draw(image)
+        for k, ch in enumerate(chars):
+            draw.text(((k % cols) * self.cell, (k // cols) * self.height), ch, font=font, fill=255)
+        self.cols = cols
+        self.size = image.size
+        self.texture = ctx.texture(image.size, 1, image.tobytes())
+        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+
+    def width(self, text: str) -> float:
+        return float(self.advance[self._codes(text)].sum())
+
+    @staticmethod
+    def _codes(text: str) -> np.ndarray:
+        codes = np.frombuffer(text.encode("ascii", "replace"), np.uint8).astype(np.int64) - 32
+        return np.where((codes < 0) | (codes > 94), 31, codes)  # '?' for anything else
+
+    def quads(self, text: str, x: float, y: float, colour: tuple[float, ...]) -> np.ndarray:
+        """Two triangles per character ``(6n, 8)``: pixel position, atlas uv, RGBA; ``(x, y)`` is the top left."""
+        codes = self._codes(text)
+        if len(codes) == 0:
+            return np.zeros((0, 8), np.float32)
+        left = x + np.concatenate([[0.0], np.cumsum(self.advance[codes])[:-1]])
+        u0 = (codes % self.cols) * self.cell / self.size[0]
+        v0 = (codes // self.cols) * self.height / self.size[1]
+        du, dv = self.cell / self.size[0], self.height / self.size[1]
+        corners = np.array([[0, 0], [1, 0], [0, 1], [0, 1], [1, 0], [1, 1]], np.float32)
+        out = np.empty((len(codes), 6, 8), np.float32)
+        out[:, :, 0] = left[:, None] + corners[:, 0] * self.cell
+        out[:, :, 1] = y + corners[:, 1] * self.height
+        out[:, :, 2] = u0[:, None] + corners[:, 0] * du
+        out[:, :, 3] = v0[:, None] + corners[:, 1] * dv
+        out[:, :, 4:] = colour
+        return out.reshape(-1, 8)
+
+
+def rect_quad(x0: float, y0: float, x1: float, y1: float, colour: tuple[float, ...]) -> np.ndarray:
+    """A solid rectangle for the UI program ``(6, 8)``."""
+    pts = np.array([[x0, y0], [x1, y0], [x0, y1], [x0, y1], [x1, y0], [x1, y1]], np.float32)
+    out = np.empty((6, 8), np.float32)
+    out[:, :2], out[:, 2:4], out[:, 4:] = pts, -1.0, colour
+    return out
+
+
+class Renderer:
+    """Draws a :class:`~.state.ViewerState` into the bound framebuffer."""
+
+    def __init__(self, ctx: moderngl.Context, ui_scale: float = 1.0) -> None:
+        self.ctx = ctx
+        self.ui_scale = ui_scale
+        prog = ctx.program
+        self.bone_prog = prog(vertex_shader=_BONE_VS, fragment_shader=_PHONG_FS)
+        self.sphere_prog = prog(vertex_shader=_SPHERE_VS, fragment_shader=_PHONG_FS)
+        self.bone_depth = prog(vertex_shader=_BONE_VS, fragment_shader=_DEPTH_FS)
+        self.sphere_depth = prog(vertex_shader=_SPHERE_VS, fragment_shader=_DEPTH_FS)
+        self.line_prog = prog(vertex_shader=_LINE_VS, fragment_shader=_LINE_FS)
+        self.ground_prog = prog(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
+        self.ui_prog = prog(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
+
+        self.box_vbo = ctx.buffer(box_mesh().tobytes())
+        self.cyl_vbo = ctx.buffer(cylinder_mesh().tobytes())
+        self.sph_vbo = ctx.buffer(sphere_mesh().tobytes())
+        self.bone_buf = ctx.buffer(reserve=64 * 40, dynamic=True)
+        self.joint_buf = ctx.buffer(reserve=64 * 28, dynamic=True)
+        self.line_buf = ctx.buffer(reserve=64 * 24, dynamic=True)
+        self.grid_buf = ctx.buffer(reserve=24 * 2, dynamic=True)
+        self.ground_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
+        self.ui_buf = ctx.buffer(reserve=32 * 6, dynamic=True)
+
+        inst = (self.bone_buf, "3f 3f 1f 3f/i", "a", "b", "radius", "color")
+        inst_depth = (self.bone_buf, "3f 3f 1f 12x/i", "a", "b", "radius")
+        sph = (self.joint_buf, "3f 1f 3f/i", "centre", "radius", "color")
+        sph_depth = (self.joint_buf, "3f 1f 12x/i", "centre", "radius")
+        va = ctx.vertex_array
+        self.box_vao = va(self.bone_prog, [(self.box_vbo, "3f 3f", "in_pos", "in_normal"), inst])
+        self.cyl_vao = va(self.bone_prog, [(self.cyl_vbo, "3f 3f", "in_pos", "in_normal"), inst])
+        self.sph_vao = va(self.sphere_prog, [(self.sph_vbo, "3f 3f", "in_pos", "in_normal"), sph])
+        self.cyl_depth_vao = va(self.bone_depth, [(self.cyl_vbo, "3f 12x", "in_pos"), inst_depth])
+        self.sph_depth_vao = va(self.sphere_depth, [(self.sph_vbo, "3f 12x", "in_pos"), sph_depth])
+        self.line_vao = va(self.line_prog, [(self.line_buf, "3f 3f", "in_pos", "in_color")])
+        self.grid_vao = va(self.line_prog, [(self.grid_buf, "3f 3f", "in_pos", "in_color")])
+        self.ground_vao = va(self.ground_prog, [(self.ground_buf, "3f", "in_pos")])
+        self.ui_vao = va(self.ui_prog, [(self.ui_buf, "2f 2f 4f", "in_pos", "in_uv", "in_color")])
+
+        self.shadow_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
+        self.shadow_tex.compare_func = "<="
+        self.shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.shadow_tex.repeat_x = self.shadow_tex.repeat_y = False
+        self.shadow_fbo = ctx.framebuffer(depth_attachment=self.shadow_tex)
+        self.font = Font(ctx, size=max(int(round(14 * ui_scale)), 8))
+        self._grid_key: tuple | None = None
+        self._grid_count = 0
+
+    # -- buffers -------------------------------------------------------------------
+    @staticmethod
+    def _write(buffer: moderngl.Buffer, data: np.ndarray) -> None:
+        raw = np.ascontiguousarray(data, np.float32).tobytes()
+        if len(raw) > buffer.size:
+            buffer.orphan(max(len(raw), 2 * buffer.size))
+        buffer.write(raw)
+
+    def _instances(self, poses: list, selected: int) -> tuple[np.ndarray, np.ndarray]:
+        """Bone instances ``(B, 10)`` (a, b, radius, colour) and joint spheres ``(N, 7)`` of all figures."""
+        bones, joints = [], []
+        for k, (fig, pts) in enumerate(poses):
+            colour = np.asarray(fig.colour) * (1.0 if k == selected or len(poses) == 1 else 0.75)
+            a, b = fig.segments(pts)
+            bone = np.empty((len(a), 10), np.float32)
+            bone[:, 0:3], bone[:, 3:6], bone[:, 6], bone[:, 7:10] = a, b, fig.bone_radius, colour
+            joint = np.empty((len(pts), 7), np.float32)
+            joint[:, 0:3], joint[:, 3], joint[:, 4:7] = pts, fig.joint_radius, colour
+            bones.append(bone)
+            joints.append(joint)
+        return np.concatenate(bones), np.concatenate(joints)
+
+    def _grid(self, state: ViewerState) -> None:
+        lo, hi = state.bounds()
+        reach = max(float(np.max(np.abs([lo[[0, 2]], hi[[0, 2]]]))) * 1.3, 4.0)
+        step = 0.5 if reach < 15 else 1.0 if reach < 40 else 5.0
+        n = int(math.ceil(reach / step))
+        key = (n, step)
+        if key == self._grid_key:
+            return
+        self._grid_key = key
+        ticks = np.arange(-n, n + 1) * step
+        e = n * step
+        lines = []
+        for t in ticks:
+            colour = (0.55, 0.55, 0.58) if abs(t) < 1e-9 else (0.34, 0.35, 0.38)
+            lines += [(t, 0, -e, *colour), (t, 0, e, *colour), (-e, 0, t, *colour), (e, 0, t, *colour)]
+        data = np.array(lines, np.float32)
+        self._write(self.grid_buf, data)
+        self._grid_count = len(data)
+        ground = np.array([[-e, 0, -e], [e, 0, -e], [-e, 0, e], [-e, 0, e], [e, 0, -e], [e, 0, e]], np.float32)
+        self._write(self.ground_buf, ground - [0, 1e-3, 0])
+        self._ground = (e, step)
+
+    # -- a frame -------------------------------------------------------------------
+    def draw(
+        self, state: ViewerState, fbo: moderngl.Framebuffer, size: tuple[int, int], fps: float | None = None
+    ) -> None:
+        """Draw the scene and the overlay into ``fbo`` (``size`` in framebuffer pixels)."""
+        ctx = self.ctx
+        width, height = size
+        cam = state.camera
+        vp = cam.view_projection(width / max(height, 1))
+        poses = state.poses()
+        fbo.use()
+        ctx.viewport = (0, 0, width, height)
+        fbo.clear(*BACKGROUND, 1.0)
+        ctx.enable(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        self._grid(state)
+        for p in (self.bone_prog, self.sphere_prog, self.line_prog, self.ground_prog):
+            p["vp"].write(_f4(vp))
+        for p in (self.bone_prog, self.sphere_prog):
+            p["eye"].value = tuple(cam.eye if not cam.ortho else cam.target + cam.offset * cam.distance * 50)
+            p["light_dir"].value = tuple(LIGHT)
+
+        if poses:
+            bones, joints = self._instances(poses, state.selected)
+        if state.mode == "capsules":
+            if poses:
+                self._write(self.bone_buf, bones)
+                self._write(self.joint_buf, joints)
+            if state.show_ground:
+                self._draw_ground(state, poses, bones if poses else None, joints if poses else None, fbo, size)
+        elif state.show_ground:
+            self.line_prog["point_size"].value = 1.0
+            self.grid_vao.render(moderngl.LINES, vertices=self._grid_count)
+
+        if poses:
+            if state.mode == "lines":
+                self._draw_lines(poses, state.selected)
+            elif state.mode == "boxes":
+                self._write(self.bone_buf, bones)
+                self.box_vao.render(moderngl.TRIANGLES, instances=len(bones))
+            else:
+                self.cyl_vao.render(moderngl.TRIANGLES, instances=len(bones))
+                self.sph_vao.render(moderngl.TRIANGLES, instances=len(joints))
+        self._draw_overlay(state, poses, vp, size, fps)
+
+    def _draw_lines(self, poses: list, selected: int) -> None:
+        verts, points = [], []
+        for k, (fig, pts) in enumerate(poses):
+            colour = np.asarray(fig.colour) * (1.0 if k == selected or len(poses) == 1 else 0.75)
+            a, b = fig.segments(pts)
+            seg = np.empty((len(a), 2, 6), np.float32)
+            seg[:, 0, :3], seg[:, 1, :3], seg[:, :, 3:] = a, b, colour
+            verts.append(seg.reshape(-1, 6))
+            pt = np.empty((len(pts), 6), np.float32)
+            pt[:, :3], pt[:, 3:] = pts, np.minimum(colour * 1.25, 1.0)
+            points.append(pt)
+        lines, dots = np.concatenate(verts), np.concatenate(points)
+        self._write(self.line_buf, np.concatenate([lines, dots]))
+        self.line_vao.render(moderngl.LINES, vertices=len(lines))
+        self.line_prog["point_size"].value = 5.0 * self.ui_scale
+        self.line_vao.render(moderngl.POINTS, vertices=len(dots), first=len(lines))
+        self.line_prog["point_size"].value = 1.0
+
+    def _draw_ground(self, state, poses, bones, joints, fbo, size) -> None:  # noqa: ANN001
+        """Checker ground with a soft shadow: depth from the light, then 16-tap PCF on the ground."""
+        ctx = self.ctx
+        if poses:
+            pts = np.concatenate([p for _, p in poses])
+            lo, hi = pts.min(0), pts.max(0)
+        else:
+            lo, hi = np.zeros(3), np.ones(3)
+        centre = (lo + hi) / 2
+        radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.5) * 1.3
+        light_view = look_at(centre + LIGHT * 3 * radius, centre)
+        light_vp = orthographic(radius, 1.0, 0.1 * radius, 6 * radius) @ light_view
+        self.shadow_fbo.use()
+        ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
+        self.shadow_fbo.clear(depth=1.0)
+        if poses:
+            for p in (self.bone_depth, self.sphere_depth):
+                p["vp"].write(_f4(light_vp))
+            self.cyl_depth_vao.render(moderngl.TRIANGLES, instances=len(bones))
+            self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
+        fbo.use()
+        ctx.viewport = (0, 0, *size)
+        g = self.ground_prog
+        g["light_vp"].write(_f4(light_vp))
+        extent, step = self._ground
+        g["cell"].value = step
+        g["centre"].value = (0.0, 0.0)
+        g["fade"].value = extent
+        g["background"].value = BACKGROUND
+        g["texel"].value = 1.0 / SHADOW_SIZE
+        g["shadow_map"].value = 0
+        self.shadow_tex.use(0)
+        self.ground_vao.render(moderngl.TRIANGLES, vertices=6)
+
+    # -- overlay ---------------------------------------------------------------------
+    def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int], fps) -> None:  # noqa: ANN001
+        width, height = size
+        s = width / max(state.size[0], 1)  # framebuffer pixels per window unit (high-DPI)
+        font, lh = self.font, self.font.height + 2 * self.ui_scale
+        parts: list[np.ndarray] = []
+        text = parts.append
+        pad = 8 * self.ui_scale
+        if state.show_labels and poses:
+            for fig, pts in poses:
+                joints = pts[: fig.motion.skeleton.num_joints]
+                homo = np.c_[joints, np.ones(len(joints))] @ vp.T
+                ok = homo[:, 3] > 1e-6
+                ndc = homo[:, :2] / np.where(ok, homo[:, 3], 1.0)[:, None]
+                px = (ndc[:, 0] + 1) * width / 2
+                py = (1 - ndc[:, 1]) * height / 2
+                for name, x, y, good in zip(fig.motion.skeleton.names, px, py, ok, strict=True):
+                    if good and -50 < x < width and 0 < y < height:
+                        text(font.quads(name, x + 5 * self.ui_scale, y - font.height / 2, (1.0, 1.0, 0.85, 0.9)))
+        if state.show_overlay:
+            lines = state.status_lines(fps)
+            w = max(font.width(t) for t in lines) + 2 * pad
+            text(rect_quad(0, 0, w, len(lines) * lh + 2 * pad, (0.0, 0.0, 0.0, 0.45)))
+            for k, line in enumerate(lines):
+                text(font.quads(line, pad, pad + k * lh, (0.95, 0.95, 0.95, 1.0)))
+            if state.figures:
+                x0, y0, x1, y1 = (v * s for v in state.timeline_rect())
+                clock = state.playback
+                last = max(clock.num_frames - 1, 1)
+                text(rect_quad(x0, y0, x1, y1, (0.0, 0.0, 0.0, 0.5)))
+                rx0, rx1 = x0 + (x1 - x0) * clock.start / last, x0 + (x1 - x0) * clock.end / last
+                text(rect_quad(rx0, y0 + 3 * s, rx1, y1 - 3 * s, (0.45, 0.45, 0.5, 0.8)))
+                hx = x0 + (x1 - x0) * (clock.position / last if state.animated else 0.0)
+                text(rect_quad(hx - 3 * s, y0 - 3 * s, hx + 3 * s, y1 + 3 * s, (1.0, 0.8, 0.3, 1.0)))
+                hint = "? help" if not state.show_help else ""
+                text(font.quads(hint, x1 - font.width(hint), y0 - lh - 2 * s, (0.8, 0.8, 0.8, 0.8)))
+        if state.show_help:
+            keys = [k for k, _ in CONTROLS]
+            kw = max(font.width(k) for k in keys) + 3 * pad
+            w = kw + max(font.width(d) for _, d in CONTROLS) + 2 * pad
+            h = (len(CONTROLS) + 1) * lh + 2 * pad
+            x, y = max((width - w) / 2, 0), max((height - h) / 2, 0)
+            text(rect_quad(x, y, x + w, y + h, (0.05, 0.05, 0.07, 0.85)))
+            text(font.quads("Keys and mouse", x + pad, y + pad, (1.0, 0.8, 0.3, 1.0)))
+            for k, (key, what) in enumerate(CONTROLS):
+                yy = y + pad + (k + 1) * lh
+                text(font.quads(key, x + pad, yy, (1.0, 0.9, 0.6, 1.0)))
+                text(font.quads(what, x + kw, yy, (0.92, 0.92, 0.92, 1.0)))
+        if state.error:
+            msg = "error: " + state.error
+            w = font.width(msg) + 2 * pad
+            y = height - 3 * lh - 40 * s
+            text(rect_quad(pad, y, pad + w, y + lh + pad, (0.5, 0.05, 0.05, 0.85)))
+            text(font.quads(msg, 2 * pad, y + pad / 2, (1.0, 1.0, 1.0, 1.0)))
+        if not parts:
+            return
+        data = np.concatenate(parts)
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        self._write(self.ui_buf, data)
+        self.ui_prog["screen"].value = (float(width), float(height))
+        self.ui_prog["atlas"].value = 0
+        self.font.texture.use(0)
+        self.ui_vao.render(moderngl.TRIANGLES, vertices=len(data))
+        ctx.disable(moderngl.BLEND)
+        ctx.enable(moderngl.DEPTH_TEST)

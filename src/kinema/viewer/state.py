@@ -1,0 +1,341 @@
+"""What the viewer shows and how keys, mouse and drops change it (no window, no GL).
+
+:class:`ViewerState` holds the figures, camera, playback clock and display flags. The
+window (:mod:`.app`) translates glfw events into calls to :meth:`ViewerState.key`,
+:meth:`ViewerState.drop`, :meth:`ViewerState.press` and so on; tests call them directly.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..io.bvh import read_bvh
+from .camera import Camera
+from .playback import Playback
+from .scene import COLOURS, MAX_FIGURES, Figure, layout
+
+MODES = ("lines", "boxes", "capsules")
+CYCLE_VIEWS = ("front", "side", "top")
+
+# (keys, what they do): the help panel and the README's table.
+CONTROLS = (
+    ("Left drag", "orbit around the target"),
+    ("Right drag", "pan (target and eye together)"),
+    ("Wheel", "zoom (eye toward / away from target)"),
+    ("Drop .bvh", "open, replacing what is shown"),
+    ("Ctrl + drop", "add to what is shown (up to 8)"),
+    ("Click timeline", "scrub to a frame"),
+    ("1 / 2 / 3", "lines / boxes (Phong) / capsules + shadow"),
+    ("Space", "play / pause"),
+    ("Left / Right", "one frame back / forward"),
+    ("Shift + Left/Right", "ten frames back / forward"),
+    ("Home / End", "first / last frame of the range"),
+    ("[ / ]", "slower / faster (0.1x to 4x)"),
+    ("l", "loop on / off"),
+    ("b / e / x", "range begins here / ends here / clear"),
+    ("v", "perspective / orthographic"),
+    ("f", "frame everything"),
+    ("t", "follow the root of the selected motion"),
+    ("c", "front, side, top views in turn"),
+    ("r", "reset the camera"),
+    ("Tab", "select the next motion"),
+    ("o", "side by side / overlaid"),
+    ("g", "ground on / off"),
+    ("n", "joint names"),
+    ("h", "hide / show the overlay"),
+    ("? or F1", "this help"),
+    ("Esc or q", "quit"),
+)
+
+
+class ViewerState:
+    """Everything the viewer shows, and the handlers that change it."""
+
+    def __init__(
+        self,
+        *,
+        up: str | None = None,
+        scale: float | None = None,
+        mode: str = "lines",
+        arrange: str = "side",
+        size: tuple[int, int] = (1280, 720),
+        out: Callable[[str], None] | None = None,
+        offsets: str = "replace",
+    ) -> None:
+        self.up, self.scale, self.offsets = up, scale, offsets
+        self.mode = mode
+        self.arrange = arrange
+        self.size = size  # window size in screen coordinates (what cursor positions use)
+        self.out = out or (lambda text: print(text, flush=True))
+        self.figures: list[Figure] = []
+        self.selected = 0
+        self.camera = Camera()
+        self.playback = Playback(1, 1 / 30)
+        self.animated = False  # False: the rest pose, as on load
+        self.follow = False
+        self.follow_joint = 0
+        self.show_overlay = True
+        self.show_labels = False
+        self.show_help = False
+        self.show_ground = True
+        self.error: str | None = None
+        self.quit = False
+        self._view = -1
+        self._drag: tuple[str, float, float] | None = None
+
+    # -- files -----------------------------------------------------------------
+    def open(self, paths: Sequence[str | os.PathLike], *, add: bool = False) -> bool:
+        """Load BVH files; replace what is shown unless ``add``. A bad file becomes :attr:`error`."""
+        loaded, errors = [], []
+        for path in paths:
+            path = os.fspath(path)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    motion = read_bvh(path, offsets=self.offsets)
+                loaded.append(Figure(motion, path, up=self.up, scale=self.scale))
+            except (OSError, ValueError) as exc:  # BVHError is a ValueError
+                message = f"{path}: cannot read: {exc.strerror}" if isinstance(exc, OSError) else str(exc)
+                errors.append(message)
+                print(message, file=sys.stderr)
+        self.error = errors[0] if errors else None
+        if not loaded:
+            return False
+        figures = (self.figures if add else []) + loaded
+        if len(figures) > MAX_FIGURES:
+            self.error = f"showing the first {MAX_FIGURES} motions only"
+            figures = figures[:MAX_FIGURES]
+        self.set_figures(figures, keep_camera=add)
+        for fig in loaded:
+            self.out(fig.describe())
+        return True
+
+    def set_figures(self, figures: list[Figure], *, keep_camera: bool = False) -> None:
+        """Show these figures in the rest pose, the last one selected."""
+        for k, fig in enumerate(figures):
+            fig.colour = COLOURS[k % len(COLOURS)]
+        self.figures = figures
+        layout(self.figures, self.arrange)
+        self.select(len(figures) - 1 if keep_camera else 0)
+        self.animated = False
+        self.follow_joint = 0
+        if not keep_camera:
+            self.home_camera()
+
+    def drop(self, paths: Sequence[str], *, ctrl: bool = False) -> None:
+        """Files dropped on the window: open them (all together), adding to the scene with Ctrl."""
+        bvh = [p for p in paths if str(p).lower().endswith(".bvh")]
+        if not bvh:
+            self.error = "not a .bvh file: " + ", ".join(os.path.basename(str(p)) for p in paths)
+            return
+        self.open(bvh, add=ctrl)
+
+    @property
+    def figure(self) -> Figure | None:
+        return self.figures[self.selected] if self.figures else None
+
+    def select(self, index: int) -> None:
+        """Select a figure; the clock follows its frames and Frame Time, keeping the time."""
+        if not self.figures:
+            return
+        self.selected = index % len(self.figures)
+        fig = self.figures[self.selected]
+        old = self.playback
+        clock = Playback(fig.num_frames, fig.motion.frame_time)
+        clock.playing, clock.loop, clock.speed = old.playing, old.loop, old.speed
+        clock.seek(old.time / clock.frame_time if self.animated else 0)
+        self.playback = clock
+
+    # -- camera ----------------------------------------------------------------
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self.figures:
+            return np.array([-1.0, 0, -1]), np.array([1.0, 2, 1])
+        lows, highs = zip(*(f.bounds() for f in self.figures), strict=True)
+        return np.min(lows, axis=0), np.max(highs, axis=0)
+
+    def home_camera(self) -> None:
+        """The start camera: target at the origin, far enough back to see every figure."""
+        pts = np.concatenate([f.points(None) for f in self.figures]) if self.figures else np.ones((1, 3))
+        reach = float(np.max(np.abs(pts)))
+        cam = self.camera
+        cam.target = np.zeros(3)
+        cam.distance = 1.1 * max(reach, 1.0) / np.tan(cam.fov_y / 2)
+        cam.ortho = False
+        cam.set_home()
+
+    def frame_all(self) -> None:
+        self.follow = False
+        lo, hi = self.bounds()
+        self.camera.frame(lo, hi)
+
+    # -- what is drawn -----------------------------------------------------------
+    def position_of(self, fig: Figure) -> float | None:
+        """The frame position a figure shows now (``None``: the rest pose)."""
+        if not self.animated:
+            return None
+        clock = self.playback
+        if fig is self.figure:
+            return clock.shown
+        pos = clock.shown * clock.frame_time / fig.motion.frame_time if fig.motion.frame_time > 0 else 0.0
+        return pos % fig.num_frames if clock.loop and fig.num_frames else min(pos, fig.num_frames - 1)
+
+    def poses(self) -> list[tuple[Figure, np.ndarray]]:
+        """Each figure with its joints and End Sites ``(N, 3)`` as shown now."""
+        return [(fig, fig.points(self.position_of(fig))) for fig in self.figures]
+
+    def tick(self, seconds: float) -> None:
+        """Let wall-clock time pass: advance the clock and the followed joint."""
+        self.playback.advance(seconds)
+        self.update_follow()
+
+    def update_follow(self) -> None:
+        if self.follow and self.figure is not None:
+            point = self.figure.points(self.position_of(self.figure))[self.follow_joint]
+            self.camera.target = point.copy()
+
+    # -- keys --------------------------------------------------------------------
+    def key(self, name: str, *, shift: bool = False, ctrl: bool = False) -> bool:
+        """Handle a key by name (``"space"``, ``"left"``, ``"1"``, ``"v"``, ``"["``, ``"?"``...); ``True`` if used."""
+        clock, cam = self.playback, self.camera
+        if name in ("1", "2", "3"):
+            self.mode = MODES[int(name) - 1]
+        elif name == "space":
+            if not self.animated:
+                self.animated = True
+                clock.seek(clock.start)
+                clock.playing = True
+            else:
+                clock.toggle()
+        elif name in ("left", "right"):
+            self.animated = True
+            clock.step((10 if shift else 1) * (1 if name == "right" else -1))
+        elif name == "home":
+            self.animated = True
+            clock.playing = False
+            clock.home()
+        elif name == "end":
+            self.animated = True
+            clock.playing = False
+            clock.end_frame()
+        elif name == "[":
+            clock.slower()
+        elif name == "]":
+            clock.faster()
+        elif name == "l":
+            clock.loop = not clock.loop
+        elif name == "b":
+            clock.set_range(start=clock.frame)
+        elif name == "e":
+            clock.set_range(end=clock.frame)
+        elif name == "x":
+            clock.set_range(0, clock.num_frames - 1)
+        elif name == "v":
+            cam.toggle_projection()
+        elif name == "f":
+            self.frame_all()
+        elif name == "t":
+            self.follow = not self.follow
+        elif name == "c":
+            self._view = (self._view + 1) % len(CYCLE_VIEWS)
+            cam.view(CYCLE_VIEWS[self._view])
+        elif name == "r":
+            self.follow = False
+            cam.reset()
+        elif name == "tab":
+            self.select(self.selected + (-1 if shift else 1))
+        elif name == "o":
+            self.arrange = "overlay" if self.arrange == "side" else "side"
+            layout(self.figures, self.arrange)
+        elif name == "g":
+            self.show_ground = not self.show_ground
+        elif name == "n":
+            self.show_labels = not self.show_labels
+        elif name == "h":
+            self.show_overlay = not self.show_overlay
+        elif name in ("?", "f1"):
+            self.show_help = not self.show_help
+        elif name in ("escape", "q"):
+            self.quit = True
+        else:
+            return False
+        self.update_follow()
+        return True
+
+    # -- mouse -------------------------------------------------------------------
+    def timeline_rect(self) -> tuple[float, float, float, float]:
+        """The scrubber's ``(x0, y0, x1, y1)`` in window coordinates (y down)."""
+        w, h = self.size
+        return 16.0, h - 30.0, w - 16.0, h - 14.0
+
+    def _scrub(self, x: float) -> None:
+        x0, _, x1, _ = self.timeline_rect()
+        t = min(max((x - x0) / max(x1 - x0, 1.0), 0.0), 1.0)
+        self.animated = True
+        self.playback.playing = False
+        self.playback.seek(round(t * (self.playback.num_frames - 1)))
+        self.update_follow()
+
+    def on_timeline(self, x: float, y: float) -> bool:
+        x0, y0, x1, y1 = self.timeline_rect()
+        return self.show_overlay and bool(self.figures) and x0 - 4 <= x <= x1 + 4 and y0 - 6 <= y <= y1 + 6
+
+    def press(self, button: str, x: float, y: float) -> None:
+        """Mouse button ``"left"``/``"right"``/``"middle"`` pressed at window coordinates."""
+        if button == "left" and self.on_timeline(x, y):
+            self._drag = ("scrub", x, y)
+            self._scrub(x)
+        else:
+            self._drag = ("orbit" if button == "left" else "pan", x, y)
+
+    def release(self, button: str | None = None) -> None:
+        self._drag = None
+
+    def move(self, x: float, y: float) -> None:
+        """The cursor moved (to window coordinates): drag whatever was pressed."""
+        if self._drag is None:
+            return
+        kind, px, py = self._drag
+        self._drag = (kind, x, y)
+        height = self.size[1]
+        if kind == "scrub":
+            self._scrub(x)
+        elif kind == "orbit":
+            self.camera.drag_orbit(x - px, y - py, height)
+        else:
+            self.follow = False
+            self.camera.drag_pan(x - px, y - py, height)
+
+    def wheel(self, steps: float) -> None:
+        self.camera.scroll(steps)
+
+    def resize(self, width: int, height: int) -> None:
+        self.size = (max(int(width), 1), max(int(height), 1))
+
+    # -- overlay text --------------------------------------------------------------
+    def status_lines(self, fps: float | None = None) -> list[str]:
+        """The overlay's text: file, frame i/N, time, fps, joints; one line per extra motion."""
+        fig = self.figure
+        if fig is None:
+            return ["no motion: drop a .bvh file on the window"]
+        clock = self.playback
+        frame = f"frame {clock.frame + 1}/{fig.num_frames}" if self.animated else f"rest pose ({fig.num_frames} frames)"
+        state = "playing" if clock.playing else "paused"
+        flags = [f"{clock.speed:g}x", "loop" if clock.loop else "once", self.mode,
+                 "ortho" if self.camera.ortho else "persp"]
+        if (clock.start, clock.end) != (0, clock.num_frames - 1):
+            flags.append(f"range {clock.start + 1}-{clock.end + 1}")
+        if self.follow:
+            flags.append("follow " + fig.motion.skeleton.names[self.follow_joint])
+        lines = [
+            f"{fig.name}   {frame}   {clock.time:.2f}/{fig.motion.duration:.2f} s   {state}",
+            f"{fig.motion.fps:g} fps file" + (f", {fps:.0f} fps view" if fps else "")
+            + f"   {fig.motion.skeleton.num_joints} joints   {fig.units}   up {fig.up}   " + "  ".join(flags),
+        ]
+        if len(self.figures) > 1:
+            lines += [("> " if k == self.selected else "  ") + f"{k + 1}. {f.name}" for k, f in enumerate(self.figures)]
+        return lines
