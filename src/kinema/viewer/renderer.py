@@ -21,25 +21,34 @@ BACKGROUND = (0.17, 0.18, 0.20)
 LIGHT = np.array([0.35, 1.0, 0.45]) / np.linalg.norm([0.35, 1.0, 0.45])
 SHADOW_SIZE = 1024
 
+_PHONG = """
+uniform vec3 light_dir;
+// Phong illumination (ambient, diffuse, specular) evaluated per fragment (Phong shading).
+vec3 phong(vec3 n, vec3 v, vec3 color) {
+    n = normalize(n);
+    vec3 l = normalize(light_dir);
+    if (dot(n, v) < 0.0) n = -n;  // two-sided: light the side that faces the eye
+    vec3 r = reflect(-l, n);
+    float diffuse = max(dot(n, l), 0.0);
+    float fill = 0.3 * max(dot(n, v), 0.0);
+    float spec = diffuse > 0.0 ? pow(max(dot(r, v), 0.0), 32.0) : 0.0;
+    return color * (0.25 + 0.65 * diffuse + fill) + vec3(0.35) * spec;
+}
+"""
+
 _PHONG_FS = """
 #version 330 core
 in vec3 v_world;
 in vec3 v_normal;
 in vec3 v_color;
 uniform vec3 eye;
-uniform vec3 light_dir;
+uniform vec3 forward;
+uniform bool ortho;
 out vec4 frag;
+""" + _PHONG + """
 void main() {
-    vec3 n = normalize(v_normal);
-    vec3 l = normalize(light_dir);
-    vec3 v = normalize(eye - v_world);
-    if (dot(n, v) < 0.0) n = -n;  // two-sided: light the side that faces the eye
-    vec3 r = reflect(-l, n);
-    float diffuse = max(dot(n, l), 0.0);
-    float fill = 0.3 * max(dot(n, v), 0.0);
-    float spec = diffuse > 0.0 ? pow(max(dot(r, v), 0.0), 32.0) : 0.0;
-    vec3 c = v_color * (0.25 + 0.65 * diffuse + fill) + vec3(0.35) * spec;
-    frag = vec4(c, 1.0);
+    vec3 v = ortho ? -forward : normalize(eye - v_world);
+    frag = vec4(phong(v_normal, v, v_color), 1.0);
 }
 """
 
@@ -71,23 +80,65 @@ void main() {
 }
 """
 
+# Spheres are impostors: a camera-facing quad per sphere, ray-traced in the fragment
+# shader (exact silhouette, normal and depth) - two triangles instead of a mesh.
 _SPHERE_VS = """
 #version 330 core
-in vec3 in_pos;
-in vec3 in_normal;
+in vec2 in_corner;
 in vec3 centre;
 in float radius;
 in vec3 color;
 uniform mat4 vp;
+uniform vec3 eye;
+uniform vec3 forward;
+uniform vec3 up;
+uniform bool ortho;
 out vec3 v_world;
-out vec3 v_normal;
+out vec3 v_centre;
+out float v_radius;
 out vec3 v_color;
 void main() {
-    vec3 p = centre + radius * in_pos;
+    vec3 towards = ortho ? -forward : normalize(eye - centre);
+    // a quad of half-size r just in front of the sphere covers its silhouette
+    float grow = 1.05;
+    vec3 side = normalize(cross(towards, up));
+    vec3 top = cross(side, towards);
+    vec3 p = centre + radius * (towards + grow * (in_corner.x * side + in_corner.y * top));
     v_world = p;
-    v_normal = in_normal;
+    v_centre = centre;
+    v_radius = radius;
     v_color = color;
     gl_Position = vp * vec4(p, 1.0);
+}
+"""
+
+_SPHERE_FS = """
+#version 330 core
+in vec3 v_world;
+in vec3 v_centre;
+in float v_radius;
+in vec3 v_color;
+uniform mat4 vp;
+uniform vec3 eye;
+uniform vec3 forward;
+uniform bool ortho;
+out vec4 frag;
+""" + _PHONG + """
+void main() {
+    vec3 rd = ortho ? forward : normalize(v_world - eye);
+    vec3 ro = ortho ? v_world - forward * 4.0 * v_radius : eye;
+    vec3 oc = ro - v_centre;
+    float b = dot(oc, rd);
+    float h = b * b - dot(oc, oc) + v_radius * v_radius;
+    if (h < 0.0) discard;
+    vec3 hit = ro + (-b - sqrt(h)) * rd;
+    vec4 clip = vp * vec4(hit, 1.0);
+    gl_FragDepth = clip.z / clip.w * 0.5 + 0.5;
+#ifdef DEPTH_ONLY
+    frag = vec4(1.0);
+#else
+    frag = vec4(phong(hit - v_centre, -rd, v_color), 1.0);
+#endif
 }
 """
 
@@ -141,19 +192,22 @@ uniform vec2 centre;
 uniform float fade;
 uniform vec3 background;
 uniform float texel;
+uniform bool shadows;
 out vec4 frag;
 void main() {
     vec2 c = floor(v_world.xz / cell);
     float checker = mod(c.x + c.y, 2.0);
     vec3 base = mix(vec3(0.42), vec3(0.52), checker);
-    vec4 lp = light_vp * vec4(v_world, 1.0);
-    vec3 s = lp.xyz / lp.w * 0.5 + 0.5;
-    float lit = 0.0;
-    for (int i = -1; i <= 2; ++i)
-        for (int j = -1; j <= 2; ++j)
-            lit += texture(shadow_map, vec3(s.xy + (vec2(i, j) - 0.5) * 2.5 * texel, s.z - 0.002));
-    lit /= 16.0;
-    float shade = mix(0.5, 1.0, lit);
+    float shade = 1.0;
+    if (shadows) {  // drawn only over the patch where shadows can fall
+        vec4 lp = light_vp * vec4(v_world, 1.0);
+        vec3 s = lp.xyz / lp.w * 0.5 + 0.5;
+        float lit = 0.0;
+        for (int i = -1; i <= 2; ++i)
+            for (int j = -1; j <= 2; ++j)
+                lit += texture(shadow_map, vec3(s.xy + (vec2(i, j) - 0.5) * 2.5 * texel, s.z - 0.002));
+        shade = mix(0.5, 1.0, lit / 16.0);
+    }
     float f = smoothstep(0.55 * fade, fade, length(v_world.xz - centre));
     frag = vec4(mix(base * shade, background, f), 1.0);
 }
@@ -217,23 +271,6 @@ def cylinder_mesh(segments: int = 14) -> np.ndarray:
         for p, n in ((p0, p0), (q0, p0), (p1, p1), (p1, p1), (q0, p0), (q1, p1)):
             tris.append(np.r_[p, n])
     return np.array(tris, np.float32)
-
-
-def sphere_mesh(rings: int = 8, segments: int = 12) -> np.ndarray:
-    """A unit sphere (normals equal positions)."""
-    theta = np.linspace(0, np.pi, rings + 1)
-    phi = np.linspace(0, 2 * np.pi, segments + 1)
-    grid = np.stack(
-        [np.sin(theta)[:, None] * np.cos(phi), np.cos(theta)[:, None] + 0 * phi, np.sin(theta)[:, None] * np.sin(phi)],
-        -1,
-    )
-    tris = []
-    for i in range(rings):
-        for j in range(segments):
-            a, b, c, d = grid[i, j], grid[i + 1, j], grid[i, j + 1], grid[i + 1, j + 1]
-            tris += [a, b, c, c, b, d]
-    tris = np.array(tris)
-    return np.concatenate([tris, tris], axis=1).astype(np.float32)
 
 
 def _f4(matrix: np.ndarray) -> bytes:
@@ -307,21 +344,24 @@ class Renderer:
         self.ui_scale = ui_scale
         prog = ctx.program
         self.bone_prog = prog(vertex_shader=_BONE_VS, fragment_shader=_PHONG_FS)
-        self.sphere_prog = prog(vertex_shader=_SPHERE_VS, fragment_shader=_PHONG_FS)
+        self.sphere_prog = prog(vertex_shader=_SPHERE_VS, fragment_shader=_SPHERE_FS)
         self.bone_depth = prog(vertex_shader=_BONE_VS, fragment_shader=_DEPTH_FS)
-        self.sphere_depth = prog(vertex_shader=_SPHERE_VS, fragment_shader=_DEPTH_FS)
+        self.sphere_depth = prog(vertex_shader=_SPHERE_VS,
+                                 fragment_shader=_SPHERE_FS.replace("#version 330 core", "#version 330 core\n#define DEPTH_ONLY"))
         self.line_prog = prog(vertex_shader=_LINE_VS, fragment_shader=_LINE_FS)
         self.ground_prog = prog(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
         self.ui_prog = prog(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
 
         self.box_vbo = ctx.buffer(box_mesh().tobytes())
         self.cyl_vbo = ctx.buffer(cylinder_mesh().tobytes())
-        self.sph_vbo = ctx.buffer(sphere_mesh().tobytes())
+        quad = np.array([[-1, -1], [1, -1], [-1, 1], [-1, 1], [1, -1], [1, 1]], np.float32)
+        self.sph_vbo = ctx.buffer(quad.tobytes())
         self.bone_buf = ctx.buffer(reserve=64 * 40, dynamic=True)
         self.joint_buf = ctx.buffer(reserve=64 * 28, dynamic=True)
         self.line_buf = ctx.buffer(reserve=64 * 24, dynamic=True)
         self.grid_buf = ctx.buffer(reserve=24 * 2, dynamic=True)
         self.ground_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
+        self.patch_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
         self.ui_buf = ctx.buffer(reserve=32 * 6, dynamic=True)
 
         inst = (self.bone_buf, "3f 3f 1f 3f/i", "a", "b", "radius", "color")
@@ -331,12 +371,13 @@ class Renderer:
         va = ctx.vertex_array
         self.box_vao = va(self.bone_prog, [(self.box_vbo, "3f 3f", "in_pos", "in_normal"), inst])
         self.cyl_vao = va(self.bone_prog, [(self.cyl_vbo, "3f 3f", "in_pos", "in_normal"), inst])
-        self.sph_vao = va(self.sphere_prog, [(self.sph_vbo, "3f 3f", "in_pos", "in_normal"), sph])
+        self.sph_vao = va(self.sphere_prog, [(self.sph_vbo, "2f", "in_corner"), sph])
         self.cyl_depth_vao = va(self.bone_depth, [(self.cyl_vbo, "3f 12x", "in_pos"), inst_depth])
-        self.sph_depth_vao = va(self.sphere_depth, [(self.sph_vbo, "3f 12x", "in_pos"), sph_depth])
+        self.sph_depth_vao = va(self.sphere_depth, [(self.sph_vbo, "2f", "in_corner"), sph_depth])
         self.line_vao = va(self.line_prog, [(self.line_buf, "3f 3f", "in_pos", "in_color")])
         self.grid_vao = va(self.line_prog, [(self.grid_buf, "3f 3f", "in_pos", "in_color")])
         self.ground_vao = va(self.ground_prog, [(self.ground_buf, "3f", "in_pos")])
+        self.patch_vao = va(self.ground_prog, [(self.patch_buf, "3f", "in_pos")])
         self.ui_vao = va(self.ui_prog, [(self.ui_buf, "2f 2f 4f", "in_pos", "in_uv", "in_color")])
 
         self.shadow_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
@@ -392,6 +433,17 @@ class Renderer:
         self._write(self.ground_buf, ground - [0, 1e-3, 0])
         self._ground = (e, step)
 
+    @staticmethod
+    def _set_view(prog: moderngl.Program, vp: np.ndarray, eye: np.ndarray, forward: np.ndarray, up: np.ndarray,
+                  ortho: bool) -> None:
+        """Set whichever camera uniforms a program uses."""
+        values = {"eye": tuple(eye), "forward": tuple(forward), "up": tuple(up), "ortho": ortho,
+                  "light_dir": tuple(LIGHT)}
+        prog["vp"].write(_f4(vp))
+        for name, value in values.items():
+            if name in prog:
+                prog[name].value = value
+
     # -- a frame -------------------------------------------------------------------
     def draw(
         self, state: ViewerState, fbo: moderngl.Framebuffer, size: tuple[int, int], fps: float | None = None
@@ -410,9 +462,8 @@ class Renderer:
         self._grid(state)
         for p in (self.bone_prog, self.sphere_prog, self.line_prog, self.ground_prog):
             p["vp"].write(_f4(vp))
-        for p in (self.bone_prog, self.sphere_prog):
-            p["eye"].value = tuple(cam.eye if not cam.ortho else cam.target + cam.offset * cam.distance * 50)
-            p["light_dir"].value = tuple(LIGHT)
+        self._set_view(self.bone_prog, vp, cam.eye, -cam.offset, cam.up, cam.ortho)
+        self._set_view(self.sphere_prog, vp, cam.eye, -cam.offset, cam.up, cam.ortho)
 
         if poses:
             bones, joints = self._instances(poses, state.selected)
@@ -471,8 +522,9 @@ class Renderer:
         ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
         self.shadow_fbo.clear(depth=1.0)
         if poses:
-            for p in (self.bone_depth, self.sphere_depth):
-                p["vp"].write(_f4(light_vp))
+            self.bone_depth["vp"].write(_f4(light_vp))
+            up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
+            self._set_view(self.sphere_depth, light_vp, centre + LIGHT * 3 * radius, -LIGHT, up / np.linalg.norm(up), True)
             self.cyl_depth_vao.render(moderngl.TRIANGLES, instances=len(bones))
             self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
         fbo.use()
@@ -487,7 +539,19 @@ class Renderer:
         g["texel"].value = 1.0 / SHADOW_SIZE
         g["shadow_map"].value = 0
         self.shadow_tex.use(0)
+        g["shadows"].value = False
         self.ground_vao.render(moderngl.TRIANGLES, vertices=6)
+        if poses:
+            # the patch of ground that can be in shadow: the figures and their points cast along the light
+            cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
+            both = np.concatenate([pts, cast])[:, [0, 2]]
+            (x0, z0), (x1, z1) = both.min(0) - 0.3 * radius, both.max(0) + 0.3 * radius
+            patch = np.array([[x0, 0, z0], [x1, 0, z0], [x0, 0, z1], [x0, 0, z1], [x1, 0, z0], [x1, 0, z1]])
+            self._write(self.patch_buf, patch - [0, 1e-3, 0])
+            g["shadows"].value = True
+            ctx.depth_func = "<="
+            self.patch_vao.render(moderngl.TRIANGLES, vertices=6)
+            ctx.depth_func = "<"
 
     # -- overlay ---------------------------------------------------------------------
     def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int], fps) -> None:  # noqa: ANN001

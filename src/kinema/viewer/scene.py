@@ -170,10 +170,15 @@ class Figure:
         ends, _ = end_site_pose(rot, pos, skel.end_parents, skel.end_offsets)
         return self._display(np.concatenate([pos, ends])) + self.shift
 
+    @cached_property
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        pts = np.concatenate([self.frames.reshape(-1, 3), self._rest])
+        return pts.min(axis=0), pts.max(axis=0)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Smallest and largest display coordinates over all frames and the rest pose."""
-        pts = np.concatenate([self.frames.reshape(-1, 3) + self.shift, self.rest_points()])
-        return pts.min(axis=0), pts.max(axis=0)
+        lo, hi = self._bounds
+        return lo + self.shift, hi + self.shift
 
     def segments(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Start and end ``(B, 3)`` of every bone, from each parent to its child or End Site."""

@@ -1,0 +1,80 @@
+"""Viewer benchmarks on this machine's OpenGL (Mesa llvmpipe without a GPU).
+
+1. Interactive frame rate: 6 motions of about 60 joints in capsule mode at 1280x720,
+   drawn offscreen by the same Renderer the window uses (no read-back, glFinish per frame).
+2. ``kinema render`` of a 1,000-frame clip to MP4, against the clip's real-time length.
+
+Run: python benchmarks/bench_viewer.py   (needs the view extra and the corpus beside the repo)
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
+SIX = [  # about 60 joints each (52..75)
+    "mixamo_Joe_Walk-In-Circle.bvh",
+    "mixamo_Malcolm_Gangnam-Style.bvh",
+    "ipi_default_ipi_rig.bvh",
+    "truebones_Crab-dance-long.bvh",
+    "makehuman_walk1.bvh",
+    "lafan1resolved_Geno_bind.bvh",
+]
+
+
+def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float:
+    from kinema.viewer.offscreen import Offscreen
+    from kinema.viewer.state import ViewerState
+
+    state = ViewerState(mode="capsules", out=lambda text: None)
+    state.open([CORPUS / name for name in SIX])
+    joints = [f.motion.skeleton.num_joints for f in state.figures]
+    state.frame_all()
+    state.key("space")
+    off = Offscreen(size)
+    for _ in range(5):  # warm up: shader compilation, buffer growth
+        state.tick(1 / 60)
+        off.renderer.draw(state, off.fbo, size, 60.0)
+    off.ctx.finish()
+    frames, began = 0, time.perf_counter()
+    last = began
+    while time.perf_counter() - began < seconds:
+        now = time.perf_counter()
+        state.tick(now - last)
+        last = now
+        off.renderer.draw(state, off.fbo, size, 60.0)
+        off.ctx.finish()
+        frames += 1
+    fps = frames / (time.perf_counter() - began)
+    print(f"viewer: {len(joints)} motions ({', '.join(map(str, joints))} joints), capsules, "
+          f"{size[0]}x{size[1]}: {fps:.1f} frames/s  (goal 60)")
+    return fps
+
+
+def bench_render(frames: int = 1000) -> float:
+    from kinema.cli import main
+
+    path = CORPUS / "bandai1_dance-short_normal_001.bvh"  # 30 fps, 1901 frames
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "clip.mp4"
+        began = time.perf_counter()
+        status = main(["render", str(path), "-o", str(out), "--start", "0", "--end", str(frames - 1)])
+        elapsed = time.perf_counter() - began
+        assert status == 0 and out.stat().st_size > 0
+    real = frames / 30.0
+    print(f"render: {frames} frames at 30 fps to MP4 (1280x720, capsules): {elapsed:.1f} s for a {real:.1f} s clip "
+          f"= {real / elapsed:.2f}x real time, {frames / elapsed:.1f} frames/s  (goal >= 1x)")
+    return real / elapsed
+
+
+if __name__ == "__main__":
+    which = sys.argv[1:] or ["fps", "render"]
+    if "fps" in which:
+        bench_frame_rate()
+    if "render" in which:
+        bench_render()
+    _ = math
