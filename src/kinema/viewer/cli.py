@@ -192,7 +192,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     positions = frame_positions(state, start, end, None if abs(fps - native) < 1e-6 else fps)
     _aim(state, args, positions)
     write_images(args.output, render_clip(state, offscreen, positions), len(positions), fps)
-    print(f"wrote {args.output} ({len(positions)} frames at {fps:g} fps, {args.size[0]}x{args.size[1]})",
+    print(f"wrote {args.output} ({len(positions)} frames at {fps:.4g} fps, {args.size[0]}x{args.size[1]})",
           file=sys.stderr)
     return 0
 

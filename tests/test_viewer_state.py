@@ -1,0 +1,256 @@
+"""Key, mouse and drop handlers of the viewer, called directly (no window, no GL)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import kinema
+from kinema.viewer.scene import Figure, up_matrix
+from kinema.viewer.state import CONTROLS, ViewerState
+
+from .conftest import corpus_file
+
+
+def make_state(*paths, **kwargs) -> tuple[ViewerState, list[str]]:
+    printed: list[str] = []
+    state = ViewerState(out=printed.append, **kwargs)
+    if paths:
+        assert state.open([str(p) for p in paths])
+    return state, printed
+
+
+def test_load_prints_what_the_course_asks_and_shows_the_rest_pose():
+    state, printed = make_state(kinema.sample_path())
+    text = "\n".join(printed)
+    motion = kinema.read_bvh(kinema.sample_path())
+    assert "File: cmu_12_01.bvh" in text
+    assert f"Frames: {motion.num_frames}" in text
+    assert "FPS: 120" in text
+    assert f"Joints: {motion.skeleton.num_joints}" in text
+    assert "Joint names: " + ", ".join(motion.skeleton.names) in text
+    # rest pose: zero translation, identity rotations, offsets from the HIERARCHY alone
+    fig = state.figure
+    joints, ends = motion.skeleton.rest_positions()
+    expected = np.concatenate([joints, ends]) @ fig.matrix.T
+    (_, shown), = state.poses()
+    assert np.allclose(shown, expected)
+    assert not state.animated and not state.playback.playing
+    state.tick(1.0)  # not animated until Space
+    assert np.allclose(state.poses()[0][1], expected)
+
+
+def test_every_link_is_a_bone_including_end_sites():
+    state, _ = make_state(kinema.sample_path())
+    skel = state.figure.motion.skeleton
+    fig = state.figure
+    pairs = set(zip(fig.bone_from.tolist(), fig.bone_to.tolist(), strict=True))
+    for j, p in enumerate(skel.parents.tolist()):
+        if p >= 0:
+            assert (p, j) in pairs
+    for e, p in enumerate(skel.end_parents.tolist()):
+        assert (p, skel.num_joints + e) in pairs
+    assert len(pairs) == skel.num_joints - len(skel.roots) + len(skel.end_parents)
+
+
+def test_space_plays_by_frame_time_and_pauses():
+    state, _ = make_state(kinema.sample_path())
+    motion = state.figure.motion
+    state.key("space")
+    assert state.animated and state.playback.playing
+    for _ in range(10):  # 10 render-loop ticks of 2.5 frame times each
+        state.tick(2.5 * motion.frame_time)
+    assert state.playback.frame == 25
+    world = motion.world()
+    shown = state.poses()[0][1]
+    assert np.allclose(shown[: motion.skeleton.num_joints], world.positions[25] @ state.figure.matrix.T)
+    state.key("space")
+    state.tick(1.0)
+    assert state.playback.frame == 25 and not state.playback.playing
+
+
+def test_playback_loops_after_last_frame(corpus):
+    state, _ = make_state(corpus_file("games105_run_forward.bvh"))  # 45 frames
+    n, ft = state.figure.num_frames, state.figure.motion.frame_time
+    state.key("space")
+    state.tick((n + 3) * ft)
+    assert state.playback.frame == 3
+
+
+def test_mode_and_projection_keys():
+    state, _ = make_state(kinema.sample_path())
+    assert state.mode == "lines"
+    for key, mode in (("2", "boxes"), ("3", "capsules"), ("1", "lines"), ("3", "capsules")):
+        assert state.key(key)
+        assert state.mode == mode
+    assert not state.camera.ortho
+    state.key("v")
+    assert state.camera.ortho
+    state.key("v")
+    assert not state.camera.ortho
+    assert not state.key("unknown-key")
+
+
+def test_stepping_speed_loop_and_range_keys():
+    state, _ = make_state(kinema.sample_path())
+    clock = state.playback
+    state.key("right")
+    assert state.animated and clock.frame == 1
+    state.key("right", shift=True)
+    assert clock.frame == 11
+    state.key("left")
+    assert clock.frame == 10
+    state.key("end")
+    assert clock.frame == clock.num_frames - 1
+    state.key("home")
+    assert clock.frame == 0
+    state.key("]")
+    assert clock.speed > 1
+    state.key("[")
+    state.key("[")
+    assert clock.speed < 1
+    state.key("l")
+    assert not clock.loop
+    clock.seek(5)
+    state.key("b")
+    clock.seek(20)
+    state.key("e")
+    assert (clock.start, clock.end) == (5, 20)
+    state.key("x")
+    assert (clock.start, clock.end) == (0, clock.num_frames - 1)
+
+
+def test_slower_playback_slerps_between_frames():
+    state, _ = make_state(kinema.sample_path())
+    fig = state.figure
+    state.key("space")
+    state.key("[")  # 0.5x
+    state.tick(10.5 * fig.motion.frame_time / state.playback.speed)
+    assert state.playback.shown == pytest.approx(10.5)
+    between = state.poses()[0][1]
+    a, b = fig.points(10), fig.points(11)
+    assert not np.allclose(between, a) and not np.allclose(between, b)
+    assert np.abs(between - (a + b) / 2).max() < 0.02  # near the middle for a smooth walk
+    # the same as slerping the local rotations with the core and running the core's FK
+    q = fig.motion.local_quaternions()
+    mid = kinema.rotations.slerp(q[10], q[11], 0.5)
+    t = fig.motion.local_translations()
+    _, pos = kinema.forward_kinematics(fig.motion.skeleton.parents, kinema.rotations.matrix_from_quat(mid),
+                                       (t[10] + t[11]) / 2)
+    assert np.allclose(between[: len(pos)], pos @ fig.matrix.T)
+
+
+def test_drop_replaces_and_ctrl_drop_adds(corpus):
+    state, printed = make_state(kinema.sample_path())
+    walk = str(corpus_file("games105_walk60.bvh"))
+    state.drop([walk])
+    assert [f.name for f in state.figures] == ["games105_walk60.bvh"]
+    assert any("File: games105_walk60.bvh" in p for p in printed)
+    state.key("space")
+    state.drop([str(corpus_file("cmu_05_02.bvh"))], ctrl=True)
+    assert [f.name for f in state.figures] == ["games105_walk60.bvh", "cmu_05_02.bvh"]
+    assert not state.animated  # a new file shows the rest pose again
+    # several files dropped together are shown together, each in its own colour
+    three = [str(corpus_file(n)) for n in ("cmu_01_01.bvh", "mixamo_Joe_Walk-In-Circle.bvh", "hyu_cse4020_sample-walk.bvh")]
+    state.drop(three)
+    assert len(state.figures) == 3 and len({f.colour for f in state.figures}) == 3
+    xs = [f.points(None)[0][0] for f in state.figures]
+    assert xs == sorted(xs) and xs[2] - xs[0] > 1.0  # side by side
+    state.key("o")
+    assert state.arrange == "overlay"
+    state.key("tab")
+    assert state.selected == 1
+
+
+def test_bad_drop_is_an_error_message_not_a_crash(corpus, capsys):
+    state, _ = make_state(kinema.sample_path())
+    state.drop([str(corpus_file("jalderson_kick_MALFORMED.bvh"))])
+    assert state.error and "jalderson_kick_MALFORMED.bvh:" in state.error
+    assert [f.name for f in state.figures] == ["cmu_12_01.bvh"]  # what was shown stays
+    state.drop([str(corpus / "no-such-file.bvh")])
+    assert "cannot read" in state.error
+    state.drop([str(corpus / "README.md")])
+    assert "not a .bvh file" in state.error
+    state.drop([str(corpus_file("games105_walk60.bvh"))])
+    assert state.error is None
+
+
+def test_mouse_orbit_pan_zoom_and_timeline():
+    state, _ = make_state(kinema.sample_path(), size=(800, 600))
+    cam = state.camera
+    az, target, dist = cam.azimuth, cam.target.copy(), cam.distance
+    state.press("left", 400, 300)
+    state.move(450, 280)
+    state.release("left")
+    assert cam.azimuth != az and np.allclose(cam.target, target)
+    state.press("right", 400, 300)
+    state.move(420, 300)
+    state.release("right")
+    assert not np.allclose(cam.target, target) and np.isclose(cam.distance, dist)
+    state.wheel(2)
+    assert cam.distance < dist
+    x0, y0, x1, y1 = state.timeline_rect()
+    state.press("left", (x0 + x1) / 2, (y0 + y1) / 2)
+    state.release("left")
+    assert state.animated and abs(state.playback.frame - (state.playback.num_frames - 1) / 2) <= 1
+
+
+def test_camera_keys_follow_frame_views_reset():
+    state, _ = make_state(kinema.sample_path())
+    cam = state.camera
+    assert np.allclose(cam.target, 0)  # the target starts at the origin
+    home = (cam.distance, cam.azimuth)
+    state.key("space")
+    state.key("t")
+    state.tick(1.0)
+    root = state.poses()[0][1][0]
+    assert np.allclose(cam.target, root)
+    state.key("f")
+    lo, hi = state.bounds()
+    assert np.allclose(cam.target, (lo + hi) / 2)
+    state.key("c")
+    assert np.isclose(cam.azimuth, 0) and np.isclose(cam.elevation, 0)  # front
+    state.key("c")
+    assert np.isclose(cam.azimuth, math.pi / 2)  # side
+    state.key("c")
+    assert cam.elevation > math.radians(80)  # top
+    state.key("r")
+    assert np.allclose(cam.target, 0) and (cam.distance, cam.azimuth) == home
+
+
+def test_overlay_toggles_and_quit():
+    state, _ = make_state(kinema.sample_path())
+    for key, attr in (("h", "show_overlay"), ("n", "show_labels"), ("?", "show_help"), ("g", "show_ground")):
+        before = getattr(state, attr)
+        state.key(key)
+        assert getattr(state, attr) is (not before)
+    assert any("Space" in k for k, _ in CONTROLS)
+    lines = state.status_lines(60.0)
+    assert "cmu_12_01.bvh" in lines[0] and "31 joints" in lines[1] and "120 fps" in lines[1]
+    state.key("right")
+    assert "frame 2/524" in state.status_lines()[0]
+    state.key("q")
+    assert state.quit
+
+
+@pytest.mark.parametrize("name", ["bvhtoolbox_test_mocapbank.bvh", "games105_walk60.bvh", "cmu_01_01.bvh",
+                                  "mixamo_Joe_Walk-In-Circle.bvh", "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh"])
+def test_units_make_every_figure_human_sized(corpus, name):
+    motion = kinema.read_bvh(corpus_file(name))
+    fig = Figure(motion, name)
+    assert 1.4 < fig.height < 2.1, (fig.units, fig.height)
+
+
+def test_z_up_files_stand_upright(corpus):
+    motion = kinema.read_bvh(corpus_file("makehuman_tpose.bvh"))
+    fig = Figure(motion, "makehuman_tpose.bvh")
+    assert fig.up == "+Z"
+    names = [n.lower() for n in motion.skeleton.names]
+    head = next(j for j, n in enumerate(names) if "head" in n)
+    rest = fig.points(None)
+    assert rest[head, 1] - rest[0, 1] > 0.3  # head above the root in display space
+    forced = Figure(motion, "x", up="+Y")
+    assert forced.points(None)[head, 1] - forced.points(None)[0, 1] < 0.3 * fig.height
+    assert np.allclose(up_matrix("+Z") @ [0, 0, 1], [0, 1, 0])
