@@ -29,12 +29,18 @@ def key_name(key: int, mods: int) -> str | None:
     return _KEYS.get(key)
 
 
+def _glfw_error() -> str:
+    _, description = glfw.get_error()
+    return description.decode(errors="replace") if description else "glfw could not initialise"
+
+
 class ViewerApp:
     """A glfw window with an OpenGL 3.3 core context showing a :class:`ViewerState`."""
 
     def __init__(self, state: ViewerState, size: tuple[int, int] = (1280, 720), title: str = "kinema view") -> None:
+        glfw.ERROR_REPORTING = "ignore"  # failures become one message below, not Python warnings
         if not glfw.init():
-            raise RuntimeError("cannot open a window: glfw could not initialise (no display? try kinema render)")
+            raise RuntimeError(f"cannot open a window: {_glfw_error()} (no display? kinema render needs none)")
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
@@ -42,8 +48,9 @@ class ViewerApp:
         glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
         self.window = glfw.create_window(size[0], size[1], title, None, None)
         if not self.window:
+            error = _glfw_error()
             glfw.terminate()
-            raise RuntimeError("cannot open a window with an OpenGL 3.3 core context")
+            raise RuntimeError(f"cannot open a window with an OpenGL 3.3 core context: {error}")
         glfw.make_context_current(self.window)
         glfw.swap_interval(0)
         self.ctx = moderngl.create_context(require=330)
