@@ -236,7 +236,8 @@ def test_overlay_toggles_and_quit():
 
 
 @pytest.mark.parametrize("name", ["bvhtoolbox_test_mocapbank.bvh", "games105_walk60.bvh", "cmu_01_01.bvh",
-                                  "mixamo_Joe_Walk-In-Circle.bvh", "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh"])
+                                  "mixamo_Joe_Walk-In-Circle.bvh", "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
+                                  "mixamo_Malcolm_Gangnam-Style.bvh", "video2bvh_cxk.bvh"])
 def test_units_make_every_figure_human_sized(corpus, name):
     motion = kinema.read_bvh(corpus_file(name))
     fig = Figure(motion, name)

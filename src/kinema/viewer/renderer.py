@@ -4,7 +4,7 @@ Bones are drawn instanced: one draw call per primitive for all bones of all figu
 from instance arrays gathered with NumPy from the precomputed FK of the shown frame.
 Modes: ``lines`` (GL_LINES and joint points), ``boxes`` (a box per bone, Phong
 illumination with per-fragment Phong shading) and ``capsules`` (cylinders with
-spheres at every joint, soft PCF shadow on a checker ground).
+spheres at every joint, a soft shadow on a checker ground).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from .state import CONTROLS, ViewerState
 
 BACKGROUND = (0.17, 0.18, 0.20)
 LIGHT = np.array([0.35, 1.0, 0.45]) / np.linalg.norm([0.35, 1.0, 0.45])
-SHADOW_SIZE = 1024
+SHADOW_SIZE = 160
 
 _PHONG = """
 uniform vec3 light_dir;
@@ -142,14 +142,6 @@ void main() {
 }
 """
 
-_DEPTH_FS = """
-#version 330 core
-in vec3 v_world;
-in vec3 v_normal;
-in vec3 v_color;
-void main() { }
-"""
-
 _LINE_VS = """
 #version 330 core
 in vec3 in_pos;
@@ -185,31 +177,55 @@ void main() {
 _GROUND_FS = """
 #version 330 core
 in vec3 v_world;
-uniform sampler2DShadow shadow_map;
-uniform mat4 light_vp;
+uniform sampler2D shadow_mask;
+uniform vec4 patch;  // x0, z0, x1, z1 of the ground the mask covers
 uniform float cell;
 uniform vec2 centre;
 uniform float fade;
 uniform vec3 background;
-uniform float texel;
-uniform bool shadows;
 out vec4 frag;
 void main() {
     vec2 c = floor(v_world.xz / cell);
     float checker = mod(c.x + c.y, 2.0);
     vec3 base = mix(vec3(0.42), vec3(0.52), checker);
-    float shade = 1.0;
-    if (shadows) {  // drawn only over the patch where shadows can fall
-        vec4 lp = light_vp * vec4(v_world, 1.0);
-        vec3 s = lp.xyz / lp.w * 0.5 + 0.5;
-        float lit = 0.0;
-        for (int i = -1; i <= 2; ++i)
-            for (int j = -1; j <= 2; ++j)
-                lit += texture(shadow_map, vec3(s.xy + (vec2(i, j) - 0.5) * 2.5 * texel, s.z - 0.002));
-        shade = mix(0.5, 1.0, lit / 16.0);
-    }
+    vec2 uv = (v_world.xz - patch.xy) / (patch.zw - patch.xy);
+    float shadow = all(greaterThan(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0))) ? texture(shadow_mask, uv).r : 0.0;
     float f = smoothstep(0.55 * fade, fade, length(v_world.xz - centre));
-    frag = vec4(mix(base * shade, background, f), 1.0);
+    frag = vec4(mix(base * (1.0 - 0.55 * shadow), background, f), 1.0);
+}
+"""
+
+_MASK_FS = """
+#version 330 core
+in vec3 v_world;
+in vec3 v_normal;
+in vec3 v_color;
+out vec4 frag;
+void main() { frag = vec4(1.0); }
+"""
+
+_BLUR_VS = """
+#version 330 core
+in vec2 in_corner;
+out vec2 v_uv;
+void main() {
+    v_uv = in_corner * 0.5 + 0.5;
+    gl_Position = vec4(in_corner, 0.0, 1.0);
+}
+"""
+
+_BLUR_FS = """
+#version 330 core
+in vec2 v_uv;
+uniform sampler2D image;
+uniform vec2 step;
+out vec4 frag;
+void main() {
+    const float w[5] = float[](0.2270, 0.1946, 0.1216, 0.0541, 0.0162);
+    float sum = texture(image, v_uv).r * w[0];
+    for (int i = 1; i < 5; ++i)
+        sum += (texture(image, v_uv + float(i) * step).r + texture(image, v_uv - float(i) * step).r) * w[i];
+    frag = vec4(sum, 0.0, 0.0, 1.0);
 }
 """
 
@@ -345,7 +361,8 @@ class Renderer:
         prog = ctx.program
         self.bone_prog = prog(vertex_shader=_BONE_VS, fragment_shader=_PHONG_FS)
         self.sphere_prog = prog(vertex_shader=_SPHERE_VS, fragment_shader=_SPHERE_FS)
-        self.bone_depth = prog(vertex_shader=_BONE_VS, fragment_shader=_DEPTH_FS)
+        self.bone_depth = prog(vertex_shader=_BONE_VS, fragment_shader=_MASK_FS)
+        self.blur_prog = prog(vertex_shader=_BLUR_VS, fragment_shader=_BLUR_FS)
         self.sphere_depth = prog(vertex_shader=_SPHERE_VS,
                                  fragment_shader=_SPHERE_FS.replace("#version 330 core", "#version 330 core\n#define DEPTH_ONLY"))
         self.line_prog = prog(vertex_shader=_LINE_VS, fragment_shader=_LINE_FS)
@@ -361,7 +378,6 @@ class Renderer:
         self.line_buf = ctx.buffer(reserve=64 * 24, dynamic=True)
         self.grid_buf = ctx.buffer(reserve=24 * 2, dynamic=True)
         self.ground_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
-        self.patch_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
         self.ui_buf = ctx.buffer(reserve=32 * 6, dynamic=True)
 
         inst = (self.bone_buf, "3f 3f 1f 3f/i", "a", "b", "radius", "color")
@@ -377,14 +393,15 @@ class Renderer:
         self.line_vao = va(self.line_prog, [(self.line_buf, "3f 3f", "in_pos", "in_color")])
         self.grid_vao = va(self.line_prog, [(self.grid_buf, "3f 3f", "in_pos", "in_color")])
         self.ground_vao = va(self.ground_prog, [(self.ground_buf, "3f", "in_pos")])
-        self.patch_vao = va(self.ground_prog, [(self.patch_buf, "3f", "in_pos")])
+        self.blur_vao = va(self.blur_prog, [(self.sph_vbo, "2f", "in_corner")])
         self.ui_vao = va(self.ui_prog, [(self.ui_buf, "2f 2f 4f", "in_pos", "in_uv", "in_color")])
 
-        self.shadow_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
-        self.shadow_tex.compare_func = "<="
-        self.shadow_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self.shadow_tex.repeat_x = self.shadow_tex.repeat_y = False
-        self.shadow_fbo = ctx.framebuffer(depth_attachment=self.shadow_tex)
+        # soft shadow: the figures cast along the light onto the ground plane into a mask, then blurred
+        self.mask_tex = [ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1) for _ in range(2)]
+        for tex in self.mask_tex:
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+        self.mask_fbo = [ctx.framebuffer(color_attachments=[tex]) for tex in self.mask_tex]
         self.font = Font(ctx, size=max(int(round(14 * ui_scale)), 8))
         self._grid_key: tuple | None = None
         self._grid_count = 0
@@ -507,51 +524,59 @@ class Renderer:
         self.line_prog["point_size"].value = 1.0
 
     def _draw_ground(self, state, poses, bones, joints, fbo, size) -> None:  # noqa: ANN001
-        """Checker ground with a soft shadow: depth from the light, then 16-tap PCF on the ground."""
+        """Checker ground with a soft shadow.
+
+        The figures are drawn cast along the light direction onto the ground plane, into a
+        mask over the patch of ground they can shade; two blur passes soften it, and the
+        ground reads it with one texture sample per pixel.
+        """
         ctx = self.ctx
+        g = self.ground_prog
+        extent, step = self._ground
+        patch = (0.0, 0.0, 1.0, 1.0)
         if poses:
             pts = np.concatenate([p for _, p in poses])
-            lo, hi = pts.min(0), pts.max(0)
-        else:
-            lo, hi = np.zeros(3), np.ones(3)
-        centre = (lo + hi) / 2
-        radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.5) * 1.3
-        light_view = look_at(centre + LIGHT * 3 * radius, centre)
-        light_vp = orthographic(radius, 1.0, 0.1 * radius, 6 * radius) @ light_view
-        self.shadow_fbo.use()
-        ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
-        self.shadow_fbo.clear(depth=1.0)
-        if poses:
-            self.bone_depth["vp"].write(_f4(light_vp))
-            up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
-            self._set_view(self.sphere_depth, light_vp, centre + LIGHT * 3 * radius, -LIGHT, up / np.linalg.norm(up), True)
+            cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
+            both = np.concatenate([pts, cast])[:, [0, 2]]
+            margin = 0.3 * max(f.height for f, _ in poses)
+            (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
+            patch = (float(x0), float(z0), float(x1), float(z1))
+            # world -> ground along the light -> the patch as clip space (z = 0)
+            cast_m = np.eye(4)
+            cast_m[0, 1], cast_m[2, 1], cast_m[1, 1] = -LIGHT[0] / LIGHT[1], -LIGHT[2] / LIGHT[1], 0.0
+            to_clip = np.array([[2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
+                                [0, 0, 2 / (z1 - z0), -(z1 + z0) / (z1 - z0)],
+                                [0, 0, 0, 0],
+                                [0, 0, 0, 1.0]])
+            mvp = to_clip @ cast_m
+            ctx.disable(moderngl.DEPTH_TEST)
+            self.mask_fbo[0].use()
+            ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
+            self.mask_fbo[0].clear(0.0, 0.0, 0.0, 0.0)
+            self.bone_depth["vp"].write(_f4(mvp))
             self.cyl_depth_vao.render(moderngl.TRIANGLES, instances=len(bones))
+            up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
+            self._set_view(self.sphere_depth, mvp, np.zeros(3), -LIGHT, up / np.linalg.norm(up), True)
             self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
+            # separable blur, ping-pong between the two masks; the width is a fixed share of a figure's height
+            blur = 0.01 * margin / 0.3  # metres per tap: a soft edge of about 8% of a figure's height
+            self.blur_prog["image"].value = 0
+            for src, dst, step_uv in ((0, 1, (blur / (x1 - x0), 0.0)), (1, 0, (0.0, blur / (z1 - z0)))):
+                self.mask_fbo[dst].use()
+                self.mask_tex[src].use(0)
+                self.blur_prog["step"].value = step_uv
+                self.blur_vao.render(moderngl.TRIANGLES, vertices=6)
+            ctx.enable(moderngl.DEPTH_TEST)
         fbo.use()
         ctx.viewport = (0, 0, *size)
-        g = self.ground_prog
-        g["light_vp"].write(_f4(light_vp))
-        extent, step = self._ground
+        g["patch"].value = patch
         g["cell"].value = step
         g["centre"].value = (0.0, 0.0)
         g["fade"].value = extent
         g["background"].value = BACKGROUND
-        g["texel"].value = 1.0 / SHADOW_SIZE
-        g["shadow_map"].value = 0
-        self.shadow_tex.use(0)
-        g["shadows"].value = False
+        g["shadow_mask"].value = 0
+        self.mask_tex[0].use(0)
         self.ground_vao.render(moderngl.TRIANGLES, vertices=6)
-        if poses:
-            # the patch of ground that can be in shadow: the figures and their points cast along the light
-            cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
-            both = np.concatenate([pts, cast])[:, [0, 2]]
-            (x0, z0), (x1, z1) = both.min(0) - 0.3 * radius, both.max(0) + 0.3 * radius
-            patch = np.array([[x0, 0, z0], [x1, 0, z0], [x0, 0, z1], [x0, 0, z1], [x1, 0, z0], [x1, 0, z1]])
-            self._write(self.patch_buf, patch - [0, 1e-3, 0])
-            g["shadows"].value = True
-            ctx.depth_func = "<="
-            self.patch_vao.render(moderngl.TRIANGLES, vertices=6)
-            ctx.depth_func = "<"
 
     # -- overlay ---------------------------------------------------------------------
     def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int], fps) -> None:  # noqa: ANN001

@@ -91,7 +91,11 @@ class Figure:
         if up is None:
             up = guess_upright(motion)
         self.up = up
-        self.units, metres = guess_units(motion.rest_height(up))
+        height = motion.rest_height(up)
+        self.units, metres = guess_units(height)
+        if scale is None and not 0.9 <= height * metres <= 2.5 and height > 0:
+            # the unit guess does not give a person's height: show it 1.7 m tall instead
+            self.units, metres = f"{self.units}?, shown 1.7 m tall", 1.7 / height
         self.scale = float(scale) if scale is not None else metres
         self.colour = colour
         self.shift = np.zeros(3)
