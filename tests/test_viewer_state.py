@@ -153,7 +153,8 @@ def test_drop_replaces_and_ctrl_drop_adds(corpus):
     assert [f.name for f in state.figures] == ["games105_walk60.bvh", "cmu_05_02.bvh"]
     assert not state.animated  # a new file shows the rest pose again
     # several files dropped together are shown together, each in its own colour
-    three = [str(corpus_file(n)) for n in ("cmu_01_01.bvh", "mixamo_Joe_Walk-In-Circle.bvh", "hyu_cse4020_sample-walk.bvh")]
+    names = ("cmu_01_01.bvh", "mixamo_Joe_Walk-In-Circle.bvh", "hyu_cse4020_sample-walk.bvh")
+    three = [str(corpus_file(n)) for n in names]
     state.drop(three)
     assert len(state.figures) == 3 and len({f.colour for f in state.figures}) == 3
     xs = [f.points(None)[0][0] for f in state.figures]
@@ -255,3 +256,12 @@ def test_z_up_files_stand_upright(corpus):
     forced = Figure(motion, "x", up="+Y")
     assert forced.points(None)[head, 1] - forced.points(None)[0, 1] < 0.3 * fig.height
     assert np.allclose(up_matrix("+Z") @ [0, 0, 1], [0, 1, 0])
+
+
+def test_readme_lists_every_key_and_mouse_action():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for keys, what in CONTROLS:
+        assert f"| {keys.replace('|', '&#124;')} | {what} |" in readme, keys
+    assert "docs/images/viewer.png" in readme

@@ -74,9 +74,7 @@ class ViewerApp:
         if action not in (glfw.PRESS, glfw.REPEAT):
             return
         name = key_name(key, mods)
-        if name in ("front", "side", "top"):
-            self.state.camera.view(name)
-        elif name is not None:
+        if name is not None:
             self.state.key(name, shift=bool(mods & glfw.MOD_SHIFT), ctrl=bool(mods & glfw.MOD_CONTROL))
         if self.state.quit:
             glfw.set_window_should_close(self.window, True)

@@ -14,7 +14,6 @@ import math
 import moderngl
 import numpy as np
 
-from .camera import look_at, orthographic
 from .state import CONTROLS, ViewerState
 
 BACKGROUND = (0.17, 0.18, 0.20)
@@ -326,19 +325,22 @@ class Font:
         return np.where((codes < 0) | (codes > 94), 31, codes)  # '?' for anything else
 
     def quads(self, text: str, x: float, y: float, colour: tuple[float, ...]) -> np.ndarray:
-        """Two triangles per character ``(6n, 8)``: pixel position, atlas uv, RGBA; ``(x, y)`` is the top left."""
+        """Two triangles per visible character ``(6n, 8)``: pixel position, atlas uv, RGBA; ``(x, y)``: top left."""
         codes = self._codes(text)
+        left = x + np.concatenate([[0.0], np.cumsum(self.advance[codes])[:-1]])
+        keep = codes != 0  # spaces draw nothing
+        codes, left = codes[keep], left[keep]
         if len(codes) == 0:
             return np.zeros((0, 8), np.float32)
-        left = x + np.concatenate([[0.0], np.cumsum(self.advance[codes])[:-1]])
+        width = np.minimum(np.ceil(self.advance[codes]) + 2, self.cell)  # the glyph, not the whole cell
         u0 = (codes % self.cols) * self.cell / self.size[0]
         v0 = (codes // self.cols) * self.height / self.size[1]
-        du, dv = self.cell / self.size[0], self.height / self.size[1]
+        dv = self.height / self.size[1]
         corners = np.array([[0, 0], [1, 0], [0, 1], [0, 1], [1, 0], [1, 1]], np.float32)
         out = np.empty((len(codes), 6, 8), np.float32)
-        out[:, :, 0] = left[:, None] + corners[:, 0] * self.cell
+        out[:, :, 0] = left[:, None] + corners[:, 0] * width[:, None]
         out[:, :, 1] = y + corners[:, 1] * self.height
-        out[:, :, 2] = u0[:, None] + corners[:, 0] * du
+        out[:, :, 2] = u0[:, None] + corners[:, 0] * (width / self.size[0])[:, None]
         out[:, :, 3] = v0[:, None] + corners[:, 1] * dv
         out[:, :, 4:] = colour
         return out.reshape(-1, 8)
@@ -363,8 +365,8 @@ class Renderer:
         self.sphere_prog = prog(vertex_shader=_SPHERE_VS, fragment_shader=_SPHERE_FS)
         self.bone_depth = prog(vertex_shader=_BONE_VS, fragment_shader=_MASK_FS)
         self.blur_prog = prog(vertex_shader=_BLUR_VS, fragment_shader=_BLUR_FS)
-        self.sphere_depth = prog(vertex_shader=_SPHERE_VS,
-                                 fragment_shader=_SPHERE_FS.replace("#version 330 core", "#version 330 core\n#define DEPTH_ONLY"))
+        depth_fs = _SPHERE_FS.replace("#version 330 core", "#version 330 core\n#define DEPTH_ONLY")
+        self.sphere_depth = prog(vertex_shader=_SPHERE_VS, fragment_shader=depth_fs)
         self.line_prog = prog(vertex_shader=_LINE_VS, fragment_shader=_LINE_FS)
         self.ground_prog = prog(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
         self.ui_prog = prog(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
@@ -615,17 +617,20 @@ class Renderer:
                 hint = "? help" if not state.show_help else ""
                 text(font.quads(hint, x1 - font.width(hint), y0 - lh - 2 * s, (0.8, 0.8, 0.8, 0.8)))
         if state.show_help:
-            keys = [k for k, _ in CONTROLS]
-            kw = max(font.width(k) for k in keys) + 3 * pad
-            w = kw + max(font.width(d) for _, d in CONTROLS) + 2 * pad
-            h = (len(CONTROLS) + 1) * lh + 2 * pad
+            # one column, or two when the window is too short for one
+            fit = max(int((height - 2 * pad) // lh) - 1, 1)
+            columns = 1 if len(CONTROLS) <= fit else 2
+            per = -(-len(CONTROLS) // columns)
+            kw = max(font.width(k) for k, _ in CONTROLS) + 2 * pad
+            col_w = kw + max(font.width(d) for _, d in CONTROLS) + 2 * pad
+            w, h = columns * col_w + pad, (per + 1) * lh + 2 * pad
             x, y = max((width - w) / 2, 0), max((height - h) / 2, 0)
             text(rect_quad(x, y, x + w, y + h, (0.05, 0.05, 0.07, 0.85)))
             text(font.quads("Keys and mouse", x + pad, y + pad, (1.0, 0.8, 0.3, 1.0)))
             for k, (key, what) in enumerate(CONTROLS):
-                yy = y + pad + (k + 1) * lh
-                text(font.quads(key, x + pad, yy, (1.0, 0.9, 0.6, 1.0)))
-                text(font.quads(what, x + kw, yy, (0.92, 0.92, 0.92, 1.0)))
+                xx, yy = x + pad + (k // per) * col_w, y + pad + (k % per + 1) * lh
+                text(font.quads(key, xx, yy, (1.0, 0.9, 0.6, 1.0)))
+                text(font.quads(what, xx + kw, yy, (0.92, 0.92, 0.92, 1.0)))
         if state.error:
             msg = "error: " + state.error
             w = font.width(msg) + 2 * pad

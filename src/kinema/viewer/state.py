@@ -42,6 +42,7 @@ CONTROLS = (
     ("f", "frame everything"),
     ("t", "follow the root of the selected motion"),
     ("c", "front, side, top views in turn"),
+    ("Keypad 1 / 3 / 7", "front / side / top view"),
     ("r", "reset the camera"),
     ("Tab", "select the next motion"),
     ("o", "side by side / overlaid"),
@@ -243,6 +244,8 @@ class ViewerState:
         elif name == "c":
             self._view = (self._view + 1) % len(CYCLE_VIEWS)
             cam.view(CYCLE_VIEWS[self._view])
+        elif name in ("front", "side", "top"):
+            cam.view(name)
         elif name == "r":
             self.follow = False
             cam.reset()
