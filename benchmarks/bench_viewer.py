@@ -4,12 +4,14 @@
    drawn offscreen by the same Renderer the window uses (no read-back, glFinish per frame).
 2. ``kinema render`` of a 1,000-frame clip to MP4, against the clip's real-time length.
 
-Run: python benchmarks/bench_viewer.py   (needs the view extra and the corpus beside the repo)
+3. The same scene in a real glfw window (Xvfb when there is no display), buffer swaps included.
+
+Run: python benchmarks/bench_viewer.py [fps] [window] [render]
+(needs the view extra and the corpus beside the repo)
 """
 
 from __future__ import annotations
 
-import math
 import sys
 import tempfile
 import time
@@ -55,6 +57,51 @@ def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) 
     return fps
 
 
+def bench_window(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float | None:
+    """The same scene in a real glfw window (under Xvfb here, started if DISPLAY is unset)."""
+    import os
+    import shutil
+    import subprocess
+
+    xvfb = None
+    if not os.environ.get("DISPLAY"):
+        if shutil.which("Xvfb") is None:
+            print("window: skipped (no DISPLAY and no Xvfb)")
+            return None
+        read, write = os.pipe()
+        xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+                                pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(write)
+        with os.fdopen(read) as pipe:
+            os.environ["DISPLAY"] = ":" + pipe.readline().strip()
+    try:
+        from kinema.viewer.app import ViewerApp
+        from kinema.viewer.state import ViewerState
+
+        state = ViewerState(mode="capsules", out=lambda text: None)
+        state.open([CORPUS / name for name in SIX])
+        state.frame_all()
+        state.key("space")
+        app = ViewerApp(state, size=size)
+        for _ in range(5):
+            app.step(1 / 60)
+        frames, began = 0, time.perf_counter()
+        last = began
+        while time.perf_counter() - began < seconds:
+            now = time.perf_counter()
+            app.step(now - last)
+            last = now
+            frames += 1
+        fps = frames / (time.perf_counter() - began)
+        app.close()
+        print(f"window (glfw on Xvfb, GLX llvmpipe, incl. buffer swap): {fps:.1f} frames/s")
+        return fps
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait()
+
+
 def bench_render(frames: int = 1000) -> float:
     from kinema.cli import main
 
@@ -72,9 +119,10 @@ def bench_render(frames: int = 1000) -> float:
 
 
 if __name__ == "__main__":
-    which = sys.argv[1:] or ["fps", "render"]
+    which = sys.argv[1:] or ["fps", "window", "render"]
     if "fps" in which:
         bench_frame_rate()
+    if "window" in which:
+        bench_window()
     if "render" in which:
         bench_render()
-    _ = math

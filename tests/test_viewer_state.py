@@ -208,6 +208,12 @@ def test_camera_keys_follow_frame_views_reset():
     state.tick(1.0)
     root = state.poses()[0][1][0]
     assert np.allclose(cam.target, root)
+    state.key("j")
+    state.tick(0.1)
+    assert state.follow_joint == 1 and np.allclose(cam.target, state.poses()[0][1][1])
+    assert "follow LHipJoint" in state.status_lines()[1]
+    state.key("j", shift=True)
+    assert state.follow_joint == 0
     state.key("f")
     lo, hi = state.bounds()
     assert np.allclose(cam.target, (lo + hi) / 2)

@@ -18,7 +18,7 @@ _KEYS = {
     glfw.KEY_KP_7: "top",
 }
 _KEYS.update({getattr(glfw, f"KEY_{c}"): c for c in "123"})
-_KEYS.update({getattr(glfw, f"KEY_{c.upper()}"): c for c in "vftcrogehnlbxq"})
+_KEYS.update({getattr(glfw, f"KEY_{c.upper()}"): c for c in "vftcrogehnlbxqj"})
 _BUTTONS = {glfw.MOUSE_BUTTON_LEFT: "left", glfw.MOUSE_BUTTON_RIGHT: "right", glfw.MOUSE_BUTTON_MIDDLE: "middle"}
 
 

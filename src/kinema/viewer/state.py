@@ -40,7 +40,8 @@ CONTROLS = (
     ("b / e / x", "range begins here / ends here / clear"),
     ("v", "perspective / orthographic"),
     ("f", "frame everything"),
-    ("t", "follow the root of the selected motion"),
+    ("t", "follow a joint of the selected motion (the root at first)"),
+    ("j / Shift + j", "follow the next / previous joint"),
     ("c", "front, side, top views in turn"),
     ("Keypad 1 / 3 / 7", "front / side / top view"),
     ("r", "reset the camera"),
@@ -146,6 +147,7 @@ class ViewerState:
             return
         self.selected = index % len(self.figures)
         fig = self.figures[self.selected]
+        self.follow_joint = 0
         old = self.playback
         clock = Playback(fig.num_frames, fig.motion.frame_time)
         clock.playing, clock.loop, clock.speed = old.playing, old.loop, old.speed
@@ -241,6 +243,9 @@ class ViewerState:
             self.frame_all()
         elif name == "t":
             self.follow = not self.follow
+        elif name == "j" and self.figure is not None:
+            self.follow = True
+            self.follow_joint = (self.follow_joint + (-1 if shift else 1)) % self.figure.motion.skeleton.num_joints
         elif name == "c":
             self._view = (self._view + 1) % len(CYCLE_VIEWS)
             cam.view(CYCLE_VIEWS[self._view])
