@@ -58,6 +58,19 @@ def up_matrix(up: str) -> np.ndarray:
     return _UP[up]
 
 
+def _upright(positions: np.ndarray, names: tuple[str, ...]) -> str:
+    """The core's guess, measured from the hips (or pelvis) when the file has them, else from the root.
+
+    Some rigs (Bandai-Namco) have a root on the ground far from the hips, which tilts a
+    root-to-head direction toward the horizontal.
+    """
+    lowered = [n.lower() for n in names]
+    base = next((j for j, n in enumerate(lowered) if "hip" in n or "pelvis" in n), 0)
+    moved = np.array(positions, dtype=np.float64)
+    moved[0] = positions[base]
+    return guess_up_axis(moved, names)
+
+
 def guess_upright(motion: Motion) -> str:
     """The up axis to show a motion upright: the rest pose's guess when it is +Y or +Z.
 
@@ -65,11 +78,25 @@ def guess_upright(motion: Motion) -> str:
     their frames; for those the first frame's guess is used when it is +Y or +Z, else +Y.
     """
     skel = motion.skeleton
-    rest = guess_up_axis(skel.rest_positions()[0], skel.names)
-    if rest in ("+Y", "+Z"):
-        return rest
-    first = motion.guess_up_axis()
+    rest = _upright(skel.rest_positions()[0], skel.names)
+    if rest in ("+Y", "+Z") or motion.num_frames == 0:
+        return rest if rest in ("+Y", "+Z") else "+Y"
+    first = _upright(motion[0].world().positions[0], skel.names)
     return first if first in ("+Y", "+Z") else "+Y"
+
+
+def figure_height(motion: Motion, up: str) -> float:
+    """Extent along ``up`` in file units: the larger of the rest pose's and the first frame's.
+
+    The first frame counts for files whose rest pose lies down; the rest pose for files
+    that start sitting or lying.
+    """
+    axis = "XYZ".index(up[-1])
+    heights = [motion.rest_height(up)]
+    if motion.num_frames:
+        pose = motion[0].world()
+        heights.append(float(np.ptp(np.concatenate([pose.positions[0], pose.end_positions[0]])[:, axis])))
+    return max(heights)
 
 
 class Figure:
@@ -91,12 +118,13 @@ class Figure:
         if up is None:
             up = guess_upright(motion)
         self.up = up
-        height = motion.rest_height(up)
+        height = figure_height(motion, up)
         self.units, metres = guess_units(height)
         if scale is None and not 0.9 <= height * metres <= 2.5 and height > 0:
             # the unit guess does not give a person's height: show it 1.7 m tall instead
             self.units, metres = f"{self.units}?, shown 1.7 m tall", 1.7 / height
         self.scale = float(scale) if scale is not None else metres
+        self.height = max(height * self.scale, 1e-3)  # display metres, sizes the bones and the layout
         self.colour = colour
         self.shift = np.zeros(3)
         # display = scale * R @ file + shift
@@ -112,12 +140,6 @@ class Figure:
     @property
     def num_frames(self) -> int:
         return self.motion.num_frames
-
-    @cached_property
-    def height(self) -> float:
-        """Rest-pose height in display metres."""
-        pts = self.rest_points()
-        return max(float(np.ptp(pts[:, 1])), 1e-3)
 
     @property
     def bone_radius(self) -> float:
@@ -201,7 +223,7 @@ class Figure:
 
 
 def layout(figures: list[Figure], mode: str = "side", spacing: float | None = None) -> None:
-    """Place figures: ``"side"`` by side along X (each first pose's root centred in its slot), or ``"overlay"``.
+    """Place figures: ``"side"`` by side along X (each first pose centred in its slot), or ``"overlay"``.
 
     A single figure keeps the file's own coordinates (only scaled and turned upright).
     """
@@ -212,6 +234,6 @@ def layout(figures: list[Figure], mode: str = "side", spacing: float | None = No
     spacing = spacing or 1.0 * max(f.height for f in figures)
     for k, fig in enumerate(figures):
         fig.shift = np.zeros(3)
-        root = fig.points(0)[0]
+        centre = np.median(fig.points(0), axis=0)  # robust to a root left far from the body
         slot = (k - (len(figures) - 1) / 2) * spacing
-        fig.shift = np.array([slot - root[0], 0.0, -root[2]])
+        fig.shift = np.array([slot - centre[0], 0.0, -centre[2]])
