@@ -271,3 +271,18 @@ def test_readme_lists_every_key_and_mouse_action():
     for keys, what in CONTROLS:
         assert f"| {keys.replace('|', '&#124;')} | {what} |" in readme, keys
     assert "docs/images/viewer.png" in readme
+
+
+@pytest.mark.parametrize("name", ["lafan1_bvhtools_test.bvh", "bandai2_walk_elderly_004.bvh",
+                                  "bandai1_bow_active_001.bvh", "cmu_01_01.bvh", "makehuman_walk1.bvh"])
+def test_animated_figures_stand_upright_at_human_size(corpus, name):
+    """Files whose rest pose lies down (LAFAN1, Bandai-Namco) still play standing up."""
+    motion = kinema.read_bvh(corpus_file(name))
+    fig = Figure(motion, name)
+    pts = fig.points(0)
+    names = [n.lower() for n in motion.skeleton.names]
+    head = next(j for j, n in enumerate(names) if "head" in n)
+    hips = next((j for j, n in enumerate(names) if "hip" in n or "pelvis" in n), 0)
+    rise = pts[head, 1] - pts[hips, 1]
+    assert rise > 0.25, (fig.up, rise)
+    assert 1.0 < np.ptp(pts[:, 1]) < 2.2, np.ptp(pts[:, 1])
