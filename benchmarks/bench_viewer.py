@@ -119,10 +119,13 @@ def bench_render(frames: int = 1000) -> float:
 
 
 if __name__ == "__main__":
+    import os
+    import subprocess
+
     which = sys.argv[1:] or ["fps", "window", "render"]
-    if "fps" in which:
-        bench_frame_rate()
-    if "window" in which:
-        bench_window()
-    if "render" in which:
-        bench_render()
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    if len(which) > 1:  # one process each: an EGL and a GLX context do not share a process well
+        for name in which:
+            subprocess.run([sys.executable, __file__, name], check=True)
+    else:
+        {"fps": bench_frame_rate, "window": bench_window, "render": bench_render}[which[0]]()

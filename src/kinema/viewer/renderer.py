@@ -18,7 +18,7 @@ from .state import CONTROLS, ViewerState
 
 BACKGROUND = (0.17, 0.18, 0.20)
 LIGHT = np.array([0.35, 1.0, 0.45]) / np.linalg.norm([0.35, 1.0, 0.45])
-SHADOW_SIZE = 160
+SHADOW_SIZE = 128
 
 _PHONG = """
 uniform vec3 light_dir;
@@ -178,6 +178,7 @@ _GROUND_FS = """
 in vec3 v_world;
 uniform sampler2D shadow_mask;
 uniform vec4 patch;  // x0, z0, x1, z1 of the ground the mask covers
+uniform vec4 soft;   // two diagonal tap offsets in uv
 uniform float cell;
 uniform vec2 centre;
 uniform float fade;
@@ -188,7 +189,12 @@ void main() {
     float checker = mod(c.x + c.y, 2.0);
     vec3 base = mix(vec3(0.42), vec3(0.52), checker);
     vec2 uv = (v_world.xz - patch.xy) / (patch.zw - patch.xy);
-    float shadow = all(greaterThan(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0))) ? texture(shadow_mask, uv).r : 0.0;
+    float shadow = 0.0;
+    if (all(greaterThan(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)))) {
+        // four bilinear taps of the low-resolution mask: a soft penumbra a few texels wide
+        shadow = 0.25 * (texture(shadow_mask, uv + soft.xy).r + texture(shadow_mask, uv - soft.xy).r
+                         + texture(shadow_mask, uv + soft.zw).r + texture(shadow_mask, uv - soft.zw).r);
+    }
     float f = smoothstep(0.55 * fade, fade, length(v_world.xz - centre));
     frag = vec4(mix(base * (1.0 - 0.55 * shadow), background, f), 1.0);
 }
@@ -201,31 +207,6 @@ in vec3 v_normal;
 in vec3 v_color;
 out vec4 frag;
 void main() { frag = vec4(1.0); }
-"""
-
-_BLUR_VS = """
-#version 330 core
-in vec2 in_corner;
-out vec2 v_uv;
-void main() {
-    v_uv = in_corner * 0.5 + 0.5;
-    gl_Position = vec4(in_corner, 0.0, 1.0);
-}
-"""
-
-_BLUR_FS = """
-#version 330 core
-in vec2 v_uv;
-uniform sampler2D image;
-uniform vec2 step;
-out vec4 frag;
-void main() {
-    const float w[5] = float[](0.2270, 0.1946, 0.1216, 0.0541, 0.0162);
-    float sum = texture(image, v_uv).r * w[0];
-    for (int i = 1; i < 5; ++i)
-        sum += (texture(image, v_uv + float(i) * step).r + texture(image, v_uv - float(i) * step).r) * w[i];
-    frag = vec4(sum, 0.0, 0.0, 1.0);
-}
 """
 
 _UI_VS = """
@@ -275,17 +256,14 @@ def box_mesh() -> np.ndarray:
     return np.array(tris, np.float32)
 
 
-def cylinder_mesh(segments: int = 14) -> np.ndarray:
-    """An open cylinder of radius 1 around +y, ``y`` in [0, 1]."""
+def cylinder_strip(segments: int = 12) -> np.ndarray:
+    """An open cylinder of radius 1 around +y, ``y`` in [0, 1], as one triangle strip (few vertices to shade)."""
     ang = np.linspace(0, 2 * np.pi, segments + 1)
     ring = np.stack([np.cos(ang), np.zeros_like(ang), np.sin(ang)], -1)
-    tris = []
-    for k in range(segments):
-        p0, p1 = ring[k], ring[k + 1]
-        q0, q1 = p0 + [0, 1, 0], p1 + [0, 1, 0]
-        for p, n in ((p0, p0), (q0, p0), (p1, p1), (p1, p1), (q0, p0), (q1, p1)):
-            tris.append(np.r_[p, n])
-    return np.array(tris, np.float32)
+    verts = []
+    for p in ring:
+        verts += [np.r_[p, p], np.r_[p + [0, 1, 0], p]]
+    return np.array(verts, np.float32)
 
 
 def _f4(matrix: np.ndarray) -> bytes:
@@ -364,7 +342,6 @@ class Renderer:
         self.bone_prog = prog(vertex_shader=_BONE_VS, fragment_shader=_PHONG_FS)
         self.sphere_prog = prog(vertex_shader=_SPHERE_VS, fragment_shader=_SPHERE_FS)
         self.bone_depth = prog(vertex_shader=_BONE_VS, fragment_shader=_MASK_FS)
-        self.blur_prog = prog(vertex_shader=_BLUR_VS, fragment_shader=_BLUR_FS)
         depth_fs = _SPHERE_FS.replace("#version 330 core", "#version 330 core\n#define DEPTH_ONLY")
         self.sphere_depth = prog(vertex_shader=_SPHERE_VS, fragment_shader=depth_fs)
         self.line_prog = prog(vertex_shader=_LINE_VS, fragment_shader=_LINE_FS)
@@ -372,7 +349,8 @@ class Renderer:
         self.ui_prog = prog(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
 
         self.box_vbo = ctx.buffer(box_mesh().tobytes())
-        self.cyl_vbo = ctx.buffer(cylinder_mesh().tobytes())
+        self.cyl_vbo = ctx.buffer(cylinder_strip(12).tobytes())
+        self.cyl_low_vbo = ctx.buffer(cylinder_strip(6).tobytes())  # for the soft shadow's mask
         quad = np.array([[-1, -1], [1, -1], [-1, 1], [-1, 1], [1, -1], [1, 1]], np.float32)
         self.sph_vbo = ctx.buffer(quad.tobytes())
         self.bone_buf = ctx.buffer(reserve=64 * 40, dynamic=True)
@@ -390,16 +368,15 @@ class Renderer:
         self.box_vao = va(self.bone_prog, [(self.box_vbo, "3f 3f", "in_pos", "in_normal"), inst])
         self.cyl_vao = va(self.bone_prog, [(self.cyl_vbo, "3f 3f", "in_pos", "in_normal"), inst])
         self.sph_vao = va(self.sphere_prog, [(self.sph_vbo, "2f", "in_corner"), sph])
-        self.cyl_depth_vao = va(self.bone_depth, [(self.cyl_vbo, "3f 12x", "in_pos"), inst_depth])
+        self.cyl_depth_vao = va(self.bone_depth, [(self.cyl_low_vbo, "3f 12x", "in_pos"), inst_depth])
         self.sph_depth_vao = va(self.sphere_depth, [(self.sph_vbo, "2f", "in_corner"), sph_depth])
         self.line_vao = va(self.line_prog, [(self.line_buf, "3f 3f", "in_pos", "in_color")])
         self.grid_vao = va(self.line_prog, [(self.grid_buf, "3f 3f", "in_pos", "in_color")])
         self.ground_vao = va(self.ground_prog, [(self.ground_buf, "3f", "in_pos")])
-        self.blur_vao = va(self.blur_prog, [(self.sph_vbo, "2f", "in_corner")])
         self.ui_vao = va(self.ui_prog, [(self.ui_buf, "2f 2f 4f", "in_pos", "in_uv", "in_color")])
 
-        # soft shadow: the figures cast along the light onto the ground plane into a mask, then blurred
-        self.mask_tex = [ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1) for _ in range(2)]
+        # soft shadow: the figures cast along the light onto the ground plane into a low-resolution mask
+        self.mask_tex = [ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1)]
         for tex in self.mask_tex:
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = False
@@ -503,7 +480,7 @@ class Renderer:
                 self._write(self.bone_buf, bones)
                 self.box_vao.render(moderngl.TRIANGLES, instances=len(bones))
             else:
-                self.cyl_vao.render(moderngl.TRIANGLES, instances=len(bones))
+                self.cyl_vao.render(moderngl.TRIANGLE_STRIP, instances=len(bones))
                 self.sph_vao.render(moderngl.TRIANGLES, instances=len(joints))
         self._draw_overlay(state, poses, vp, size, fps)
 
@@ -529,13 +506,13 @@ class Renderer:
         """Checker ground with a soft shadow.
 
         The figures are drawn cast along the light direction onto the ground plane, into a
-        mask over the patch of ground they can shade; two blur passes soften it, and the
-        ground reads it with one texture sample per pixel.
+        low-resolution mask over the patch of ground they can shade; the ground reads it
+        with four bilinear taps, which soften its edge into a penumbra.
         """
         ctx = self.ctx
         g = self.ground_prog
         extent, step = self._ground
-        patch = (0.0, 0.0, 1.0, 1.0)
+        patch, soft = (0.0, 0.0, 1.0, 1.0), (0.0, 0.0, 0.0, 0.0)
         if poses:
             pts = np.concatenate([p for _, p in poses])
             cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
@@ -543,6 +520,9 @@ class Renderer:
             margin = 0.3 * max(f.height for f, _ in poses)
             (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
             patch = (float(x0), float(z0), float(x1), float(z1))
+            blur = 0.035 * margin / 0.3  # metres: a soft edge of about 7% of a figure's height
+            du, dv = blur / (x1 - x0), blur / (z1 - z0)
+            soft = (du, dv, du, -dv)
             # world -> ground along the light -> the patch as clip space (z = 0)
             cast_m = np.eye(4)
             cast_m[0, 1], cast_m[2, 1], cast_m[1, 1] = -LIGHT[0] / LIGHT[1], -LIGHT[2] / LIGHT[1], 0.0
@@ -556,22 +536,15 @@ class Renderer:
             ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
             self.mask_fbo[0].clear(0.0, 0.0, 0.0, 0.0)
             self.bone_depth["vp"].write(_f4(mvp))
-            self.cyl_depth_vao.render(moderngl.TRIANGLES, instances=len(bones))
+            self.cyl_depth_vao.render(moderngl.TRIANGLE_STRIP, instances=len(bones))
             up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
             self._set_view(self.sphere_depth, mvp, np.zeros(3), -LIGHT, up / np.linalg.norm(up), True)
             self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
-            # separable blur, ping-pong between the two masks; the width is a fixed share of a figure's height
-            blur = 0.01 * margin / 0.3  # metres per tap: a soft edge of about 8% of a figure's height
-            self.blur_prog["image"].value = 0
-            for src, dst, step_uv in ((0, 1, (blur / (x1 - x0), 0.0)), (1, 0, (0.0, blur / (z1 - z0)))):
-                self.mask_fbo[dst].use()
-                self.mask_tex[src].use(0)
-                self.blur_prog["step"].value = step_uv
-                self.blur_vao.render(moderngl.TRIANGLES, vertices=6)
             ctx.enable(moderngl.DEPTH_TEST)
         fbo.use()
         ctx.viewport = (0, 0, *size)
         g["patch"].value = patch
+        g["soft"].value = soft
         g["cell"].value = step
         g["centre"].value = (0.0, 0.0)
         g["fade"].value = extent

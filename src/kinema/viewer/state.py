@@ -185,7 +185,8 @@ class ViewerState:
         if fig is self.figure:
             return clock.shown
         pos = clock.shown * clock.frame_time / fig.motion.frame_time if fig.motion.frame_time > 0 else 0.0
-        return pos % fig.num_frames if clock.loop and fig.num_frames else min(pos, fig.num_frames - 1)
+        pos = pos % fig.num_frames if clock.loop and fig.num_frames else min(pos, fig.num_frames - 1)
+        return pos if clock.shown != clock.frame else float(np.floor(pos + 1e-9))  # whole frames at 1x
 
     def poses(self) -> list[tuple[Figure, np.ndarray]]:
         """Each figure with its joints and End Sites ``(N, 3)`` as shown now."""
