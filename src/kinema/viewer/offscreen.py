@@ -110,8 +110,10 @@ def write_images(path: str, images: Iterator[np.ndarray], count: int, fps: float
     bar = Progress(count, os.path.basename(path))
     try:
         if ext == ".mp4":
+            # x264's "veryfast" preset leaves the cores to the software rasterizer
             writer = imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8,
-                                        pixelformat="yuv420p", ffmpeg_log_level="error")
+                                        pixelformat="yuv420p", ffmpeg_log_level="error",
+                                        ffmpeg_params=["-preset", "veryfast"])
         else:
             writer = imageio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
         with writer:
