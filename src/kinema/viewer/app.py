@@ -70,7 +70,7 @@ class ViewerApp:
         glfw.set_window_size_callback(w, self.on_resize)
 
     # -- glfw callbacks (also called directly by tests) ---------------------------------
-    def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:  # noqa: ANN001
+    def on_key(self, window: object, key: int, scancode: int, action: int, mods: int) -> None:
         if action not in (glfw.PRESS, glfw.REPEAT):
             return
         name = key_name(key, mods)
@@ -79,25 +79,25 @@ class ViewerApp:
         if self.state.quit:
             glfw.set_window_should_close(self.window, True)
 
-    def on_drop(self, window, paths: list[str]) -> None:  # noqa: ANN001
+    def on_drop(self, window: object, paths: list[str]) -> None:
         ctrl = (glfw.get_key(self.window, glfw.KEY_LEFT_CONTROL) == glfw.PRESS
                 or glfw.get_key(self.window, glfw.KEY_RIGHT_CONTROL) == glfw.PRESS)
         self.state.drop(list(paths), ctrl=ctrl)
 
-    def on_mouse_button(self, window, button: int, action: int, mods: int) -> None:  # noqa: ANN001
+    def on_mouse_button(self, window: object, button: int, action: int, mods: int) -> None:
         if action == glfw.PRESS and button in _BUTTONS:
             x, y = glfw.get_cursor_pos(self.window)
             self.state.press(_BUTTONS[button], x, y)
         elif action == glfw.RELEASE:
             self.state.release(_BUTTONS.get(button))
 
-    def on_cursor(self, window, x: float, y: float) -> None:  # noqa: ANN001
+    def on_cursor(self, window: object, x: float, y: float) -> None:
         self.state.move(x, y)
 
-    def on_scroll(self, window, dx: float, dy: float) -> None:  # noqa: ANN001
+    def on_scroll(self, window: object, dx: float, dy: float) -> None:
         self.state.wheel(dy)
 
-    def on_resize(self, window, width: int, height: int) -> None:  # noqa: ANN001
+    def on_resize(self, window: object, width: int, height: int) -> None:
         self.state.resize(width, height)
 
     # -- the loop --------------------------------------------------------------------

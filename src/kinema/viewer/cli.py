@@ -10,8 +10,13 @@ import argparse
 import math
 import os
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the viewer's modules stay unimported until a command runs
+    from .scene import Figure
+    from .state import ViewerState
 
 MODES = ("lines", "boxes", "capsules")
 
@@ -84,7 +89,7 @@ def _need_extra() -> None:
                            "pip install 'kinema[view]'")
 
 
-def _state(args: argparse.Namespace, mode: str):  # noqa: ANN202 - ViewerState, imported lazily
+def _state(args: argparse.Namespace, mode: str) -> tuple[ViewerState, list[Figure]]:
     from .. import sample_path
     from ..cli import CommandError, load
     from .scene import MAX_FIGURES, Figure
@@ -115,7 +120,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _aim(state, args: argparse.Namespace, positions: np.ndarray | None) -> None:  # noqa: ANN001
+def _aim(state: ViewerState, args: argparse.Namespace, positions: np.ndarray | None) -> None:
     """Point the render's camera: framed on the drawn poses unless told otherwise."""
     cam = state.camera
     cam.azimuth, cam.elevation = math.radians(args.azimuth), math.radians(args.elevation)
@@ -142,7 +147,7 @@ def _aim(state, args: argparse.Namespace, positions: np.ndarray | None) -> None:
         h = fig.height
         cam.frame(np.full(3, -h / 2), np.full(3, h / 2), margin=1.0)
     else:
-        cam.frame(pts.min(0), pts.max(0), margin=1.1)
+        cam.frame(pts.min(0), pts.max(0), margin=1.2)
     if args.target is not None:
         cam.target = args.target
     if args.distance is not None:

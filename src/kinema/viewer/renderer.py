@@ -18,7 +18,7 @@ from .state import CONTROLS, ViewerState
 
 BACKGROUND = (0.17, 0.18, 0.20)
 LIGHT = np.array([0.35, 1.0, 0.45]) / np.linalg.norm([0.35, 1.0, 0.45])
-SHADOW_SIZE = 128
+SHADOW_SIZE = 256
 
 _PHONG = """
 uniform vec3 light_dir;
@@ -178,7 +178,7 @@ _GROUND_FS = """
 in vec3 v_world;
 uniform sampler2D shadow_mask;
 uniform vec4 patch;  // x0, z0, x1, z1 of the ground the mask covers
-uniform vec4 soft;   // two diagonal tap offsets in uv
+uniform float lod;   // mipmap level of the mask to read
 uniform float cell;
 uniform vec2 centre;
 uniform float fade;
@@ -191,9 +191,10 @@ void main() {
     vec2 uv = (v_world.xz - patch.xy) / (patch.zw - patch.xy);
     float shadow = 0.0;
     if (all(greaterThan(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)))) {
-        // four bilinear taps of the low-resolution mask: a soft penumbra a few texels wide
-        shadow = 0.25 * (texture(shadow_mask, uv + soft.xy).r + texture(shadow_mask, uv - soft.xy).r
-                         + texture(shadow_mask, uv + soft.zw).r + texture(shadow_mask, uv - soft.zw).r);
+        // one trilinear sample of the mask's mipmaps, at the level whose texels are as wide as
+        // the penumbra: a smooth soft edge for the cost of one sample
+        shadow = textureLod(shadow_mask, uv, lod).r;
+        shadow = min(1.0, 1.8 * shadow);  // thin limbs: a blurred mask would otherwise fade too much
     }
     float f = smoothstep(0.55 * fade, fade, length(v_world.xz - centre));
     frag = vec4(mix(base * (1.0 - 0.55 * shadow), background, f), 1.0);
@@ -378,7 +379,8 @@ class Renderer:
         # soft shadow: the figures cast along the light onto the ground plane into a low-resolution mask
         self.mask_tex = [ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1)]
         for tex in self.mask_tex:
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.build_mipmaps()
+            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = False
         self.mask_fbo = [ctx.framebuffer(color_attachments=[tex]) for tex in self.mask_tex]
         self.font = Font(ctx, size=max(int(round(14 * ui_scale)), 8))
@@ -502,7 +504,8 @@ class Renderer:
         self.line_vao.render(moderngl.POINTS, vertices=len(dots), first=len(lines))
         self.line_prog["point_size"].value = 1.0
 
-    def _draw_ground(self, state, poses, bones, joints, fbo, size) -> None:  # noqa: ANN001
+    def _draw_ground(self, state: ViewerState, poses: list, bones: np.ndarray | None, joints: np.ndarray | None,
+                     fbo: moderngl.Framebuffer, size: tuple[int, int]) -> None:
         """Checker ground with a soft shadow.
 
         The figures are drawn cast along the light direction onto the ground plane, into a
@@ -512,7 +515,7 @@ class Renderer:
         ctx = self.ctx
         g = self.ground_prog
         extent, step = self._ground
-        patch, soft = (0.0, 0.0, 1.0, 1.0), (0.0, 0.0, 0.0, 0.0)
+        patch, lod = (0.0, 0.0, 1.0, 1.0), 0.0
         if poses:
             pts = np.concatenate([p for _, p in poses])
             cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
@@ -520,9 +523,8 @@ class Renderer:
             margin = 0.3 * max(f.height for f, _ in poses)
             (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
             patch = (float(x0), float(z0), float(x1), float(z1))
-            blur = 0.035 * margin / 0.3  # metres: a soft edge of about 7% of a figure's height
-            du, dv = blur / (x1 - x0), blur / (z1 - z0)
-            soft = (du, dv, du, -dv)
+            blur = 0.04 * margin / 0.3  # metres: a soft edge of about 4% of a figure's height
+            lod = max(math.log2(blur / (max(x1 - x0, z1 - z0) / SHADOW_SIZE)), 0.0)
             # world -> ground along the light -> the patch as clip space (z = 0)
             cast_m = np.eye(4)
             cast_m[0, 1], cast_m[2, 1], cast_m[1, 1] = -LIGHT[0] / LIGHT[1], -LIGHT[2] / LIGHT[1], 0.0
@@ -540,11 +542,12 @@ class Renderer:
             up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
             self._set_view(self.sphere_depth, mvp, np.zeros(3), -LIGHT, up / np.linalg.norm(up), True)
             self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
+            self.mask_tex[0].build_mipmaps()
             ctx.enable(moderngl.DEPTH_TEST)
         fbo.use()
         ctx.viewport = (0, 0, *size)
         g["patch"].value = patch
-        g["soft"].value = soft
+        g["lod"].value = lod
         g["cell"].value = step
         g["centre"].value = (0.0, 0.0)
         g["fade"].value = extent
@@ -554,7 +557,8 @@ class Renderer:
         self.ground_vao.render(moderngl.TRIANGLES, vertices=6)
 
     # -- overlay ---------------------------------------------------------------------
-    def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int], fps) -> None:  # noqa: ANN001
+    def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int],
+                      fps: float | None) -> None:
         width, height = size
         s = width / max(state.size[0], 1)  # framebuffer pixels per window unit (high-DPI)
         font, lh = self.font, self.font.height + 2 * self.ui_scale
@@ -589,6 +593,9 @@ class Renderer:
                 text(rect_quad(hx - 3 * s, y0 - 3 * s, hx + 3 * s, y1 + 3 * s, (1.0, 0.8, 0.3, 1.0)))
                 hint = "? help" if not state.show_help else ""
                 text(font.quads(hint, x1 - font.width(hint), y0 - lh - 2 * s, (0.8, 0.8, 0.8, 0.8)))
+                where = (f"{clock.frame + 1}/{clock.num_frames}  {clock.time:.2f} s" if state.animated
+                         else f"rest pose  ({clock.num_frames} frames)")
+                text(font.quads(where, x0, y0 - lh - 2 * s, (0.9, 0.9, 0.9, 0.9)))
         if state.show_help:
             # one column, or two when the window is too short for one
             fit = max(int((height - 2 * pad) // lh) - 1, 1)
