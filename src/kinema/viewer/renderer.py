@@ -232,8 +232,7 @@ in vec4 v_color;
 uniform sampler2D atlas;
 out vec4 frag;
 void main() {
-    if (v_uv.x < 0.0) frag = v_color;
-    else frag = vec4(v_color.rgb, v_color.a * texture(atlas, v_uv).r);
+    frag = vec4(v_color.rgb, v_color.a * texture(atlas, v_uv).r);
 }
 """
 
@@ -285,15 +284,19 @@ class Font:
         self.advance = np.array([font.getlength(ch) for ch in chars], np.float32)
         self.cell = int(math.ceil(max(font.getbbox(ch)[2] for ch in chars))) + 2
         cols = 16
-        rows = math.ceil(len(chars) / cols)
+        rows = math.ceil((len(chars) + 1) / cols)
         image = Image.new("L", (cols * self.cell, rows * self.height), 0)
         draw = ImageDraw.Draw(image)
         for k, ch in enumerate(chars):
             draw.text(((k % cols) * self.cell, (k // cols) * self.height), ch, font=font, fill=255)
         self.cols = cols
         self.size = image.size
+        spare = len(chars)  # an unused cell, filled white: solid rectangles sample it (one shader path)
+        sx, sy = (spare % cols) * self.cell, (spare // cols) * self.height
+        draw.rectangle([sx, sy, sx + self.cell - 1, sy + self.height - 1], fill=255)
+        self.white = ((sx + self.cell / 2) / image.size[0], (sy + self.height / 2) / image.size[1])
         self.texture = ctx.texture(image.size, 1, image.tobytes())
-        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)  # glyphs sit on whole pixels
 
     def width(self, text: str) -> float:
         return float(self.advance[self._codes(text)].sum())
@@ -325,11 +328,13 @@ class Font:
         return out.reshape(-1, 8)
 
 
-def rect_quad(x0: float, y0: float, x1: float, y1: float, colour: tuple[float, ...]) -> np.ndarray:
-    """A solid rectangle for the UI program ``(6, 8)``."""
+def rect_quad(
+    x0: float, y0: float, x1: float, y1: float, colour: tuple[float, ...], uv: tuple[float, float]
+) -> np.ndarray:
+    """A solid rectangle for the UI program ``(6, 8)``; ``uv`` is a white texel of the atlas."""
     pts = np.array([[x0, y0], [x1, y0], [x0, y1], [x0, y1], [x1, y0], [x1, y1]], np.float32)
     out = np.empty((6, 8), np.float32)
-    out[:, :2], out[:, 2:4], out[:, 4:] = pts, -1.0, colour
+    out[:, :2], out[:, 2:4], out[:, 4:] = pts, uv, colour
     return out
 
 
@@ -579,18 +584,18 @@ class Renderer:
         if state.show_overlay:
             lines = state.status_lines(fps)
             w = max(font.width(t) for t in lines) + 2 * pad
-            text(rect_quad(0, 0, w, len(lines) * lh + 2 * pad, (0.0, 0.0, 0.0, 0.45)))
+            text(rect_quad(0, 0, w, len(lines) * lh + 2 * pad, (0.0, 0.0, 0.0, 0.45), font.white))
             for k, line in enumerate(lines):
                 text(font.quads(line, pad, pad + k * lh, (0.95, 0.95, 0.95, 1.0)))
             if state.figures:
                 x0, y0, x1, y1 = (v * s for v in state.timeline_rect())
                 clock = state.playback
                 last = max(clock.num_frames - 1, 1)
-                text(rect_quad(x0, y0, x1, y1, (0.0, 0.0, 0.0, 0.5)))
+                text(rect_quad(x0, y0, x1, y1, (0.0, 0.0, 0.0, 0.5), font.white))
                 rx0, rx1 = x0 + (x1 - x0) * clock.start / last, x0 + (x1 - x0) * clock.end / last
-                text(rect_quad(rx0, y0 + 3 * s, rx1, y1 - 3 * s, (0.45, 0.45, 0.5, 0.8)))
+                text(rect_quad(rx0, y0 + 3 * s, rx1, y1 - 3 * s, (0.45, 0.45, 0.5, 0.8), font.white))
                 hx = x0 + (x1 - x0) * (clock.position / last if state.animated else 0.0)
-                text(rect_quad(hx - 3 * s, y0 - 3 * s, hx + 3 * s, y1 + 3 * s, (1.0, 0.8, 0.3, 1.0)))
+                text(rect_quad(hx - 3 * s, y0 - 3 * s, hx + 3 * s, y1 + 3 * s, (1.0, 0.8, 0.3, 1.0), font.white))
                 hint = "? help" if not state.show_help else ""
                 text(font.quads(hint, x1 - font.width(hint), y0 - lh - 2 * s, (0.8, 0.8, 0.8, 0.8)))
                 where = (f"{clock.frame + 1}/{clock.num_frames}  {clock.time:.2f} s" if state.animated
@@ -605,7 +610,7 @@ class Renderer:
             col_w = kw + max(font.width(d) for _, d in CONTROLS) + 2 * pad
             w, h = columns * col_w + pad, (per + 1) * lh + 2 * pad
             x, y = max((width - w) / 2, 0), max((height - h) / 2, 0)
-            text(rect_quad(x, y, x + w, y + h, (0.05, 0.05, 0.07, 0.85)))
+            text(rect_quad(x, y, x + w, y + h, (0.05, 0.05, 0.07, 0.85), font.white))
             text(font.quads("Keys and mouse", x + pad, y + pad, (1.0, 0.8, 0.3, 1.0)))
             for k, (key, what) in enumerate(CONTROLS):
                 xx, yy = x + pad + (k // per) * col_w, y + pad + (k % per + 1) * lh
@@ -615,7 +620,7 @@ class Renderer:
             msg = "error: " + state.error
             w = font.width(msg) + 2 * pad
             y = height - 3 * lh - 40 * s
-            text(rect_quad(pad, y, pad + w, y + lh + pad, (0.5, 0.05, 0.05, 0.85)))
+            text(rect_quad(pad, y, pad + w, y + lh + pad, (0.5, 0.05, 0.05, 0.85), font.white))
             text(font.quads(msg, 2 * pad, y + pad / 2, (1.0, 1.0, 1.0, 1.0)))
         if not parts:
             return

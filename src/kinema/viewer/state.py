@@ -40,7 +40,7 @@ CONTROLS = (
     ("b / e / x", "range begins here / ends here / clear"),
     ("v", "perspective / orthographic"),
     ("f", "frame everything"),
-    ("t", "follow a joint of the selected motion (the root at first)"),
+    ("t", "follow a joint (the root at first)"),
     ("j / Shift + j", "follow the next / previous joint"),
     ("c", "front, side, top views in turn"),
     ("Keypad 1 / 3 / 7", "front / side / top view"),
