@@ -432,8 +432,12 @@ class Renderer:
         data = np.array(lines, np.float32)
         self._write(self.grid_buf, data)
         self._grid_count = len(data)
-        ground = np.array([[-e, 0, -e], [e, 0, -e], [-e, 0, e], [-e, 0, e], [e, 0, -e], [e, 0, e]], np.float32)
-        self._write(self.ground_buf, ground - [0, 1e-3, 0])
+        # the ground fades out at radius e: a disc (polygon around the circle) shades no corner pixels
+        ang = np.linspace(0, 2 * np.pi, 49)
+        ring = np.stack([np.cos(ang), np.zeros_like(ang), np.sin(ang)], -1) * (e / np.cos(np.pi / 48))
+        fan = np.stack([np.zeros((48, 3)), ring[:-1], ring[1:]], 1).reshape(-1, 3)
+        self._write(self.ground_buf, fan - [0, 1e-3, 0])
+        self._ground_count = len(fan)
         self._ground = (e, step)
 
     @staticmethod
@@ -559,7 +563,7 @@ class Renderer:
         g["background"].value = BACKGROUND
         g["shadow_mask"].value = 0
         self.mask_tex[0].use(0)
-        self.ground_vao.render(moderngl.TRIANGLES, vertices=6)
+        self.ground_vao.render(moderngl.TRIANGLES, vertices=self._ground_count)
 
     # -- overlay ---------------------------------------------------------------------
     def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int],
