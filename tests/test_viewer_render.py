@@ -197,3 +197,16 @@ def test_cli_does_not_import_gl_until_a_viewer_command_runs():
     code = ("import sys, kinema.cli; kinema.cli.build_parser(); "
             "assert not {'moderngl', 'glfw', 'imageio'} & set(sys.modules), sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_render_shows_the_image_the_viewer_would(offscreen, tmp_path):
+    imageio = pytest.importorskip("imageio.v3")
+    out = tmp_path / "frame.png"
+    assert main(["render", "-o", str(out), "--size", f"{W}x{H}", "--frame", "40", "--mode", "boxes",
+                 "--azimuth", "60", "--elevation", "20", "--distance", "4", "--target", "0,0.9,0"]) == 0
+    state = scene(mode="boxes", overlay=True)
+    for _ in range(4):
+        state.key("right", shift=True)  # frame 40, as a user would step there
+    cam = state.camera
+    cam.azimuth, cam.elevation, cam.distance, cam.target = np.radians(60), np.radians(20), 4.0, np.array([0, 0.9, 0])
+    assert changed(imageio.imread(out), offscreen.render(state)).mean() < 0.001  # the same pixels, overlay too
