@@ -266,6 +266,11 @@ def cylinder_strip(segments: int = 12) -> np.ndarray:
     return np.array(verts, np.float32)
 
 
+def _shade(colour: tuple[float, float, float], selected: bool) -> np.ndarray:
+    """A figure's colour, dimmed unless it is the selected one."""
+    return np.asarray(colour) * (1.0 if selected else 0.75)
+
+
 def _f4(matrix: np.ndarray) -> bytes:
     """A NumPy (row-major) matrix as the column-major float32 bytes GL expects."""
     return np.ascontiguousarray(matrix.T, dtype=np.float32).tobytes()
@@ -404,7 +409,7 @@ class Renderer:
         """Bone instances ``(B, 10)`` (a, b, radius, colour) and joint spheres ``(N, 7)`` of all figures."""
         bones, joints = [], []
         for k, (fig, pts) in enumerate(poses):
-            colour = np.asarray(fig.colour) * (1.0 if k == selected or len(poses) == 1 else 0.75)
+            colour = _shade(fig.colour, k == selected or len(poses) == 1)
             a, b = fig.segments(pts)
             bone = np.empty((len(a), 10), np.float32)
             bone[:, 0:3], bone[:, 3:6], bone[:, 6], bone[:, 7:10] = a, b, fig.bone_radius, colour
@@ -467,19 +472,17 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         self._grid(state)
-        for p in (self.bone_prog, self.sphere_prog, self.line_prog, self.ground_prog):
+        for p in (self.line_prog, self.ground_prog):
             p["vp"].write(_f4(vp))
         self._set_view(self.bone_prog, vp, cam.eye, -cam.offset, cam.up, cam.ortho)
         self._set_view(self.sphere_prog, vp, cam.eye, -cam.offset, cam.up, cam.ortho)
 
-        if poses:
-            bones, joints = self._instances(poses, state.selected)
-        if state.mode == "capsules":
-            if poses:
-                self._write(self.bone_buf, bones)
-                self._write(self.joint_buf, joints)
-            if state.show_ground:
-                self._draw_ground(state, poses, bones if poses else None, joints if poses else None, fbo, size)
+        bones, joints = self._instances(poses, state.selected) if poses else (None, None)
+        if poses and state.mode != "lines":
+            self._write(self.bone_buf, bones)
+            self._write(self.joint_buf, joints)
+        if state.mode == "capsules" and state.show_ground:
+            self._draw_ground(poses, bones, joints, fbo, size)
         elif state.show_ground:
             self.line_prog["point_size"].value = 1.0
             self.grid_vao.render(moderngl.LINES, vertices=self._grid_count)
@@ -488,7 +491,6 @@ class Renderer:
             if state.mode == "lines":
                 self._draw_lines(poses, state.selected)
             elif state.mode == "boxes":
-                self._write(self.bone_buf, bones)
                 self.box_vao.render(moderngl.TRIANGLES, instances=len(bones))
             else:
                 self.cyl_vao.render(moderngl.TRIANGLE_STRIP, instances=len(bones))
@@ -498,7 +500,7 @@ class Renderer:
     def _draw_lines(self, poses: list, selected: int) -> None:
         verts, points = [], []
         for k, (fig, pts) in enumerate(poses):
-            colour = np.asarray(fig.colour) * (1.0 if k == selected or len(poses) == 1 else 0.75)
+            colour = _shade(fig.colour, k == selected or len(poses) == 1)
             a, b = fig.segments(pts)
             seg = np.empty((len(a), 2, 6), np.float32)
             seg[:, 0, :3], seg[:, 1, :3], seg[:, :, 3:] = a, b, colour
@@ -513,7 +515,7 @@ class Renderer:
         self.line_vao.render(moderngl.POINTS, vertices=len(dots), first=len(lines))
         self.line_prog["point_size"].value = 1.0
 
-    def _draw_ground(self, state: ViewerState, poses: list, bones: np.ndarray | None, joints: np.ndarray | None,
+    def _draw_ground(self, poses: list, bones: np.ndarray | None, joints: np.ndarray | None,
                      fbo: moderngl.Framebuffer, size: tuple[int, int]) -> None:
         """Checker ground with a soft shadow.
 
