@@ -28,30 +28,49 @@ SIX = [  # about 60 joints each (52..75)
 ]
 
 
-def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float:
-    from kinema.viewer.offscreen import Offscreen
+def six_motions():  # noqa: ANN201 - a ViewerState
+    """Six motions of about 60 joints each, capsule mode, framed and playing."""
     from kinema.viewer.state import ViewerState
 
     state = ViewerState(mode="capsules", out=lambda text: None)
     state.open([CORPUS / name for name in SIX])
-    joints = [f.motion.skeleton.num_joints for f in state.figures]
     state.frame_all()
     state.key("space")
-    off = Offscreen(size)
+    return state
+
+
+def frames_per_second(step, seconds: float) -> float:  # noqa: ANN001
+    """Call ``step(elapsed_seconds)`` as a render loop would for ``seconds``; frames per second.
+
+    Also prints the CPU time per frame of this process (all llvmpipe threads), which
+    other load on the machine changes less than the wall-clock rate.
+    """
     for _ in range(5):  # warm up: shader compilation, buffer growth
-        state.tick(1 / 60)
-        off.renderer.draw(state, off.fbo, size, 60.0)
-    off.ctx.finish()
-    frames, began = 0, time.perf_counter()
+        step(1 / 60)
+    frames, began, cpu = 0, time.perf_counter(), time.process_time()
     last = began
     while time.perf_counter() - began < seconds:
         now = time.perf_counter()
-        state.tick(now - last)
+        step(now - last)
         last = now
-        off.renderer.draw(state, off.fbo, size, 60.0)
-        off.ctx.finish()
         frames += 1
-    fps = frames / (time.perf_counter() - began)
+    print(f"  cpu time per frame: {(time.process_time() - cpu) / frames * 1000:.1f} ms")
+    return frames / (time.perf_counter() - began)
+
+
+def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float:
+    from kinema.viewer.offscreen import Offscreen
+
+    state = six_motions()
+    joints = [f.motion.skeleton.num_joints for f in state.figures]
+    off = Offscreen(size)
+
+    def step(elapsed: float) -> None:
+        state.tick(elapsed)
+        off.renderer.draw(state, off.fbo, size, 60.0)
+        off.ctx.finish()  # wait for the rasterizer, as a buffer swap would
+
+    fps = frames_per_second(step, seconds)
     print(f"viewer: {len(joints)} motions ({', '.join(map(str, joints))} joints), capsules, "
           f"{size[0]}x{size[1]}: {fps:.1f} frames/s  (goal 60)")
     return fps
@@ -76,23 +95,9 @@ def bench_window(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> f
             os.environ["DISPLAY"] = ":" + pipe.readline().strip()
     try:
         from kinema.viewer.app import ViewerApp
-        from kinema.viewer.state import ViewerState
 
-        state = ViewerState(mode="capsules", out=lambda text: None)
-        state.open([CORPUS / name for name in SIX])
-        state.frame_all()
-        state.key("space")
-        app = ViewerApp(state, size=size)
-        for _ in range(5):
-            app.step(1 / 60)
-        frames, began = 0, time.perf_counter()
-        last = began
-        while time.perf_counter() - began < seconds:
-            now = time.perf_counter()
-            app.step(now - last)
-            last = now
-            frames += 1
-        fps = frames / (time.perf_counter() - began)
+        app = ViewerApp(six_motions(), size=size)
+        fps = frames_per_second(app.step, seconds)
         app.close()
         print(f"window (glfw on Xvfb, GLX llvmpipe, incl. buffer swap): {fps:.1f} frames/s")
         return fps
