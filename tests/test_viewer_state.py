@@ -286,3 +286,15 @@ def test_animated_figures_stand_upright_at_human_size(corpus, name):
     rise = pts[head, 1] - pts[hips, 1]
     assert rise > 0.25, (fig.up, rise)
     assert 1.0 < np.ptp(pts[:, 1]) < 2.2, np.ptp(pts[:, 1])
+
+
+def test_any_failure_while_opening_is_a_message(monkeypatch):
+    state, _ = make_state(kinema.sample_path())
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr("kinema.viewer.state.Figure", broken)
+    state.drop([kinema.sample_path()])
+    assert "cannot show: ZeroDivisionError" in state.error
+    assert len(state.figures) == 1

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+import sys
 import time
+from collections.abc import Callable
 
 import glfw
 import moderngl
@@ -27,6 +30,20 @@ def key_name(key: int, mods: int) -> str | None:
     if key == glfw.KEY_SLASH and mods & glfw.MOD_SHIFT:
         return "?"
     return _KEYS.get(key)
+
+
+def _guarded(handler: Callable) -> Callable:
+    """An input handler whose failure becomes a message in the window instead of ending the viewer."""
+
+    @functools.wraps(handler)
+    def run(self: ViewerApp, *args: object) -> None:
+        try:
+            handler(self, *args)
+        except Exception as exc:
+            self.state.error = f"{type(exc).__name__}: {exc}"
+            print(f"kinema view: {self.state.error}", file=sys.stderr)
+
+    return run
 
 
 def _glfw_error() -> str:
@@ -70,6 +87,7 @@ class ViewerApp:
         glfw.set_window_size_callback(w, self.on_resize)
 
     # -- glfw callbacks (also called directly by tests) ---------------------------------
+    @_guarded
     def on_key(self, window: object, key: int, scancode: int, action: int, mods: int) -> None:
         if action not in (glfw.PRESS, glfw.REPEAT):
             return
@@ -79,11 +97,13 @@ class ViewerApp:
         if self.state.quit:
             glfw.set_window_should_close(self.window, True)
 
+    @_guarded
     def on_drop(self, window: object, paths: list[str]) -> None:
         ctrl = (glfw.get_key(self.window, glfw.KEY_LEFT_CONTROL) == glfw.PRESS
                 or glfw.get_key(self.window, glfw.KEY_RIGHT_CONTROL) == glfw.PRESS)
         self.state.drop(list(paths), ctrl=ctrl)
 
+    @_guarded
     def on_mouse_button(self, window: object, button: int, action: int, mods: int) -> None:
         if action == glfw.PRESS and button in _BUTTONS:
             x, y = glfw.get_cursor_pos(self.window)
@@ -91,12 +111,15 @@ class ViewerApp:
         elif action == glfw.RELEASE:
             self.state.release(_BUTTONS.get(button))
 
+    @_guarded
     def on_cursor(self, window: object, x: float, y: float) -> None:
         self.state.move(x, y)
 
+    @_guarded
     def on_scroll(self, window: object, dx: float, dy: float) -> None:
         self.state.wheel(dy)
 
+    @_guarded
     def on_resize(self, window: object, width: int, height: int) -> None:
         self.state.resize(width, height)
 

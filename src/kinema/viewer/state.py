@@ -101,8 +101,13 @@ class ViewerState:
                     warnings.simplefilter("ignore")
                     motion = read_bvh(path, offsets=self.offsets)
                 loaded.append(Figure(motion, path, up=self.up, scale=self.scale))
-            except (OSError, ValueError) as exc:  # BVHError is a ValueError
-                message = f"{path}: cannot read: {exc.strerror}" if isinstance(exc, OSError) else str(exc)
+            except Exception as exc:  # a bad file is a message in the window, never a crash
+                if isinstance(exc, OSError):
+                    message = f"{path}: cannot read: {exc.strerror or exc}"
+                elif isinstance(exc, ValueError):  # BVHError among them: FILE:LINE:COL: ...
+                    message = str(exc)
+                else:
+                    message = f"{path}: cannot show: {type(exc).__name__}: {exc}"
                 errors.append(message)
                 print(message, file=sys.stderr)
         self.error = errors[0] if errors else None
