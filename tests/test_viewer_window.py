@@ -70,7 +70,7 @@ SCRIPT = textwrap.dedent("""
         press(key)
         app.step(0.0)
         assert state.mode == mode
-        shots[mode] = np.frombuffer(app.screenshot(), np.uint8)
+        shots[mode] = app.screenshot()
     assert all(s.std() > 3 for s in shots.values())
     assert (shots["lines"] != shots["capsules"]).sum() > 200
     press(glfw.KEY_SLASH, glfw.MOD_SHIFT)
@@ -79,9 +79,14 @@ SCRIPT = textwrap.dedent("""
     app.on_drop(app.window, [sys.argv[2]])                      # a bad file: a message, not a crash
     app.step(0.0)
     assert state.error and state.figure.name == "games105_walk60.bvh"
-    app.on_resize(app.window, 400, 300)
     glfw.set_window_size(app.window, 400, 300)
-    app.step(0.0)
+    for _ in range(20):                                         # the X server resizes asynchronously
+        app.step(0.0)
+        if glfw.get_framebuffer_size(app.window) == (400, 300):
+            break
+    shot = app.screenshot()
+    assert shot.shape == (300, 400, 3) and state.size == (400, 300), (shot.shape, state.size)
+    assert shot.std() > 3
     press(glfw.KEY_ESCAPE)
     assert glfw.window_should_close(app.window)
     app.close()

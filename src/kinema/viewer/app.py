@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 import glfw
 import moderngl
+import numpy as np
 
 from .renderer import Renderer
 from .state import ViewerState
@@ -127,7 +128,9 @@ class ViewerApp:
     def draw(self) -> None:
         """Draw one frame into the window's framebuffer (its own size: high-DPI aware) and show it."""
         size = glfw.get_framebuffer_size(self.window)
+        self.state.resize(*glfw.get_window_size(self.window))  # also when no resize event came
         if size[0] > 0 and size[1] > 0:
+            self.ctx.screen.viewport = (0, 0, *size)  # the window may have been resized
             self.renderer.draw(self.state, self.ctx.screen, size, self.fps)
         glfw.swap_buffers(self.window)
         self.frames += 1
@@ -156,9 +159,11 @@ class ViewerApp:
         finally:
             self.close()
 
-    def screenshot(self) -> bytes:
-        """The window's framebuffer as RGB bytes, bottom row first."""
-        return self.ctx.screen.read(components=3, alignment=1)
+    def screenshot(self) -> np.ndarray:
+        """The window's framebuffer as an RGB image ``(height, width, 3)``, top row first."""
+        width, height = glfw.get_framebuffer_size(self.window)
+        raw = self.ctx.screen.read(viewport=(0, 0, width, height), components=3, alignment=1)
+        return np.frombuffer(raw, np.uint8).reshape(height, width, 3)[::-1]
 
     def close(self) -> None:
         if self.window:
