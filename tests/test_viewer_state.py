@@ -223,6 +223,8 @@ def test_camera_keys_follow_frame_views_reset():
     assert np.isclose(cam.azimuth, math.pi / 2)  # side
     state.key("c")
     assert cam.elevation > math.radians(80)  # top
+    state.key("side")  # keypad 3
+    assert np.isclose(cam.azimuth, math.pi / 2) and np.isclose(cam.elevation, 0)
     state.key("r")
     assert np.allclose(cam.target, 0) and (cam.distance, cam.azimuth) == home
 
