@@ -300,3 +300,16 @@ def test_any_failure_while_opening_is_a_message(monkeypatch):
     state.drop([kinema.sample_path()])
     assert "cannot show: ZeroDivisionError" in state.error
     assert len(state.figures) == 1
+
+
+def test_glfw_keys_map_to_the_handler_names():
+    glfw = pytest.importorskip("glfw")
+    from kinema.viewer.app import key_name
+
+    state = ViewerState(out=lambda text: None)
+    assert key_name(glfw.KEY_SLASH, glfw.MOD_SHIFT) == "?" and key_name(glfw.KEY_SLASH, 0) is None
+    expected = {glfw.KEY_SPACE: "space", glfw.KEY_1: "1", glfw.KEY_V: "v", glfw.KEY_LEFT_BRACKET: "[",
+                glfw.KEY_HOME: "home", glfw.KEY_KP_7: "top", glfw.KEY_ESCAPE: "escape", glfw.KEY_J: "j"}
+    for key, name in expected.items():
+        assert key_name(key, 0) == name
+        assert state.key(name), name  # every mapped key does something
