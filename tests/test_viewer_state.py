@@ -306,7 +306,7 @@ def test_glfw_keys_map_to_the_handler_names():
     glfw = pytest.importorskip("glfw")
     from kinema.viewer.app import key_name
 
-    state = ViewerState(out=lambda text: None)
+    state, _ = make_state(kinema.sample_path())
     assert key_name(glfw.KEY_SLASH, glfw.MOD_SHIFT) == "?" and key_name(glfw.KEY_SLASH, 0) is None
     expected = {glfw.KEY_SPACE: "space", glfw.KEY_1: "1", glfw.KEY_V: "v", glfw.KEY_LEFT_BRACKET: "[",
                 glfw.KEY_HOME: "home", glfw.KEY_KP_7: "top", glfw.KEY_ESCAPE: "escape", glfw.KEY_J: "j"}
