@@ -1,0 +1,136 @@
+"""Viewer benchmarks on this machine's OpenGL (Mesa llvmpipe without a GPU).
+
+1. Interactive frame rate: 6 motions of about 60 joints in capsule mode at 1280x720,
+   drawn offscreen by the same Renderer the window uses (no read-back, glFinish per frame).
+2. ``kinema render`` of a 1,000-frame clip to MP4, against the clip's real-time length.
+
+3. The same scene in a real glfw window (Xvfb when there is no display), buffer swaps included.
+
+Run: python benchmarks/bench_viewer.py [fps] [window] [render]
+(needs the view extra and the corpus beside the repo)
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
+SIX = [  # about 60 joints each (52..75)
+    "mixamo_Joe_Walk-In-Circle.bvh",
+    "mixamo_Malcolm_Gangnam-Style.bvh",
+    "ipi_default_ipi_rig.bvh",
+    "truebones_Crab-dance-long.bvh",
+    "makehuman_walk1.bvh",
+    "lafan1resolved_Geno_bind.bvh",
+]
+
+
+def six_motions():  # noqa: ANN201 - a ViewerState
+    """Six motions of about 60 joints each, capsule mode, framed and playing."""
+    from kinema.viewer.state import ViewerState
+
+    state = ViewerState(mode="capsules", out=lambda text: None)
+    state.open([CORPUS / name for name in SIX])
+    state.frame_all()
+    state.key("space")
+    return state
+
+
+def frames_per_second(step, seconds: float) -> float:  # noqa: ANN001
+    """Call ``step(elapsed_seconds)`` as a render loop would for ``seconds``; frames per second.
+
+    Also prints the CPU time per frame of this process (all llvmpipe threads), which
+    other load on the machine changes less than the wall-clock rate.
+    """
+    for _ in range(5):  # warm up: shader compilation, buffer growth
+        step(1 / 60)
+    frames, began, cpu = 0, time.perf_counter(), time.process_time()
+    last = began
+    while time.perf_counter() - began < seconds:
+        now = time.perf_counter()
+        step(now - last)
+        last = now
+        frames += 1
+    print(f"  cpu time per frame: {(time.process_time() - cpu) / frames * 1000:.1f} ms")
+    return frames / (time.perf_counter() - began)
+
+
+def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float:
+    from kinema.viewer.offscreen import Offscreen
+
+    state = six_motions()
+    joints = [f.motion.skeleton.num_joints for f in state.figures]
+    off = Offscreen(size)
+
+    def step(elapsed: float) -> None:
+        state.tick(elapsed)
+        off.renderer.draw(state, off.fbo, size, 60.0)
+        off.ctx.finish()  # wait for the rasterizer, as a buffer swap would
+
+    fps = frames_per_second(step, seconds)
+    print(f"viewer: {len(joints)} motions ({', '.join(map(str, joints))} joints), capsules, "
+          f"{size[0]}x{size[1]}: {fps:.1f} frames/s  (goal 60)")
+    return fps
+
+
+def bench_window(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float | None:
+    """The same scene in a real glfw window (under Xvfb here, started if DISPLAY is unset)."""
+    import os
+    import shutil
+    import subprocess
+
+    xvfb = None
+    if not os.environ.get("DISPLAY"):
+        if shutil.which("Xvfb") is None:
+            print("window: skipped (no DISPLAY and no Xvfb)")
+            return None
+        read, write = os.pipe()
+        xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+                                pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(write)
+        with os.fdopen(read) as pipe:
+            os.environ["DISPLAY"] = ":" + pipe.readline().strip()
+    try:
+        from kinema.viewer.app import ViewerApp
+
+        app = ViewerApp(six_motions(), size=size)
+        fps = frames_per_second(app.step, seconds)
+        app.close()
+        print(f"window (glfw on Xvfb, GLX llvmpipe, incl. buffer swap): {fps:.1f} frames/s")
+        return fps
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait()
+
+
+def bench_render(frames: int = 1000) -> float:
+    from kinema.cli import main
+
+    path = CORPUS / "bandai1_dance-short_normal_001.bvh"  # 30 fps, 1901 frames
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "clip.mp4"
+        began = time.perf_counter()
+        status = main(["render", str(path), "-o", str(out), "--start", "0", "--end", str(frames - 1)])
+        elapsed = time.perf_counter() - began
+        assert status == 0 and out.stat().st_size > 0
+    real = frames / 30.0
+    print(f"render: {frames} frames at 30 fps to MP4 (1280x720, capsules): {elapsed:.1f} s for a {real:.1f} s clip "
+          f"= {real / elapsed:.2f}x real time, {frames / elapsed:.1f} frames/s  (goal >= 1x)")
+    return real / elapsed
+
+
+if __name__ == "__main__":
+    import os
+    import subprocess
+
+    which = sys.argv[1:] or ["fps", "window", "render"]
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    if len(which) > 1:  # one process each: an EGL and a GLX context do not share a process well
+        for name in which:
+            subprocess.run([sys.executable, __file__, name], check=True)
+    else:
+        {"fps": bench_frame_rate, "window": bench_window, "render": bench_render}[which[0]]()
