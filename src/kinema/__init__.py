@@ -8,8 +8,11 @@ from importlib.resources import files as _files
 
 from . import rotations
 from .io import BVHError, BVHWarning, parse_bvh, read_bvh, write_bvh, write_csv, write_npz
+from .io.keyframe_file import read_keyframes
+from .keyframes import KeyframeError, Keyframes
 from .kinematics import WorldPose, forward_kinematics, transform_points
 from .motion import Motion
+from .plotting import plot_channels
 from .skeleton import Skeleton
 
 __version__ = "0.1.0"
@@ -23,11 +26,15 @@ def sample_path() -> str:
 __all__ = [
     "BVHError",
     "BVHWarning",
+    "KeyframeError",
+    "Keyframes",
     "Motion",
     "Skeleton",
     "WorldPose",
     "forward_kinematics",
     "parse_bvh",
+    "plot_channels",
+    "read_keyframes",
     "read_bvh",
     "rotations",
     "sample_path",

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from . import __version__, sample_path
 from .io.bvh import BVHError, BVHWarning, read_bvh, write_bvh
 from .io.export import write_csv, write_npz
+from .keyframes_cli import register as register_keyframes
 from .motion import Motion
 from .skeleton import guess_units
 
@@ -140,6 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="decimals for BVH output (default: shortest exact form)")
     _add_read_options(p)
     p.set_defaults(run=cmd_export)
+    register_keyframes(sub)
     return parser
 
 

@@ -1,0 +1,127 @@
+"""The ``kinema keyframes`` and ``kinema plot`` subcommands (matplotlib is imported only when plotting)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .io.bvh import write_bvh
+from .io.keyframe_file import read_keyframes
+from .keyframes import KeyframeError, Keyframes, suggest
+from .motion import Motion
+
+_KEYFRAME_SUFFIXES = (".toml", ".json")
+
+
+def _read_keyframes(path: str) -> Keyframes:
+    from .cli import CommandError
+
+    try:
+        return read_keyframes(path)
+    except KeyframeError as exc:
+        raise CommandError(str(exc)) from None
+
+
+def _bake(kf: Keyframes, args: argparse.Namespace) -> Motion:
+    from .cli import CommandError
+
+    try:
+        return kf.bake(args.fps, end=args.end)
+    except KeyframeError as exc:
+        raise CommandError(f"{args.file}: {exc}") from None
+
+
+def cmd_keyframes(args: argparse.Namespace) -> int:
+    from .cli import CommandError
+
+    if not args.output.lower().endswith(".bvh"):
+        raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    kf = _read_keyframes(args.file)
+    motion = _bake(kf, args)
+    write_bvh(motion, args.output, precision=args.precision)
+    print(f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:g} fps, {len(kf.times)} key times, "
+          f"{len(kf.keyed_joints)} joints keyed)", file=sys.stderr)
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .cli import CommandError, load
+
+    try:
+        import matplotlib
+    except ImportError:
+        raise CommandError('kinema plot needs matplotlib: pip install "kinema[plot]"') from None
+    key_times = None
+    if args.file.lower().endswith(_KEYFRAME_SUFFIXES):
+        kf = _read_keyframes(args.file)
+        motion = _bake(kf, args)
+        key_times = {name: kf.key_times(name) for name in kf.keyed_joints}
+        root = motion.skeleton.names[motion.skeleton.roots[0]]
+        if len(kf.key_times()):
+            key_times[root] = sorted(set(key_times.get(root, [])) | set(kf.key_times()))
+    else:
+        motion = load(args.file, args)
+    names = motion.skeleton.names
+    joints = args.joint or [names[motion.skeleton.roots[0]]]
+    for joint in joints:
+        if joint not in names:
+            raise CommandError(f"{args.file}: no joint named {joint!r}{suggest(joint, names)}; "
+                               f"joints: {', '.join(names)}")
+    from .plotting import plot_channels
+
+    title = f"{os.path.basename(args.file)}: {', '.join(joints)}"
+    if args.output:
+        fig = plot_channels(motion, joints, key_times=key_times, title=title)
+        fig.savefig(args.output, dpi=args.dpi)
+        print(f"wrote {args.output}", file=sys.stderr)
+        return 0
+    import matplotlib.pyplot as plt
+
+    if matplotlib.get_backend().lower() in ("agg", "pdf", "ps", "svg", "cairo", "template"):
+        raise CommandError("no window can be opened here (no display); write a file with -o OUT.png")
+    fig = plt.figure(figsize=(8, 1.2 + 2.2 * 2 * len(joints)), layout="constrained")
+    plot_channels(motion, joints, key_times=key_times, title=title, figure=fig)
+    plt.show()
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``keyframes`` and ``plot`` subcommands to the ``kinema`` parser."""
+    from .cli import _add_read_options
+
+    p = sub.add_parser(
+        "keyframes",
+        help="bake a keyframe file (TOML or JSON) to BVH",
+        description="Interpolate the key postures of a keyframe file (step, linear or smooth, with easing) and "
+        "write the baked motion as BVH.",
+        epilog="example: kinema keyframes examples/wave.toml -o wave.bvh --fps 60",
+    )
+    p.add_argument("file", metavar="KEYS.toml", help="keyframe file: TOML, or JSON when it ends in .json")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
+    _add_bake_options(p)
+    p.add_argument("--precision", type=int, default=None, metavar="N",
+                   help="decimals for BVH output (default: shortest exact form)")
+    p.set_defaults(run=cmd_keyframes)
+
+    p = sub.add_parser(
+        "plot",
+        help="plot a joint's channel curves over time",
+        description="Draw joints' channel curves (rotations in degrees, positions in file units) against time, "
+        "to an image with -o or in a window. A keyframe file (.toml, .json) is baked first and its keys marked.",
+        epilog="example: kinema plot walk.bvh --joint RightArm --joint RightForeArm -o arm.png",
+    )
+    p.add_argument("file", metavar="FILE", help="FILE.bvh, or a keyframe file KEYS.toml / KEYS.json")
+    p.add_argument("-j", "--joint", action="append", metavar="NAME",
+                   help="joint to plot (repeat for several; default: the root)")
+    p.add_argument("-o", "--output", metavar="OUT.png", help="image to write (PNG, SVG, PDF...); default: a window")
+    p.add_argument("--dpi", type=int, default=110, help="resolution of the image (default 110)")
+    _add_bake_options(p)
+    _add_read_options(p)
+    p.set_defaults(run=cmd_plot)
+
+
+def _add_bake_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fps", type=float, default=None, help="frame rate to bake at (default: the file's fps, or 30)")
+    p.add_argument("--end", type=float, default=None, metavar="SECONDS",
+                   help="bake until this time (default: the last key)")
