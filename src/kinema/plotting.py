@@ -62,7 +62,7 @@ def plot_channels(
             ax.axvline(t, color="0.85", lw=0.8, zorder=0)
         ax.set_ylabel(f"{name}\n{'degrees' if kind == 'rotation' else 'units'}")
         ax.grid(True, color="0.93")
-        ax.legend(loc="upper right", fontsize="small", ncols=len(cols), frameon=False)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small", frameon=False)
     axes[-1].set_xlabel("time (s)")
     if title:
         fig.suptitle(title)
