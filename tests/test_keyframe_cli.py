@@ -269,6 +269,14 @@ def test_plot_errors(tmp_path: Path, capsys) -> None:
     assert not (tmp_path / "x.png").exists()
 
 
+def test_plot_without_a_display_asks_for_an_output_file(capsys, monkeypatch) -> None:
+    matplotlib = pytest.importorskip("matplotlib")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    matplotlib.use("Agg")
+    assert main(["plot", kinema.sample_path(), "--joint", "Head"]) == 2
+    assert "write a file with -o OUT.png" in capsys.readouterr().err
+
+
 def test_cli_does_not_import_matplotlib() -> None:
     code = "import sys, kinema.cli; kinema.cli.build_parser(); print('matplotlib' in sys.modules)"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

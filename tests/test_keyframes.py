@@ -359,6 +359,8 @@ def test_bad_keys_raise_clear_errors(cmu: kinema.Motion) -> None:
         kf.set_key(0, "Head", (0, 0, 0), ease="slow")
     with pytest.raises(KeyframeError, match="sets nothing"):
         kf.set_key(0)
+    with pytest.raises(KeyframeError, match="either a mapping"):
+        kf.set_key(0, {"Head": (0, 0, 0)}, (0, 0, 0))
     with pytest.raises(KeyframeError, match="single posture"):
         Keyframes(cmu.skeleton, cmu)
     assert kf.times.size == 0  # nothing half-set by a failing call

@@ -258,6 +258,8 @@ class Keyframes:
         if joints is None:
             mapping: Mapping[str | int, RotationLike] = {}
         elif isinstance(joints, Mapping):
+            if rotation is not None:
+                raise KeyframeError("give either a mapping of joints to rotations, or one joint and its rotation")
             mapping = joints
         else:
             if rotation is None:
