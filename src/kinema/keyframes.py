@@ -105,17 +105,20 @@ def _check_ease(ease: str | bool | None) -> str:
     return ease
 
 
+def _hermite(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cubic Hermite basis functions ``h10, h01, h11`` at ``u`` (``h00`` is not needed: start values are 0)."""
+    u2, u3 = u * u, u * u * u
+    return u3 - 2 * u2 + u, 3 * u2 - 2 * u3, u3 - u2
+
+
 def ease_time(u: np.ndarray, ease_start: np.ndarray, ease_end: np.ndarray) -> np.ndarray:
     """Re-time segment parameters ``u`` in [0, 1]: a monotone cubic with slope 0 at eased ends, 1 elsewhere.
 
     ``s(u) = h01(u) + m0 h10(u) + m1 h11(u)`` (cubic Hermite basis) with end slopes
     ``m0 = 0 if ease_start else 1`` and ``m1 = 0 if ease_end else 1``; no easing gives ``s = u``.
     """
-    u = np.asarray(u, dtype=np.float64)
-    m0 = np.where(ease_start, 0.0, 1.0)
-    m1 = np.where(ease_end, 0.0, 1.0)
-    u2, u3 = u * u, u * u * u
-    return (3 * u2 - 2 * u3) + m0 * (u3 - 2 * u2 + u) + m1 * (u3 - u2)
+    h10, h01, h11 = _hermite(np.asarray(u, dtype=np.float64))
+    return h01 + np.where(ease_start, 0.0, 1.0) * h10 + np.where(ease_end, 0.0, 1.0) * h11
 
 
 def _segments(key_times: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -189,8 +192,8 @@ def _evaluate_track(keys: Mapping[float, _Key], times: np.ndarray, rotation: boo
         start, end = tangents[k] * hk, tangents[k + 1] * hk
         if rotation:  # the end tangent as a rate of change of the rotation vector
             end = np.einsum("nij,nj->ni", _rotvec_rate_matrix(chords[k]), end)
-        h10, h01, h11 = (w**3 - 2 * w**2 + w)[:, None], (3 * w**2 - 2 * w**3)[:, None], (w**3 - w**2)[:, None]
-        curve = h10 * start + h01 * chords[k] + h11 * end
+        h10, h01, h11 = (b[:, None] for b in _hermite(w))
+        curve = h10 * start + h01 * chords[k] + h11 * end  # from 0 at this key to the chord at the next
         out[smooth] = quat_mul(values[k], quat_from_axis_angle(curve)) if rotation else values[k] + curve
     out[after] = values[-1]
     return out
@@ -217,8 +220,8 @@ class Keyframes:
                                     "(use motion.posture(frame))")
             if base.skeleton is not skeleton and base.skeleton.names != skeleton.names:
                 raise KeyframeError("base must be a posture of the same skeleton")
-        if not fps > 0:
-            raise KeyframeError(f"fps must be positive, got {fps}")
+        if not 0 < fps < np.inf:
+            raise KeyframeError(f"fps must be a positive number, got {fps}")
         self.skeleton = skeleton
         self.base = base
         self.fps = float(fps)
@@ -374,9 +377,11 @@ class Keyframes:
         ``start + n / fps``.
         """
         fps = self.fps if fps is None else float(fps)
-        if not fps > 0:
-            raise KeyframeError(f"fps must be positive, got {fps}")
+        if not 0 < fps < np.inf:
+            raise KeyframeError(f"fps must be a positive number, got {fps}")
         end = self.end_time if end is None else float(end)
+        if not (np.isfinite(start) and np.isfinite(end)):
+            raise KeyframeError(f"start and end must be finite, got {start} and {end}")
         if end < start:
             raise KeyframeError(f"end ({end} s) is before start ({start} s)")
         frames = int(np.floor((end - start) * fps + 1e-9)) + 1

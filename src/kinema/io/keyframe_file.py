@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,7 @@ else:  # pragma: no cover - Python 3.10
 SAMPLE = "kinema:sample"
 _TOP_FIELDS = ("skeleton", "fps", "base", "interpolation", "ease", "keys")
 _KEY_FIELDS = ("time", "joints", "root_translation", "interpolation", "ease")
+_Fail = Callable[[str], KeyframeError]
 
 
 def _number(value: Any) -> bool:
@@ -119,13 +120,15 @@ def keyframes_from_data(table: Mapping, *, source: str = "<keyframes>", base_dir
     motion = read_bvh(bvh_path)
 
     fps = table.get("fps", 30)
-    if not _number(fps) or not fps > 0:
+    if not _number(fps) or not 0 < fps < float("inf"):
         raise fail(f"'fps' must be a positive number, got {fps!r}")
     base_value = table.get("base", "rest")
     if base_value == "rest":
         base = None
     elif isinstance(base_value, int) and not isinstance(base_value, bool) and 0 <= base_value < motion.num_frames:
         base = motion.posture(base_value)
+    elif motion.num_frames == 0:
+        raise fail(f"'base' must be \"rest\": {skeleton_file} has no frames, got {base_value!r}")
     else:
         raise fail(f"'base' must be \"rest\" or a frame number of {skeleton_file} (0 to {motion.num_frames - 1}), "
                    f"got {base_value!r}")
@@ -146,7 +149,7 @@ def keyframes_from_data(table: Mapping, *, source: str = "<keyframes>", base_dir
     return kf
 
 
-def _add_key(kf: Keyframes, key: Any, i: int, defaults: dict, seen: dict, fail: Any) -> None:
+def _add_key(kf: Keyframes, key: Any, i: int, defaults: dict, seen: dict, fail: _Fail) -> None:
     where = f"keys[{i}]"
     if not isinstance(key, dict):
         raise fail(f"{where}: expected a table with a time and joints, found {key!r}")
@@ -204,7 +207,7 @@ def _add_key(kf: Keyframes, key: Any, i: int, defaults: dict, seen: dict, fail: 
             raise fail(f"{where}: {exc}") from None
 
 
-def _once(seen: dict, what: tuple[str, float], i: int, prefix: str, fail: Any) -> None:
+def _once(seen: dict, what: tuple[str, float], i: int, prefix: str, fail: _Fail) -> None:
     """Fail when a track is keyed twice at one time in a file (probably a typo in a time)."""
     if what in seen:
         raise fail(f"{prefix} is keyed twice at {what[1]:g} s (also in keys[{seen[what]}])")
