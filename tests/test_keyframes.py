@@ -212,6 +212,38 @@ def test_smooth_translation_is_the_monotone_cubic_inside(cmu: kinema.Motion) -> 
     np.testing.assert_allclose(tr[:, 0], PchipInterpolator(times, values)(inner), atol=1e-12)
 
 
+def test_smooth_rotation_about_one_axis_is_the_monotone_cubic_of_the_angle(cmu: kinema.Motion) -> None:
+    times = np.array([0.0, 0.4, 0.9, 1.0, 1.6, 2.0])
+    angles = np.array([0.0, 50.0, 120.0, 110.0, -30.0, -20.0])  # neighbours less than 180 apart
+    kf = Keyframes(cmu.skeleton)
+    for t, a in zip(times, angles, strict=True):
+        kf.set_key(t, "Head", (0, 0, a), interpolation="smooth")
+    inner = np.linspace(times[1], times[-2], 300)  # segments whose tangents are all interior
+    rot, _ = kf.evaluate(inner)
+    head = rot[:, cmu.skeleton.index("Head")]
+    np.testing.assert_allclose(head[:, 0], np.broadcast_to([1, 0, 0], (300, 3)), atol=1e-12)  # about X only
+    x = np.degrees(np.unwrap(np.arctan2(head[:, 2, 1], head[:, 1, 1])))
+    np.testing.assert_allclose(x, PchipInterpolator(times, angles)(inner), atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.floats(-60, 60)), min_size=3, max_size=6),
+       st.lists(st.floats(0.1, 1.0), min_size=5, max_size=5))
+def test_smooth_rotations_are_c1_for_any_keys(angles: list, gaps: list) -> None:
+    skel = kinema.read_bvh(kinema.sample_path()).skeleton
+    j = skel.index("RightUpLeg")
+    times = np.concatenate([[0.0], np.cumsum(gaps)])[: len(angles)]
+    kf = Keyframes(skel)
+    for t, a in zip(times, angles, strict=False):
+        kf.set_key(t, "RightUpLeg", a, interpolation="smooth")
+    rot, _ = kf.evaluate(times)
+    want = matrix_from_euler(np.array(angles), "ZYX", degrees=True)
+    assert np.max(angle_between(rot[:, j], want)) < 1e-7
+    for t in times[1:-1]:
+        left, right = one_sided_velocities(kf, j, t, h=1e-7)  # sharp keys accelerate at ~1e3 rad/s^2
+        assert np.linalg.norm(left - right) < 1e-3 * (1 + np.linalg.norm(left))
+
+
 def test_smooth_never_overshoots_and_holds_between_equal_keys(cmu: kinema.Motion) -> None:
     j = cmu.skeleton.index("RightArm")
     kf = Keyframes(cmu.skeleton)
