@@ -19,6 +19,7 @@ from kinema.rotations import matrix_from_euler
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "wave.toml"
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # no silent overflow or 0/0
 
 
 def keyframe_file(tmp_path: Path, body: str, name: str = "keys.toml") -> Path:

@@ -17,6 +17,7 @@ from kinema.keyframes import ease_time
 from kinema.rotations import axis_angle_from_quat, matrix_from_euler, quat_from_matrix, quat_inv, quat_mul
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # no silent overflow or 0/0
 
 
 @pytest.fixture(scope="module")

@@ -141,9 +141,9 @@ def _auto_tangents(slopes: np.ndarray, h: np.ndarray) -> np.ndarray:
         d0, d1 = slopes[:-1], slopes[1:]
         w0 = (2 * h[1:] + h[:-1])[:, None]
         w1 = (h[1:] + 2 * h[:-1])[:, None]
-        same = d0 * d1 > 0
-        safe0, safe1 = np.where(same, d0, 1.0), np.where(same, d1, 1.0)
-        tangents[1:-1] = np.where(same, (w0 + w1) / (w0 / safe0 + w1 / safe1), 0.0)
+        den = w0 * d1 + w1 * d0  # harmonic mean (w0 + w1) / (w0 / d0 + w1 / d1), without dividing by tiny slopes
+        ok = (d0 * d1 > 0) & (den != 0)
+        tangents[1:-1] = np.where(ok, (w0 + w1) * d0 * d1 / np.where(ok, den, 1.0), 0.0)
     return tangents
 
 
