@@ -263,11 +263,31 @@ def test_plot_function_draws_one_line_per_channel_and_marks_keys() -> None:
     np.testing.assert_allclose(markers[0].get_ydata(), [8, -70, -37, -103, -37, -103, -70, 8], atol=1e-6)
 
 
+def test_plot_time_range(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    sample = kinema.read_bvh(kinema.sample_path())
+    clip = sample[240:481]  # 2 s to 4 s at 120 fps
+    fig = kinema.plot_channels(clip, ["LeftUpLeg"], start=2.0, key_times={"LeftUpLeg": [1.0, 3.0, 5.0]})
+    line = fig.axes[0].lines[0]
+    np.testing.assert_allclose(line.get_xdata()[[0, -1]], [2.0, 4.0], atol=1e-4)  # frame time 0.008333 s
+    np.testing.assert_allclose(line.get_ydata(), clip.euler("LeftUpLeg")[:, 0])
+    marks = [m for m in fig.axes[0].lines if m.get_marker() == "o"]
+    np.testing.assert_allclose(marks[0].get_xdata(), [3.0])  # only the key inside the range
+    for file in (kinema.sample_path(), str(EXAMPLE)):
+        out = tmp_path / "range.png"
+        assert main(["plot", file, "--joint", "RightForeArm", "--start", "1", "--end", "2.5", "-o", str(out)]) == 0
+        assert out.stat().st_size > 5_000
+
+
 def test_plot_errors(tmp_path: Path, capsys) -> None:
     assert main(["plot", kinema.sample_path(), "--joint", "Hed", "-o", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err
     assert "no joint named 'Hed' (did you mean 'Head'?)" in err and err.count("\n") == 1
     assert not (tmp_path / "x.png").exists()
+    assert main(["plot", kinema.sample_path(), "--start", "100", "-o", str(tmp_path / "x.png")]) == 2
+    assert "no frames between 100 s and the end" in capsys.readouterr().err
+    assert main(["plot", kinema.sample_path(), "-o", str(tmp_path / "x.xyz")]) == 2
+    assert "x.xyz: cannot write: Format 'xyz' is not supported" in capsys.readouterr().err
 
 
 def test_plot_without_a_display_asks_for_an_output_file(capsys, monkeypatch) -> None:

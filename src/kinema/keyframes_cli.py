@@ -6,6 +6,8 @@ import argparse
 import os
 import sys
 
+import numpy as np
+
 from .io.bvh import write_bvh
 from .io.keyframe_file import read_keyframes
 from .keyframes import KeyframeError, Keyframes, suggest
@@ -23,11 +25,11 @@ def _read_keyframes(path: str) -> Keyframes:
         raise CommandError(str(exc)) from None
 
 
-def _bake(kf: Keyframes, args: argparse.Namespace) -> Motion:
+def _bake(kf: Keyframes, args: argparse.Namespace, start: float = 0.0) -> Motion:
     from .cli import CommandError
 
     try:
-        return kf.bake(args.fps, end=args.end)
+        return kf.bake(args.fps, start=start, end=args.end)
     except KeyframeError as exc:
         raise CommandError(f"{args.file}: {exc}") from None
 
@@ -53,27 +55,40 @@ def cmd_plot(args: argparse.Namespace) -> int:
     except ImportError:
         raise CommandError('kinema plot needs matplotlib: pip install "kinema[plot]"') from None
     key_times = None
+    start = max(args.start, 0.0)
     if args.file.lower().endswith(_KEYFRAME_SUFFIXES):
         kf = _read_keyframes(args.file)
-        motion = _bake(kf, args)
+        motion = _bake(kf, args, start=start)
         key_times = {name: kf.key_times(name) for name in kf.keyed_joints}
         root = motion.skeleton.names[motion.skeleton.roots[0]]
         if len(kf.key_times()):
             key_times[root] = sorted(set(key_times.get(root, [])) | set(kf.key_times()))
     else:
         motion = load(args.file, args)
+        first = int(np.ceil(start / motion.frame_time - 1e-9)) if motion.frame_time > 0 else 0
+        last = motion.num_frames if args.end is None else int(np.floor(args.end / motion.frame_time + 1e-9)) + 1
+        motion = motion[first:last]
+        start = first * motion.frame_time
+        if motion.num_frames == 0:
+            raise CommandError(f"{args.file}: no frames between {args.start:g} s and the end")
     names = motion.skeleton.names
     joints = args.joint or [names[motion.skeleton.roots[0]]]
     for joint in joints:
         if joint not in names:
-            raise CommandError(f"{args.file}: no joint named {joint!r}{suggest(joint, names)}; "
-                               f"joints: {', '.join(names)}")
+            raise CommandError(f"{args.file}: no joint named {joint!r}{suggest(joint, names)} "
+                               f"(kinema info {args.file} lists the joints)")
+        if not motion.skeleton.channels[names.index(joint)]:
+            raise CommandError(f"{args.file}: joint {joint!r} has no channels to plot")
     from .plotting import plot_channels
 
     title = f"{os.path.basename(args.file)}: {', '.join(joints)}"
+    options = dict(key_times=key_times, title=title, start=start)
     if args.output:
-        fig = plot_channels(motion, joints, key_times=key_times, title=title)
-        fig.savefig(args.output, dpi=args.dpi)
+        fig = plot_channels(motion, joints, **options)
+        try:
+            fig.savefig(args.output, dpi=args.dpi)
+        except (ValueError, OSError) as exc:
+            raise CommandError(f"{args.output}: cannot write: {getattr(exc, 'strerror', None) or exc}") from None
         print(f"wrote {args.output}", file=sys.stderr)
         return 0
     import matplotlib.pyplot as plt
@@ -81,7 +96,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if matplotlib.get_backend().lower() in ("agg", "pdf", "ps", "svg", "cairo", "template"):
         raise CommandError("no window can be opened here (no display); write a file with -o OUT.png")
     fig = plt.figure(figsize=(8, 1.2 + 2.2 * 2 * len(joints)), layout="constrained")
-    plot_channels(motion, joints, key_times=key_times, title=title, figure=fig)
+    plot_channels(motion, joints, figure=fig, **options)
     plt.show()
     return 0
 
@@ -116,12 +131,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="joint to plot (repeat for several; default: the root)")
     p.add_argument("-o", "--output", metavar="OUT.png", help="image to write (PNG, SVG, PDF...); default: a window")
     p.add_argument("--dpi", type=int, default=110, help="resolution of the image (default 110)")
-    _add_bake_options(p)
+    p.add_argument("--start", type=float, default=0.0, metavar="SECONDS", help="plot from this time (default 0)")
+    _add_bake_options(p, plot=True)
     _add_read_options(p)
     p.set_defaults(run=cmd_plot)
 
 
-def _add_bake_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--fps", type=float, default=None, help="frame rate to bake at (default: the file's fps, or 30)")
+def _add_bake_options(p: argparse.ArgumentParser, plot: bool = False) -> None:
+    p.add_argument("--fps", type=float, default=None,
+                   help=("keyframe files: " if plot else "") + "frame rate to bake at (default: the file's fps, or 30)")
     p.add_argument("--end", type=float, default=None, metavar="SECONDS",
-                   help="bake until this time (default: the last key)")
+                   help="plot until this time (default: the end; for a keyframe file the last key)" if plot
+                   else "bake until this time (default: the last key)")

@@ -26,13 +26,15 @@ def plot_channels(
     *,
     key_times: Mapping[str, Sequence[float]] | None = None,
     title: str | None = None,
+    start: float = 0.0,
     figure: Figure | None = None,
 ) -> Figure:
     """Plot each joint's channel curves against time: rotations (degrees) and positions in separate panels.
 
     ``key_times`` maps joint names to times to mark with dots on that joint's curves
     (for a baked keyframe animation). Draws on ``figure`` if given, else on a new
-    ``matplotlib.figure.Figure`` (no window, no pyplot), and returns it.
+    ``matplotlib.figure.Figure`` (no window, no pyplot), and returns it. ``start`` is the
+    time of the motion's first frame (for a clip cut from a longer one).
     """
     from matplotlib.figure import Figure
 
@@ -40,19 +42,20 @@ def plot_channels(
     indices = [skel.index(j) if isinstance(j, str) else int(j) for j in joints]
     panels = []  # (joint, kind, columns, channel names)
     for j in indices:
-        start, chans = skel.channel_starts[j], skel.channels[j]
+        first, chans = skel.channel_starts[j], skel.channels[j]
         for kind, is_position in (("rotation", False), ("position", True)):
-            picked = [(start + k, c) for k, c in enumerate(chans) if (c in POSITION_CHANNELS) == is_position]
+            picked = [(first + k, c) for k, c in enumerate(chans) if (c in POSITION_CHANNELS) == is_position]
             if picked:
                 panels.append((j, kind, [p[0] for p in picked], [p[1] for p in picked]))
     if not panels:
         raise ValueError("the joints have no channels to plot")
     fig = figure if figure is not None else Figure(figsize=(8, 1.2 + 2.2 * len(panels)), layout="constrained")
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    times = motion.times
+    times = start + motion.times
     for ax, (j, kind, cols, names) in zip(axes, panels, strict=True):
         name = skel.names[j]
         marks = np.asarray((key_times or {}).get(name, ()), dtype=np.float64)
+        marks = marks[(marks >= times[0] - 1e-9) & (marks <= times[-1] + 1e-9)]
         for col, channel in zip(cols, names, strict=True):
             curve = motion.values[:, col]
             ax.plot(times, curve, color=_COLORS[channel[0]], lw=1.6, label=channel)
