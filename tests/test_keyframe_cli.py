@@ -184,6 +184,8 @@ def test_missing_skeleton_and_files(tmp_path: Path, capsys) -> None:
     assert f"{bad_json}:1:" in capsys.readouterr().err
     assert main(["keyframes", str(EXAMPLE), "-o", str(tmp_path / "o.npz")]) == 2
     assert "expected an output ending in .bvh" in capsys.readouterr().err
+    assert main(["keyframes", str(EXAMPLE), "-o", str(tmp_path / "no" / "o.bvh")]) == 2
+    assert "o.bvh: cannot write: No such file or directory" in capsys.readouterr().err
 
 
 def test_help_shows_examples(capsys) -> None:

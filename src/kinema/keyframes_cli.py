@@ -41,7 +41,10 @@ def cmd_keyframes(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
     kf = _read_keyframes(args.file)
     motion = _bake(kf, args)
-    write_bvh(motion, args.output, precision=args.precision)
+    try:
+        write_bvh(motion, args.output, precision=args.precision)
+    except OSError as exc:
+        raise CommandError(f"{args.output}: cannot write: {exc.strerror or exc}") from None
     print(f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:g} fps, {len(kf.times)} key times, "
           f"{len(kf.keyed_joints)} joints keyed)", file=sys.stderr)
     return 0
