@@ -374,6 +374,9 @@ def test_setting_a_key_again_replaces_it(cmu: kinema.Motion) -> None:
     kf = Keyframes(cmu.skeleton).set_key(0, "Head", (0, 0, 10)).set_key(0, "Head", (0, 0, 40))
     assert kf.bake(30).euler("Head")[0, 2] == pytest.approx(40)
     assert kf.keyed_joints == ("Head",) and list(kf.times) == [0.0]
+    kf.set_key(2.0, root_translation=(0, 1, 0)).set_key(1.0, "Head", (0, 0, 0))
+    assert list(kf.times) == [0, 1, 2] and list(kf.key_times("Head")) == [0, 1]
+    assert list(kf.root_translation_times) == [2] and kf.end_time == 2
 
 
 # -- errors --------------------------------------------------------------------------------------------------------

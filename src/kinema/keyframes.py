@@ -345,10 +345,14 @@ class Keyframes:
         """Names of the joints with at least one rotation key, in skeleton order."""
         return tuple(self.skeleton.names[j] for j in sorted(self._rotations))
 
-    def key_times(self, joint: str | int | None = None) -> np.ndarray:
-        """Times of one joint's rotation keys (``joint=None``: of the root translation's keys)."""
-        track = self._root if joint is None else self._rotations.get(self._joint(joint), {})
-        return np.array(sorted(track), dtype=np.float64)
+    def key_times(self, joint: str | int) -> np.ndarray:
+        """Sorted times of one joint's rotation keys."""
+        return np.array(sorted(self._rotations.get(self._joint(joint), {})), dtype=np.float64)
+
+    @property
+    def root_translation_times(self) -> np.ndarray:
+        """Sorted times of the root translation's keys."""
+        return np.array(sorted(self._root), dtype=np.float64)
 
     # -- evaluating and baking ----------------------------------------------
     def _base_pose(self) -> tuple[np.ndarray, np.ndarray]:

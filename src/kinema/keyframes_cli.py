@@ -64,8 +64,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         motion = _bake(kf, args, start=start)
         key_times = {name: kf.key_times(name) for name in kf.keyed_joints}
         root = motion.skeleton.names[motion.skeleton.roots[0]]
-        if len(kf.key_times()):
-            key_times[root] = sorted(set(key_times.get(root, [])) | set(kf.key_times()))
+        if len(kf.root_translation_times):
+            key_times[root] = sorted(set(key_times.get(root, [])) | set(kf.root_translation_times))
     else:
         motion = load(args.file, args)
         first = int(np.ceil(start / motion.frame_time - 1e-9)) if motion.frame_time > 0 else 0
