@@ -226,6 +226,21 @@ def test_wave_example_waves_the_right_hand(tmp_path: Path) -> None:
     assert {skel.names[j] for j in moving} == {"RightArm", "RightForeArm", "Head"}
 
 
+def test_nod_example_json_nods_twice(tmp_path: Path) -> None:
+    out = tmp_path / "nod.bvh"
+    assert main(["keyframes", str(ROOT / "examples" / "nod.json"), "-o", str(out)]) == 0
+    motion = kinema.read_bvh(out)
+    skel = motion.skeleton
+    world = motion.world()
+    top = world.end_positions[:, list(skel.end_parents).index(skel.index("Head"))]
+    forward = top[:, 2] - top[0, 2]  # the character faces +Z
+    np.testing.assert_allclose(top[:, 0], top[0, 0], atol=1e-9)  # straight down and up, no turning
+    peaks = [f for f in range(1, len(forward) - 1) if forward[f - 1] < forward[f] >= forward[f + 1]]
+    assert len(peaks) == 2 and all(forward[p] > 1.5 for p in peaks)
+    assert forward.min() < -0.3  # and it looks up a little in between
+    np.testing.assert_allclose(forward[[0, -1]], 0, atol=1e-9)
+
+
 # -- plot ----------------------------------------------------------------------------------------------------------
 
 def png_pixels(path: Path) -> np.ndarray:

@@ -207,10 +207,12 @@ class Keyframes:
     when given none. Keys are set with :meth:`set_key`; the object never changes
     the skeleton, the base motion or the arrays it is given.
 
-    >>> kf = Keyframes(skeleton)
-    >>> kf.set_key(0.0, {"RightArm": (0, 0, 0)})
-    >>> kf.set_key(1.0, {"RightArm": (-80, 0, 0)}, interpolation="smooth", ease="in_out")
-    >>> motion = kf.bake(fps=60)
+    Example (the CMU skeleton, whose channel order is Z Y X)::
+
+        kf = Keyframes(skeleton)
+        kf.set_key(0.0, {"RightArm": (0, 0, 0)}, interpolation="smooth", ease="in_out")
+        kf.set_key(1.0, "RightArm", (-80, 0, 0))
+        motion = kf.bake(fps=60)
     """
 
     def __init__(self, skeleton: Skeleton, base: Motion | None = None, *, fps: float = 30.0) -> None:
