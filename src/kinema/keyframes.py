@@ -380,7 +380,8 @@ class Keyframes:
         """The animation sampled at ``fps`` (default: ``self.fps``) from ``start`` to ``end`` seconds, both included.
 
         ``end`` defaults to the last key's time; frame ``n`` of the result is time
-        ``start + n / fps``.
+        ``start + n / fps`` (a key between two frames shapes the curve but is not itself
+        a frame). Joints keep their channel layout; Euler angles are continuous in time.
         """
         fps = self.fps if fps is None else float(fps)
         if not 0 < fps < np.inf:
