@@ -151,9 +151,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_read_options(p)
     p.set_defaults(run=cmd_export)
 
-    from .viewer.cli import register as register_viewer  # no GL imports: the view extra stays optional
+    # each capability registers its own commands; none imports a heavy extra at this point
+    from .keyframes_cli import register as register_keyframes
+    from .viewer.cli import register as register_viewer
 
     register_viewer(sub)
+    register_keyframes(sub)
     return parser
 
 
