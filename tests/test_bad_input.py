@@ -190,6 +190,12 @@ def test_bad_frames_and_frame_time_lines():
     assert "expected a frame time" in str(_error(SMALL.replace(b"Frame Time: 0.04", b"Frame Time: fast")))
 
 
+def test_only_ascii_digits_count():
+    # str.isdigit() accepts superscripts such as '²'; a count must be 0-9 only
+    assert "expected a whole number of frames" in str(_error(SMALL.replace(b"Frames: 3", "Frames: ²3".encode())))
+    assert "expected the number of channels" in str(_error(SMALL.replace(b"CHANNELS 3", "CHANNELS ³".encode())))
+
+
 def test_deep_hierarchy_parses_without_recursion():
     depth = 30000
     lines = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0", "CHANNELS 3 Xposition Yposition Zposition"]

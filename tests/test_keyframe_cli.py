@@ -91,14 +91,19 @@ def test_json_keyframe_file_is_the_same_as_toml(tmp_path: Path) -> None:
 
 
 def test_base_frame_holds_a_posture_of_the_skeleton_file(tmp_path: Path) -> None:
-    path = keyframe_file(tmp_path, 'base = 200\n[[keys]]\ntime = 0\njoints.Head = [0, 0, 30]\n'
-                                   '[[keys]]\ntime = 1\njoints.Head = [0, 0, -30]\n')
+    path = keyframe_file(
+        tmp_path,
+        "base = 200\n[[keys]]\ntime = 0\njoints.Head = [0, 0, 30]\n[[keys]]\ntime = 1\njoints.Head = [0, 0, -30]\n",
+    )
     baked = kinema.read_keyframes(path).bake(10)
     sample = kinema.read_bvh(kinema.sample_path())
     head = sample.skeleton.index("Head")
     keep = [j for j in range(sample.skeleton.num_joints) if j != head]
-    np.testing.assert_allclose(baked.local_rotations()[:, keep],
-                               np.broadcast_to(sample.local_rotations()[200, keep], (11, len(keep), 3, 3)), atol=1e-9)
+    np.testing.assert_allclose(
+        baked.local_rotations()[:, keep],
+        np.broadcast_to(sample.local_rotations()[200, keep], (11, len(keep), 3, 3)),
+        atol=1e-9,
+    )
     np.testing.assert_allclose(baked.root_translations()[5], sample.root_translations()[200])
 
 
@@ -110,8 +115,10 @@ def test_keyframes_on_a_corpus_skeleton(tmp_path: Path) -> None:
     joint = next(n for n, o in zip(skel.names, skel.rotation_orders, strict=True) if o == "XZY")
     rel = os.path.relpath(bvh, tmp_path).replace("\\", "/")
     path = tmp_path / "k.toml"
-    path.write_text(f'skeleton = "{rel}"\n[[keys]]\ntime = 0\njoints.{joint} = [0, 0, 0]\n'
-                    f'[[keys]]\ntime = 1\njoints.{joint} = [30, 60, -10]\n')
+    path.write_text(
+        f'skeleton = "{rel}"\n[[keys]]\ntime = 0\njoints.{joint} = [0, 0, 0]\n'
+        f"[[keys]]\ntime = 1\njoints.{joint} = [30, 60, -10]\n"
+    )
     out = tmp_path / "k.bvh"
     assert main(["keyframes", str(path), "-o", str(out)]) == 0
     m = kinema.read_bvh(out)
@@ -120,14 +127,22 @@ def test_keyframes_on_a_corpus_skeleton(tmp_path: Path) -> None:
 
 
 BAD = [
-    ("joints.RightFoream = [0, 0, 0]", r"keys\[1\] \(time 0\.5\): no joint named 'RightFoream'.*did you mean "
-                                       r"'RightForeArm'"),
-    ("joints.Head = [0, 0]",
-     r"keys\[1\] \(time 0\.5\): joint 'Head': expected 3 angles in degrees \(Z Y X\), got \[0, 0\]"),
+    (
+        "joints.RightFoream = [0, 0, 0]",
+        r"keys\[1\] \(time 0\.5\): no joint named 'RightFoream'.*did you mean "
+        r"'RightForeArm'",
+    ),
+    (
+        "joints.Head = [0, 0]",
+        r"keys\[1\] \(time 0\.5\): joint 'Head': expected 3 angles in degrees \(Z Y X\), got \[0, 0\]",
+    ),
     ('joints.Head = "up"', r"joint 'Head': expected 3 angles"),
     ('joints.Head = { angles = [1, 2], order = "XQ" }', r"'order' must be 1 to 3 of the letters X, Y, Z"),
-    ('interpolation = "cubic"\njoints.Head = [0, 0, 0]', r"keys\[1\] \(time 0\.5\): 'interpolation' must be one of "
-                                                          r"step, linear, smooth, got 'cubic'"),
+    (
+        'interpolation = "cubic"\njoints.Head = [0, 0, 0]',
+        r"keys\[1\] \(time 0\.5\): 'interpolation' must be one of "
+        r"step, linear, smooth, got 'cubic'",
+    ),
     ('ease = "slow"\njoints.Head = [0, 0, 0]', r"'ease' must be one of none, in, out, in_out"),
     ("root_translation = [1, 2]", r"expected 'root_translation' = \[x, y, z\], got \[1, 2\]"),
     ("rotation = 3\njoints.Head = [0, 0, 0]", r"unknown field 'rotation'"),
@@ -153,8 +168,10 @@ BAD_FILES = [
     ("fps = 30", r"no keys: expected \[\[keys\]\] tables"),
     ("[[keys]]\njoints.Head = [0, 0, 0]", r"keys\[0\]: expected 'time' = seconds"),
     ("[[keys]]\ntime = -1\njoints.Head = [0, 0, 0]", r"keys\[0\]: expected 'time' = seconds \(a number >= 0\), got -1"),
-    ("[[keys]]\ntime = 1\njoints.Head = [0, 0, 0]\n[[keys]]\ntime = 1.0\njoints.Head = [0, 0, 9]",
-     r"keys\[1\] \(time 1\): joint 'Head' is keyed twice at 1 s \(also in keys\[0\]\)"),
+    (
+        "[[keys]]\ntime = 1\njoints.Head = [0, 0, 0]\n[[keys]]\ntime = 1.0\njoints.Head = [0, 0, 9]",
+        r"keys\[1\] \(time 1\): joint 'Head' is keyed twice at 1 s \(also in keys\[0\]\)",
+    ),
 ]
 
 
@@ -173,7 +190,7 @@ def test_missing_skeleton_and_files(tmp_path: Path, capsys) -> None:
     assert main(["keyframes", str(path), "-o", str(tmp_path / "o.bvh")]) == 2
     err = capsys.readouterr().err
     assert f"{path}: skeleton 'nowhere.bvh' not found (looked for {tmp_path / 'nowhere.bvh'})" in err
-    path.write_text('[[keys]]\ntime = 0\njoints.Head = [0, 0, 0]\n')
+    path.write_text("[[keys]]\ntime = 0\njoints.Head = [0, 0, 0]\n")
     assert main(["keyframes", str(path), "-o", str(tmp_path / "o.bvh")]) == 2
     assert "expected 'skeleton' = the BVH file" in capsys.readouterr().err
     assert main(["keyframes", str(tmp_path / "none.toml"), "-o", str(tmp_path / "o.bvh")]) == 2
@@ -196,6 +213,7 @@ def test_help_shows_examples(capsys) -> None:
 
 
 # -- the example ---------------------------------------------------------------------------------------------------
+
 
 def test_wave_example_waves_the_right_hand(tmp_path: Path) -> None:
     out = tmp_path / "wave.bvh"
@@ -242,6 +260,7 @@ def test_nod_example_json_nods_twice(tmp_path: Path) -> None:
 
 
 # -- plot ----------------------------------------------------------------------------------------------------------
+
 
 def png_pixels(path: Path) -> np.ndarray:
     import matplotlib.image

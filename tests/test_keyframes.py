@@ -53,6 +53,7 @@ def one_sided_velocities(kf: Keyframes, joint: int, t: float, h: float = 1e-6) -
 
 # -- keys are reached --------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("interpolation", ["step", "linear", "smooth"])
 @pytest.mark.parametrize("ease", ["none", "in_out"])
 def test_baked_motion_passes_through_every_key(cmu: kinema.Motion, interpolation: str, ease: str) -> None:
@@ -121,13 +122,18 @@ def test_keys_reached_on_other_skeletons_and_written_bvh_round_trips(tmp_path: P
                 assert angle_between(rot[round(t * 20), j], want) < 1e-7
         # joints without keys, and every non-root translation, keep the base posture
         free = [j for j in range(skel.num_joints) if j not in joints]
-        np.testing.assert_allclose(rot[:, free], np.broadcast_to(base.local_rotations()[0, free], rot[:, free].shape),
-                                   atol=1e-9)
-        np.testing.assert_allclose(back.local_translations(), np.broadcast_to(base.local_translations(),
-                                   back.local_translations().shape), atol=1e-9)
+        np.testing.assert_allclose(
+            rot[:, free], np.broadcast_to(base.local_rotations()[0, free], rot[:, free].shape), atol=1e-9
+        )
+        np.testing.assert_allclose(
+            back.local_translations(),
+            np.broadcast_to(base.local_translations(), back.local_translations().shape),
+            atol=1e-9,
+        )
 
 
 # -- each interpolation --------------------------------------------------------------------------------------------
+
 
 def test_step_holds_until_the_next_key(cmu: kinema.Motion) -> None:
     j = cmu.skeleton.index("Head")
@@ -228,8 +234,10 @@ def test_smooth_rotation_about_one_axis_is_the_monotone_cubic_of_the_angle(cmu: 
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.floats(-60, 60)), min_size=3, max_size=6),
-       st.lists(st.floats(0.1, 1.0), min_size=5, max_size=5))
+@given(
+    st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60), st.floats(-60, 60)), min_size=3, max_size=6),
+    st.lists(st.floats(0.1, 1.0), min_size=5, max_size=5),
+)
 def test_smooth_rotations_are_c1_for_any_keys(angles: list, gaps: list) -> None:
     skel = kinema.read_bvh(kinema.sample_path()).skeleton
     j = skel.index("RightUpLeg")
@@ -258,8 +266,12 @@ def test_smooth_never_overshoots_and_holds_between_equal_keys(cmu: kinema.Motion
 
 def test_ease_gives_zero_velocity_at_the_eased_ends_only(cmu: kinema.Motion) -> None:
     j = cmu.skeleton.index("Neck1")
-    for ease, zero_start, zero_end in (("in_out", True, True), ("in", True, False), ("out", False, True),
-                                       ("none", False, False)):
+    for ease, zero_start, zero_end in (
+        ("in_out", True, True),
+        ("in", True, False),
+        ("out", False, True),
+        ("none", False, False),
+    ):
         for interpolation in ("linear", "smooth"):
             kf = Keyframes(cmu.skeleton)
             kf.set_key(0.0, "Neck1", (0, 0, 0), root_translation=(0, 0, 0), interpolation=interpolation, ease=ease)
@@ -289,11 +301,17 @@ def test_ease_retimes_without_changing_the_path(cmu: kinema.Motion) -> None:
 
 # -- baking --------------------------------------------------------------------------------------------------------
 
+
 def wave(skeleton: Skeleton) -> Keyframes:
     kf = Keyframes(skeleton)
     for k, t in enumerate([0.0, 0.37, 0.81, 1.29, 1.7]):
-        kf.set_key(t, {"RightForeArm": (-90 + 30 * (-1) ** k, 0, 0), "RightArm": (-10, 5 * k, 0)},
-                   root_translation=(k, 15, 0), interpolation="smooth" if k % 2 else "linear", ease=k == 2)
+        kf.set_key(
+            t,
+            {"RightForeArm": (-90 + 30 * (-1) ** k, 0, 0), "RightArm": (-10, 5 * k, 0)},
+            root_translation=(k, 15, 0),
+            interpolation="smooth" if k % 2 else "linear",
+            ease=k == 2,
+        )
     return kf
 
 
@@ -313,7 +331,7 @@ def test_bake_range_and_holds_outside_the_keys(cmu: kinema.Motion) -> None:
     m = kf.bake(10, end=3.0)
     x = m.euler("Head")[:, 2]
     assert m.num_frames == 31
-    np.testing.assert_allclose(x[:11], 30, atol=1e-9)   # before the first key: the first key
+    np.testing.assert_allclose(x[:11], 30, atol=1e-9)  # before the first key: the first key
     np.testing.assert_allclose(x[20:], -30, atol=1e-9)  # after the last: the last
     late = kf.bake(10, start=1.5)
     assert late.num_frames == 6
@@ -330,8 +348,11 @@ def test_joints_without_keys_hold_the_base_posture(cmu: kinema.Motion) -> None:
     before = cmu.values.copy()
     baked = Keyframes(skel, base).set_key(0, "Head", (0, 0, 20)).set_key(1, "Head", (0, 0, -20)).bake(30)
     keep = [j for j in range(skel.num_joints) if j != head]
-    np.testing.assert_allclose(baked.local_rotations()[:, keep],
-                               np.broadcast_to(base.local_rotations()[0, keep], (31, len(keep), 3, 3)), atol=1e-9)
+    np.testing.assert_allclose(
+        baked.local_rotations()[:, keep],
+        np.broadcast_to(base.local_rotations()[0, keep], (31, len(keep), 3, 3)),
+        atol=1e-9,
+    )
     np.testing.assert_allclose(baked.root_translations(), np.broadcast_to(base.root_translations(), (31, 3)))
     np.testing.assert_array_equal(cmu.values, before)  # inputs never change
 
@@ -380,6 +401,7 @@ def test_setting_a_key_again_replaces_it(cmu: kinema.Motion) -> None:
 
 
 # -- errors --------------------------------------------------------------------------------------------------------
+
 
 def test_bad_keys_raise_clear_errors(cmu: kinema.Motion) -> None:
     kf = Keyframes(cmu.skeleton)

@@ -151,3 +151,27 @@ def test_bad_order_is_a_clear_error():
         rot.matrix_from_euler([1, 2, 3], "XYW")
     with pytest.raises(ValueError, match="angles must end"):
         rot.matrix_from_euler([1, 2], "XYZ")
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_from_matrix_matches_scipy_and_handles_gimbal_lock(order):
+    rng = np.random.default_rng(3)
+    angles = rng.uniform([-180, -90, -180], [180, 90, 180], (500, 3))
+    angles[:20, 1] = 90.0  # gimbal lock
+    angles[20:40, 1] = -90.0
+    angles[40:60, 1] = 90.0 - 1e-7  # next to it
+    m = rot.matrix_from_euler(angles, order, degrees=True)
+    ours = rot.euler_from_matrix(m, order, degrees=True)
+    np.testing.assert_allclose(rot.matrix_from_euler(ours, order, degrees=True), m, atol=1e-9)
+    assert np.all(np.abs(ours[:, 1]) <= 90) and np.all(np.abs(ours[:, [0, 2]]) <= 180)
+    free = slice(60, None)
+    theirs = Rotation.from_matrix(m[free]).as_euler(order, degrees=True)
+    np.testing.assert_allclose(ours[free], theirs, atol=1e-7)
+
+
+def test_proper_euler_orders_round_trip():
+    angles = np.array([[30.0, 40.0, 50.0], [-120.0, 100.0, 10.0]])
+    m = Rotation.from_euler("ZXZ", angles, degrees=True).as_matrix()
+    np.testing.assert_allclose(
+        rot.matrix_from_euler(rot.euler_from_matrix(m, "ZXZ", degrees=True), "ZXZ", degrees=True), m, atol=1e-12
+    )

@@ -81,7 +81,7 @@ def test_joints_are_drawn_where_fk_projects_them(offscreen, mode):
     fig, pts = state.poses()[0]
     assert np.allclose(pts[: fig.motion.skeleton.num_joints], fig.motion.world().positions[10] @ fig.matrix.T)
     px = state.camera.project(pts, W, H)
-    hits = [diff[max(int(y) - 2, 0): int(y) + 3, max(int(x) - 2, 0): int(x) + 3].any() for x, y in px]
+    hits = [diff[max(int(y) - 2, 0) : int(y) + 3, max(int(x) - 2, 0) : int(x) + 3].any() for x, y in px]
     assert np.mean(hits) >= 0.95, f"{np.mean(hits):.2f} of joints drawn at their projected position"
     # pixels far from every projected bone are the background
     a, b = fig.segments(px)
@@ -172,15 +172,66 @@ def test_render_cli_png_gif_mp4(tmp_path, corpus):
     image = imageio.imread(png)
     assert image.shape[:2] == (120, 160) and image.std() > 5
     gif = tmp_path / "walk.gif"
-    assert main(["render", str(corpus_file("games105_walk60.bvh")), "-o", str(gif), "--size", "96x64",
-                 "--start", "0", "--end", "11", "--mode", "lines"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(corpus_file("games105_walk60.bvh")),
+                "-o",
+                str(gif),
+                "--size",
+                "96x64",
+                "--start",
+                "0",
+                "--end",
+                "11",
+                "--mode",
+                "lines",
+            ]
+        )
+        == 0
+    )
     assert len(imageio.imread(gif, index=None)) == 6  # a 60 fps file at GIF's default 30 fps
-    assert main(["render", str(corpus_file("games105_walk60.bvh")), "-o", str(gif), "--size", "96x64",
-                 "--start", "0", "--end", "11", "--fps", "60"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(corpus_file("games105_walk60.bvh")),
+                "-o",
+                str(gif),
+                "--size",
+                "96x64",
+                "--start",
+                "0",
+                "--end",
+                "11",
+                "--fps",
+                "60",
+            ]
+        )
+        == 0
+    )
     assert len(imageio.imread(gif, index=None)) == 12
     mp4 = tmp_path / "walk.mp4"
-    assert main(["render", str(corpus_file("games105_walk60.bvh")), str(corpus_file("cmu_12_01.bvh")), "-o", str(mp4),
-                 "--size", "128x96", "--start", "5", "--end", "24", "--follow"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(corpus_file("games105_walk60.bvh")),
+                str(corpus_file("cmu_12_01.bvh")),
+                "-o",
+                str(mp4),
+                "--size",
+                "128x96",
+                "--start",
+                "5",
+                "--end",
+                "24",
+                "--follow",
+            ]
+        )
+        == 0
+    )
     frames = _ffmpeg_frames(mp4)
     assert len(frames) == 20 and frames[0].shape[:2] == (96, 128)
 
@@ -192,13 +243,16 @@ def _ffmpeg_frames(path) -> list:
         return list(reader.iter_data())
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["render", "-o", "out.jpg"], "expected an output ending in .png, .gif or .mp4"),
-    (["render", "missing.bvh", "-o", "out.png"], "missing.bvh: cannot read"),
-    (["render", "-o", "out.png", "--frame", "100000"], "--frame 100000"),
-    (["render", "-o", "out.mp4", "--start", "10", "--end", "5"], "--start 10 --end 5"),
-    (["render", "-o", "out.png", "--follow", "NoSuchJoint"], "no joint named 'NoSuchJoint'"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["render", "-o", "out.jpg"], "expected an output ending in .png, .gif or .mp4"),
+        (["render", "missing.bvh", "-o", "out.png"], "missing.bvh: cannot read"),
+        (["render", "-o", "out.png", "--frame", "100000"], "--frame 100000"),
+        (["render", "-o", "out.mp4", "--start", "10", "--end", "5"], "--start 10 --end 5"),
+        (["render", "-o", "out.png", "--follow", "NoSuchJoint"], "no joint named 'NoSuchJoint'"),
+    ],
+)
 def test_render_cli_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, argv, message):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
@@ -207,16 +261,40 @@ def test_render_cli_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsy
 
 
 def test_cli_does_not_import_gl_until_a_viewer_command_runs():
-    code = ("import sys, kinema.cli; kinema.cli.build_parser(); "
-            "assert not {'moderngl', 'glfw', 'imageio'} & set(sys.modules), sorted(sys.modules)")
+    code = (
+        "import sys, kinema.cli; kinema.cli.build_parser(); "
+        "assert not {'moderngl', 'glfw', 'imageio'} & set(sys.modules), sorted(sys.modules)"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_render_shows_the_image_the_viewer_would(offscreen, tmp_path):
     imageio = pytest.importorskip("imageio.v3")
     out = tmp_path / "frame.png"
-    assert main(["render", "-o", str(out), "--size", f"{W}x{H}", "--frame", "40", "--mode", "boxes",
-                 "--azimuth", "60", "--elevation", "20", "--distance", "4", "--target", "0,0.9,0"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "-o",
+                str(out),
+                "--size",
+                f"{W}x{H}",
+                "--frame",
+                "40",
+                "--mode",
+                "boxes",
+                "--azimuth",
+                "60",
+                "--elevation",
+                "20",
+                "--distance",
+                "4",
+                "--target",
+                "0,0.9,0",
+            ]
+        )
+        == 0
+    )
     state = scene(mode="boxes", overlay=True)
     for _ in range(4):
         state.key("right", shift=True)  # frame 40, as a user would step there

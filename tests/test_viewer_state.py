@@ -35,7 +35,7 @@ def test_load_prints_what_the_course_asks_and_shows_the_rest_pose():
     fig = state.figure
     joints, ends = motion.skeleton.rest_positions()
     expected = np.concatenate([joints, ends]) @ fig.matrix.T
-    (_, shown), = state.poses()
+    ((_, shown),) = state.poses()
     assert np.allclose(shown, expected)
     assert not state.animated and not state.playback.playing
     state.tick(1.0)  # not animated until Space
@@ -137,8 +137,9 @@ def test_slower_playback_slerps_between_frames():
     q = fig.motion.local_quaternions()
     mid = kinema.rotations.slerp(q[10], q[11], 0.5)
     t = fig.motion.local_translations()
-    _, pos = kinema.forward_kinematics(fig.motion.skeleton.parents, kinema.rotations.matrix_from_quat(mid),
-                                       (t[10] + t[11]) / 2)
+    _, pos = kinema.forward_kinematics(
+        fig.motion.skeleton.parents, kinema.rotations.matrix_from_quat(mid), (t[10] + t[11]) / 2
+    )
     assert np.allclose(between[: len(pos)], pos @ fig.matrix.T)
 
 
@@ -244,9 +245,18 @@ def test_overlay_toggles_and_quit():
     assert state.quit
 
 
-@pytest.mark.parametrize("name", ["bvhtoolbox_test_mocapbank.bvh", "games105_walk60.bvh", "cmu_01_01.bvh",
-                                  "mixamo_Joe_Walk-In-Circle.bvh", "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
-                                  "mixamo_Malcolm_Gangnam-Style.bvh", "video2bvh_cxk.bvh"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "bvhtoolbox_test_mocapbank.bvh",
+        "games105_walk60.bvh",
+        "cmu_01_01.bvh",
+        "mixamo_Joe_Walk-In-Circle.bvh",
+        "pymo_AV_8Walk_Meredith_HVHA_Rep1.bvh",
+        "mixamo_Malcolm_Gangnam-Style.bvh",
+        "video2bvh_cxk.bvh",
+    ],
+)
 def test_units_make_every_figure_human_sized(corpus, name):
     motion = kinema.read_bvh(corpus_file(name))
     fig = Figure(motion, name)
@@ -275,8 +285,16 @@ def test_readme_lists_every_key_and_mouse_action():
     assert "docs/images/viewer.png" in readme
 
 
-@pytest.mark.parametrize("name", ["lafan1_bvhtools_test.bvh", "bandai2_walk_elderly_004.bvh",
-                                  "bandai1_bow_active_001.bvh", "cmu_01_01.bvh", "makehuman_walk1.bvh"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "lafan1_bvhtools_test.bvh",
+        "bandai2_walk_elderly_004.bvh",
+        "bandai1_bow_active_001.bvh",
+        "cmu_01_01.bvh",
+        "makehuman_walk1.bvh",
+    ],
+)
 def test_animated_figures_stand_upright_at_human_size(corpus, name):
     """Files whose rest pose lies down (LAFAN1, Bandai-Namco) still play standing up."""
     motion = kinema.read_bvh(corpus_file(name))
@@ -308,8 +326,16 @@ def test_glfw_keys_map_to_the_handler_names():
 
     state, _ = make_state(kinema.sample_path())
     assert key_name(glfw.KEY_SLASH, glfw.MOD_SHIFT) == "?" and key_name(glfw.KEY_SLASH, 0) is None
-    expected = {glfw.KEY_SPACE: "space", glfw.KEY_1: "1", glfw.KEY_V: "v", glfw.KEY_LEFT_BRACKET: "[",
-                glfw.KEY_HOME: "home", glfw.KEY_KP_7: "top", glfw.KEY_ESCAPE: "escape", glfw.KEY_J: "j"}
+    expected = {
+        glfw.KEY_SPACE: "space",
+        glfw.KEY_1: "1",
+        glfw.KEY_V: "v",
+        glfw.KEY_LEFT_BRACKET: "[",
+        glfw.KEY_HOME: "home",
+        glfw.KEY_KP_7: "top",
+        glfw.KEY_ESCAPE: "escape",
+        glfw.KEY_J: "j",
+    }
     for key, name in expected.items():
         assert key_name(key, 0) == name
         assert state.key(name), name  # every mapped key does something

@@ -34,8 +34,12 @@ def mesa_cache(tmp_path_factory):
 def display():
     """A private X server; its display number is chosen by Xvfb itself (-displayfd)."""
     read, write = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(write)
     with os.fdopen(read) as pipe:
         number = pipe.readline().strip()
@@ -98,9 +102,18 @@ def test_window_drop_play_modes_quit(display, corpus, tmp_path):
     env = dict(os.environ, DISPLAY=display)
     env.pop("WAYLAND_DISPLAY", None)
     result = subprocess.run(
-        [sys.executable, "-c", SCRIPT, str(corpus_file("games105_walk60.bvh")),
-         str(corpus_file("jalderson_kick_MALFORMED.bvh"))],
-        env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path,
+        [
+            sys.executable,
+            "-c",
+            SCRIPT,
+            str(corpus_file("games105_walk60.bvh")),
+            str(corpus_file("jalderson_kick_MALFORMED.bvh")),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert "window ok" in result.stdout
@@ -110,8 +123,14 @@ def test_window_drop_play_modes_quit(display, corpus, tmp_path):
 def test_kinema_view_opens_the_bundled_sample(display, tmp_path):
     env = dict(os.environ, DISPLAY=display)
     env.pop("WAYLAND_DISPLAY", None)
-    result = subprocess.run([*KINEMA, "view", "--seconds", "1", "--mode", "capsules"],
-                            env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    result = subprocess.run(
+        [*KINEMA, "view", "--seconds", "1", "--mode", "capsules"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     motion = kinema.read_bvh(kinema.sample_path())
     assert "File: cmu_12_01.bvh" in result.stdout
@@ -120,7 +139,8 @@ def test_kinema_view_opens_the_bundled_sample(display, tmp_path):
 
 def test_kinema_view_without_display_is_one_line_exit_2(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([*KINEMA, "view", "--seconds", "0.1"],
-                            env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    result = subprocess.run(
+        [*KINEMA, "view", "--seconds", "0.1"], env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr

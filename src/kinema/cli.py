@@ -109,10 +109,13 @@ def cmd_export(args: argparse.Namespace) -> int:
     if ext not in (".npz", ".csv", ".bvh"):
         raise CommandError(f"{args.output}: expected an output ending in .npz, .csv or .bvh")
     motion = load(args.file, args)
-    if ext == ".bvh":
-        write_bvh(motion, args.output, precision=args.precision)
-    else:
-        _EXPORTERS[ext](motion, args.output)
+    try:
+        if ext == ".bvh":
+            write_bvh(motion, args.output, precision=args.precision)
+        else:
+            _EXPORTERS[ext](motion, args.output)
+    except OSError as exc:
+        raise CommandError(f"{args.output}: cannot write: {exc.strerror or exc}") from None
     print(f"wrote {args.output} ({motion.num_frames} frames, {motion.skeleton.num_joints} joints)", file=sys.stderr)
     return 0
 

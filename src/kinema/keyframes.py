@@ -218,8 +218,9 @@ class Keyframes:
     def __init__(self, skeleton: Skeleton, base: Motion | None = None, *, fps: float = 30.0) -> None:
         if base is not None:
             if base.num_frames != 1:
-                raise KeyframeError(f"base must be a single posture, got {base.num_frames} frames "
-                                    "(use motion.posture(frame))")
+                raise KeyframeError(
+                    f"base must be a single posture, got {base.num_frames} frames (use motion.posture(frame))"
+                )
             if base.skeleton is not skeleton and base.skeleton.names != skeleton.names:
                 raise KeyframeError("base must be a posture of the same skeleton")
         if not 0 < fps < np.inf:
@@ -231,8 +232,10 @@ class Keyframes:
         self._root: dict[float, _Key] = {}
 
     def __repr__(self) -> str:
-        return (f"Keyframes({len(self.times)} key times, {len(self._rotations)} joints keyed"
-                f"{', root translation keyed' if self._root else ''}, {self.skeleton!r})")
+        return (
+            f"Keyframes({len(self.times)} key times, {len(self._rotations)} joints keyed"
+            f"{', root translation keyed' if self._root else ''}, {self.skeleton!r})"
+        )
 
     # -- setting keys -------------------------------------------------------
     def set_key(
@@ -275,8 +278,10 @@ class Keyframes:
         new = {self._joint(j): self._quaternion(j, r, order, degrees) for j, r in mapping.items()}
         if root_translation is not None:
             if self.skeleton.roots[0] not in self.skeleton.position_channels[0]:
-                raise KeyframeError(f"root joint {self.skeleton.names[self.skeleton.roots[0]]!r} has no position "
-                                    "channels, so its translation cannot be keyed")
+                raise KeyframeError(
+                    f"root joint {self.skeleton.names[self.skeleton.roots[0]]!r} has no position "
+                    "channels, so its translation cannot be keyed"
+                )
             t = np.array(root_translation, dtype=np.float64)
             if t.shape != (3,) or not np.all(np.isfinite(t)):
                 raise KeyframeError(f"root_translation must be 3 finite numbers, got {root_translation!r}")
@@ -319,14 +324,17 @@ class Keyframes:
                 except ValueError as exc:
                     raise KeyframeError(f"joint {name!r}: {exc}") from None
             else:
-                raise KeyframeError(f"joint {name!r}: expected {len(use)} Euler angles ({use}), a 3x3 matrix or a "
-                                    f"quaternion (w, x, y, z); got shape {r.shape}")
+                raise KeyframeError(
+                    f"joint {name!r}: expected {len(use)} Euler angles ({use}), a 3x3 matrix or a "
+                    f"quaternion (w, x, y, z); got shape {r.shape}"
+                )
         if len(own) < 3:  # the joint's channels may not express every rotation
             m = matrix_from_quat(q)
             back = matrix_from_euler(euler_from_matrix(m, own), own)
             if not np.allclose(back, m, atol=1e-9):
-                raise KeyframeError(f"joint {name!r} has only the rotation channels {own}, which cannot express "
-                                    "this rotation")
+                raise KeyframeError(
+                    f"joint {name!r} has only the rotation channels {own}, which cannot express this rotation"
+                )
         return q
 
     # -- inspecting ----------------------------------------------------------

@@ -45,8 +45,11 @@ def cmd_keyframes(args: argparse.Namespace) -> int:
         write_bvh(motion, args.output, precision=args.precision)
     except OSError as exc:
         raise CommandError(f"{args.output}: cannot write: {exc.strerror or exc}") from None
-    print(f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:g} fps, {len(kf.times)} key times, "
-          f"{len(kf.keyed_joints)} joints keyed)", file=sys.stderr)
+    print(
+        f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:g} fps, {len(kf.times)} key times, "
+        f"{len(kf.keyed_joints)} joints keyed)",
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -78,8 +81,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
     joints = args.joint or [names[motion.skeleton.roots[0]]]
     for joint in joints:
         if joint not in names:
-            raise CommandError(f"{args.file}: no joint named {joint!r}{suggest(joint, names)} "
-                               f"(kinema info {args.file} lists the joints)")
+            raise CommandError(
+                f"{args.file}: no joint named {joint!r}{suggest(joint, names)} "
+                f"(kinema info {args.file} lists the joints)"
+            )
         if not motion.skeleton.channels[names.index(joint)]:
             raise CommandError(f"{args.file}: joint {joint!r} has no channels to plot")
     from .plotting import plot_channels
@@ -118,8 +123,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", metavar="KEYS.toml", help="keyframe file: TOML, or JSON when it ends in .json")
     p.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
     _add_bake_options(p)
-    p.add_argument("--precision", type=int, default=None, metavar="N",
-                   help="decimals for BVH output (default: shortest exact form)")
+    p.add_argument(
+        "--precision",
+        type=int,
+        default=None,
+        metavar="N",
+        help="decimals for BVH output (default: shortest exact form)",
+    )
     p.set_defaults(run=cmd_keyframes)
 
     p = sub.add_parser(
@@ -130,8 +140,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: kinema plot walk.bvh --joint RightArm --joint RightForeArm -o arm.png",
     )
     p.add_argument("file", metavar="FILE", help="FILE.bvh, or a keyframe file KEYS.toml / KEYS.json")
-    p.add_argument("-j", "--joint", action="append", metavar="NAME",
-                   help="joint to plot (repeat for several; default: the root)")
+    p.add_argument(
+        "-j", "--joint", action="append", metavar="NAME", help="joint to plot (repeat for several; default: the root)"
+    )
     p.add_argument("-o", "--output", metavar="OUT.png", help="image to write (PNG, SVG, PDF...); default: a window")
     p.add_argument("--dpi", type=int, default=110, help="resolution of the image (default 110)")
     p.add_argument("--start", type=float, default=0.0, metavar="SECONDS", help="plot from this time (default 0)")
@@ -141,8 +152,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _add_bake_options(p: argparse.ArgumentParser, plot: bool = False) -> None:
-    p.add_argument("--fps", type=float, default=None,
-                   help=("keyframe files: " if plot else "") + "frame rate to bake at (default: the file's fps, or 30)")
-    p.add_argument("--end", type=float, default=None, metavar="SECONDS",
-                   help="plot until this time (default: the end; for a keyframe file the last key)" if plot
-                   else "bake until this time (default: the last key)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help=("keyframe files: " if plot else "") + "frame rate to bake at (default: the file's fps, or 30)",
+    )
+    p.add_argument(
+        "--end",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="plot until this time (default: the end; for a keyframe file the last key)"
+        if plot
+        else "bake until this time (default: the last key)",
+    )

@@ -20,7 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .kinematics import WorldPose, end_site_pose, forward_kinematics_soa
-from .rotations import euler_from_matrix, euler_matrix_entries, euler_unroll, quat_from_matrix, quat_unroll
+from .rotations import euler_from_matrix, euler_matrix_entries, euler_unroll, quat_from_euler, quat_unroll
 from .skeleton import Skeleton, guess_up_axis
 
 OFFSET_RULES = ("replace", "add")
@@ -157,7 +157,12 @@ class Motion:
 
     def local_quaternions(self) -> np.ndarray:
         """Each joint's local rotation as unit quaternions ``(frames, J, 4)``, continuous in time."""
-        return quat_unroll(quat_from_matrix(self.local_rotations()), axis=0)
+        skel = self.skeleton
+        q = np.zeros((self.num_frames, skel.num_joints, 4))
+        q[..., 0] = 1.0
+        for order, joints, cols in skel.rotation_groups:
+            q[:, joints] = quat_from_euler(self.values[:, cols], order, degrees=True)
+        return quat_unroll(q, axis=0)
 
     def euler(self, joint: int | str) -> np.ndarray:
         """One joint's rotation channel values ``(frames, k)`` in degrees, in its channel order."""

@@ -84,21 +84,42 @@ def _scale(x: np.ndarray | float, f: np.ndarray) -> np.ndarray | None:
 def euler_from_matrix(matrix: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
     """Intrinsic Euler angles ``(..., len(order))`` from rotation matrices ``(..., 3, 3)``.
 
-    For orders of fewer than three axes the rotation is projected: the angles of a
-    three-axis decomposition that starts with ``order`` are kept and the rest
-    dropped, which is exact whenever the rotation is representable.
+    The middle angle is in ``[-90, 90]`` degrees, the others in ``(-180, 180]``; at
+    gimbal lock the last angle is 0. For orders of fewer than three axes the
+    rotation is projected: the angles of a three-axis decomposition that starts with
+    ``order`` are kept and the rest dropped, which is exact whenever the rotation
+    is representable.
     """
     order = _check_order(order)
     matrix = np.asarray(matrix, dtype=np.float64)
     full = (order + "".join(a for a in "XYZ" if a not in order))[:3]
+    if len(set(full)) < 3:  # proper Euler angles such as ZXZ: scipy knows them
+        return _euler_from_matrix_scipy(matrix, full, degrees)[..., : len(order)]
+    i, j, k = (_AXIS_INDEX[a] for a in full)
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for cyclic orders such as XYZ
+    r = matrix
+    cos_middle = np.hypot(r[..., i, i], r[..., i, j])
+    middle = np.arctan2(sign * r[..., i, k], cos_middle)
+    locked = cos_middle < 1e-9
+    first = np.where(
+        locked,
+        np.arctan2(sign * r[..., k, j], r[..., j, j]),
+        np.arctan2(-sign * r[..., j, k], r[..., k, k]),
+    )
+    last = np.where(locked, 0.0, np.arctan2(-sign * r[..., i, j], r[..., i, i]))
+    angles = np.stack([first, middle, last], axis=-1)[..., : len(order)]
+    return np.degrees(angles) if degrees else angles
+
+
+def _euler_from_matrix_scipy(matrix: np.ndarray, order: str, degrees: bool) -> np.ndarray:
     shape = matrix.shape[:-2]
     flat = matrix.reshape(-1, 3, 3)
     if flat.shape[0] == 0:
-        return np.zeros(shape + (len(order),))
+        return np.zeros(shape + (3,))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # scipy's gimbal-lock notice
-        angles = Rotation.from_matrix(flat).as_euler(full, degrees=degrees)
-    return angles[:, : len(order)].reshape(shape + (len(order),))
+        angles = Rotation.from_matrix(flat).as_euler(order, degrees=degrees)
+    return angles.reshape(shape + (3,))
 
 
 def quat_from_matrix(matrix: np.ndarray) -> np.ndarray:
@@ -136,17 +157,19 @@ def quat_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) ->
     """Quaternions ``(..., 4)`` from intrinsic Euler angles ``(..., len(order))``."""
     order = _check_order(order)
     angles = np.asarray(angles, dtype=np.float64)
-    if degrees:
-        angles = np.radians(angles)
-    q = np.zeros(angles.shape[:-1] + (4,))
-    q[..., 0] = 1.0
+    half = np.moveaxis(angles, -1, 0) * (np.pi / 360.0 if degrees else 0.5)
+    cos, sin = np.cos(half), np.sin(half)
+    # q times the axis quaternion (c, s e_a): w' = c w - s v_a, v_a' = c v_a + s w,
+    # and the other two components i, k mix like matrix columns do.
+    w: np.ndarray | float = 1.0
+    v: list[np.ndarray | float] = [0.0, 0.0, 0.0]
     for n, axis in enumerate(order):
-        half = angles[..., n] * 0.5
-        e = np.zeros(angles.shape[:-1] + (4,))
-        e[..., 0] = np.cos(half)
-        e[..., 1 + _AXIS_INDEX[axis]] = np.sin(half)
-        q = quat_mul(q, e)
-    return q
+        a = _AXIS_INDEX[axis]
+        i, k = (a + 1) % 3, (a + 2) % 3
+        c, s, minus_s = cos[n], sin[n], -sin[n]
+        w, v[a] = _mix(w, c, v[a], minus_s), _mix(v[a], c, w, s)
+        v[i], v[k] = _mix(v[i], c, v[k], s), _mix(v[k], c, v[i], minus_s)
+    return np.stack([np.broadcast_to(e, angles.shape[:-1]) for e in (w, *v)], axis=-1)
 
 
 def euler_from_quat(quat: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:

@@ -24,7 +24,7 @@ _HEADER = struct.Struct("<qq")  # status, rows
 
 def _workers() -> int:
     env = os.environ.get("KINEMA_READ_WORKERS")
-    if env and env.isdigit():
+    if env and env.strip() in {str(n) for n in range(1, 65)}:
         return max(1, int(env))
     return min(2, os.cpu_count() or 1)
 

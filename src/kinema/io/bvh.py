@@ -122,7 +122,7 @@ class _Tokens:
 
     def integer(self, what: str) -> int:
         tok = self.next(what)
-        if not tok.text.isdigit():
+        if not re.fullmatch(r"[0-9]+", tok.text):
             raise self.reader.error(tok.line, tok.col, f"expected {what}, found {tok.text!r}")
         return int(tok.text)
 
@@ -329,7 +329,7 @@ def _read_motion_header(data: bytes, pos: int, line: int, reader: _Reader) -> tu
         col = text.index(value) + 1 if value else len(text) + 1
         token = value.decode("latin-1")
         if what == "Frames:":
-            if not token.isdigit():
+            if not re.fullmatch(r"[0-9]+", token):
                 raise reader.error(line, col, f"expected a whole number of frames, found {token or 'nothing'!r}")
             values.append((int(token), line, col))
         else:

@@ -106,8 +106,9 @@ def keyframes_from_data(table: Mapping, *, source: str = "<keyframes>", base_dir
         raise fail(f"unknown field {extra!r}; expected one of {', '.join(_TOP_FIELDS)}")
     skeleton_file = table.get("skeleton")
     if not isinstance(skeleton_file, str) or not skeleton_file:
-        raise fail("expected 'skeleton' = the BVH file whose skeleton is animated (relative to this file, "
-                   f"or {SAMPLE!r})")
+        raise fail(
+            f"expected 'skeleton' = the BVH file whose skeleton is animated (relative to this file, or {SAMPLE!r})"
+        )
     if skeleton_file == SAMPLE:
         from .. import sample_path
 
@@ -130,8 +131,10 @@ def keyframes_from_data(table: Mapping, *, source: str = "<keyframes>", base_dir
     elif motion.num_frames == 0:
         raise fail(f"'base' must be \"rest\": {skeleton_file} has no frames, got {base_value!r}")
     else:
-        raise fail(f"'base' must be \"rest\" or a frame number of {skeleton_file} (0 to {motion.num_frames - 1}), "
-                   f"got {base_value!r}")
+        raise fail(
+            f"'base' must be \"rest\" or a frame number of {skeleton_file} (0 to {motion.num_frames - 1}), "
+            f"got {base_value!r}"
+        )
     defaults = {}
     for field, allowed in (("interpolation", INTERPOLATIONS), ("ease", EASES)):
         value = table.get(field, "linear" if field == "interpolation" else "none")
@@ -141,7 +144,7 @@ def keyframes_from_data(table: Mapping, *, source: str = "<keyframes>", base_dir
 
     keys = table.get("keys")
     if not isinstance(keys, list) or not keys:
-        raise fail("no keys: expected [[keys]] tables (JSON: a \"keys\" list), each with a time and joints")
+        raise fail('no keys: expected [[keys]] tables (JSON: a "keys" list), each with a time and joints')
     kf = Keyframes(motion.skeleton, base, fps=float(fps))
     seen: dict[tuple[str, float], int] = {}
     for i, key in enumerate(keys):
@@ -192,8 +195,10 @@ def _add_key(kf: Keyframes, key: Any, i: int, defaults: dict, seen: dict, fail: 
         if not own:
             raise fail(f"{where}: joint {name!r} has no rotation channels, so it cannot be keyed")
         if not _numbers(angles, len(use)):
-            raise fail(f"{where}: joint {name!r}: expected {len(use)} angles in degrees ({' '.join(use.upper())}), "
-                       f"got {angles!r}")
+            raise fail(
+                f"{where}: joint {name!r}: expected {len(use)} angles in degrees ({' '.join(use.upper())}), "
+                f"got {angles!r}"
+            )
         _once(seen, (name, float(time)), i, f"{where}: joint {name!r}", fail)
         try:
             kf.set_key(time, name, angles, order=order, **options)

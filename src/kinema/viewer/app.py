@@ -16,9 +16,18 @@ from .state import ViewerState
 
 # glfw key codes -> the names ViewerState.key understands
 _KEYS = {
-    glfw.KEY_SPACE: "space", glfw.KEY_LEFT: "left", glfw.KEY_RIGHT: "right", glfw.KEY_HOME: "home",
-    glfw.KEY_END: "end", glfw.KEY_LEFT_BRACKET: "[", glfw.KEY_RIGHT_BRACKET: "]", glfw.KEY_TAB: "tab",
-    glfw.KEY_ESCAPE: "escape", glfw.KEY_F1: "f1", glfw.KEY_KP_1: "front", glfw.KEY_KP_3: "side",
+    glfw.KEY_SPACE: "space",
+    glfw.KEY_LEFT: "left",
+    glfw.KEY_RIGHT: "right",
+    glfw.KEY_HOME: "home",
+    glfw.KEY_END: "end",
+    glfw.KEY_LEFT_BRACKET: "[",
+    glfw.KEY_RIGHT_BRACKET: "]",
+    glfw.KEY_TAB: "tab",
+    glfw.KEY_ESCAPE: "escape",
+    glfw.KEY_F1: "f1",
+    glfw.KEY_KP_1: "front",
+    glfw.KEY_KP_3: "side",
     glfw.KEY_KP_7: "top",
 }
 _KEYS.update({getattr(glfw, f"KEY_{c}"): c for c in "123"})
@@ -100,8 +109,10 @@ class ViewerApp:
 
     @_guarded
     def on_drop(self, window: object, paths: list[str]) -> None:
-        ctrl = (glfw.get_key(self.window, glfw.KEY_LEFT_CONTROL) == glfw.PRESS
-                or glfw.get_key(self.window, glfw.KEY_RIGHT_CONTROL) == glfw.PRESS)
+        ctrl = (
+            glfw.get_key(self.window, glfw.KEY_LEFT_CONTROL) == glfw.PRESS
+            or glfw.get_key(self.window, glfw.KEY_RIGHT_CONTROL) == glfw.PRESS
+        )
         self.state.drop(list(paths), ctrl=ctrl)
 
     @_guarded

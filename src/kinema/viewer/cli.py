@@ -64,12 +64,26 @@ def _vector(text: str) -> np.ndarray:
 
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="*", metavar="FILE", help="BVH files, up to 8 (default: the bundled sample)")
-    p.add_argument("--up", type=_up, default=None, metavar="AXIS",
-                   help="the file's up axis: y, z, -z, ... or auto (default: guessed from the rest pose)")
-    p.add_argument("--scale", type=_scale, default=None, metavar="M",
-                   help="metres per file unit, or auto (default: guessed so the figure is human-sized)")
-    p.add_argument("--arrange", choices=("side", "overlay"), default="side",
-                   help="several motions side by side (default) or overlaid")
+    p.add_argument(
+        "--up",
+        type=_up,
+        default=None,
+        metavar="AXIS",
+        help="the file's up axis: y, z, -z, ... or auto (default: guessed from the rest pose)",
+    )
+    p.add_argument(
+        "--scale",
+        type=_scale,
+        default=None,
+        metavar="M",
+        help="metres per file unit, or auto (default: guessed so the figure is human-sized)",
+    )
+    p.add_argument(
+        "--arrange",
+        choices=("side", "overlay"),
+        default="side",
+        help="several motions side by side (default) or overlaid",
+    )
     from ..cli import _add_read_options
 
     _add_read_options(p)
@@ -85,8 +99,9 @@ def _need_extra() -> None:
     if missing:
         from ..cli import CommandError
 
-        raise CommandError(f"the viewer needs the view extra ({', '.join(missing)} missing): "
-                           "pip install 'kinema[view]'")
+        raise CommandError(
+            f"the viewer needs the view extra ({', '.join(missing)} missing): pip install 'kinema[view]'"
+        )
 
 
 def _state(args: argparse.Namespace, mode: str) -> tuple[ViewerState, list[Figure]]:
@@ -185,8 +200,12 @@ def cmd_render(args: argparse.Namespace) -> int:
         else:
             image = next(render_clip(state, offscreen, positions))
         write_png(args.output, image)
-        print(f"wrote {args.output} ({args.size[0]}x{args.size[1]}, "
-              + ("rest pose" if positions is None else f"frame {args.frame}") + ")", file=sys.stderr)
+        print(
+            f"wrote {args.output} ({args.size[0]}x{args.size[1]}, "
+            + ("rest pose" if positions is None else f"frame {args.frame}")
+            + ")",
+            file=sys.stderr,
+        )
         return 0
     start = args.start if args.start is not None else 0
     end = args.end if args.end is not None else last
@@ -197,43 +216,61 @@ def cmd_render(args: argparse.Namespace) -> int:
     positions = frame_positions(state, start, end, None if abs(fps - native) < 1e-6 else fps)
     _aim(state, args, positions)
     write_images(args.output, render_clip(state, offscreen, positions), len(positions), fps)
-    print(f"wrote {args.output} ({len(positions)} frames at {fps:.4g} fps, {args.size[0]}x{args.size[1]})",
-          file=sys.stderr)
+    print(
+        f"wrote {args.output} ({len(positions)} frames at {fps:.4g} fps, {args.size[0]}x{args.size[1]})",
+        file=sys.stderr,
+    )
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``view`` and ``render`` to the ``kinema`` command's subparsers."""
-    p = sub.add_parser("view", help="open BVH files in an interactive viewer window",
-                       description="An OpenGL viewer: orbit, pan and zoom, play, scrub, three drawing modes, "
-                       "several motions at once. Drop .bvh files on the window to open them; press ? for keys.",
-                       epilog="example: kinema view walk.bvh run.bvh --mode capsules")
+    p = sub.add_parser(
+        "view",
+        help="open BVH files in an interactive viewer window",
+        description="An OpenGL viewer: orbit, pan and zoom, play, scrub, three drawing modes, "
+        "several motions at once. Drop .bvh files on the window to open them; press ? for keys.",
+        epilog="example: kinema view walk.bvh run.bvh --mode capsules",
+    )
     _add_scene_options(p)
     p.add_argument("--mode", choices=MODES, default="lines", help="drawing mode at start (keys 1/2/3)")
     p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="window size (default 1280x720)")
     p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # close after this long (tests)
     p.set_defaults(run=cmd_view)
 
-    p = sub.add_parser("render", help="render BVH files to PNG, GIF or MP4 without a display",
-                       description="Draw what the viewer shows into an image or video, offscreen (EGL; no display "
-                       "needed). PNG shows one frame (the rest pose unless --frame); GIF and MP4 a range.",
-                       epilog="example: kinema render walk.bvh -o walk.mp4 --start 0 --end 299 --follow")
+    p = sub.add_parser(
+        "render",
+        help="render BVH files to PNG, GIF or MP4 without a display",
+        description="Draw what the viewer shows into an image or video, offscreen (EGL; no display "
+        "needed). PNG shows one frame (the rest pose unless --frame); GIF and MP4 a range.",
+        epilog="example: kinema render walk.bvh -o walk.mp4 --start 0 --end 299 --follow",
+    )
     _add_scene_options(p)
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.png, OUT.gif or OUT.mp4")
     p.add_argument("--frame", type=int, default=None, metavar="N", help="PNG: frame N (0-based); default rest pose")
     p.add_argument("--start", type=int, default=None, metavar="N", help="GIF/MP4: first frame (0-based)")
     p.add_argument("--end", type=int, default=None, metavar="N", help="GIF/MP4: last frame, inclusive")
-    p.add_argument("--fps", type=float, default=None,
-                   help="GIF/MP4 frame rate; other than the file's rate, poses are slerped "
-                   "(default: the file's, at most 60 for MP4 and 30 for GIF)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="GIF/MP4 frame rate; other than the file's rate, poses are slerped "
+        "(default: the file's, at most 60 for MP4 and 30 for GIF)",
+    )
     p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
     p.add_argument("--mode", choices=MODES, default="capsules", help="drawing mode (default capsules)")
     p.add_argument("--azimuth", type=float, default=30.0, metavar="DEG", help="camera azimuth (default 30)")
     p.add_argument("--elevation", type=float, default=15.0, metavar="DEG", help="camera elevation (default 15)")
     p.add_argument("--distance", type=float, default=None, metavar="M", help="camera distance (default: fit)")
     p.add_argument("--target", type=_vector, default=None, metavar="X,Y,Z", help="camera target (default: fit)")
-    p.add_argument("--follow", nargs="?", const="", default=None, metavar="JOINT",
-                   help="keep a joint of the first motion in view (the root if no name)")
+    p.add_argument(
+        "--follow",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="JOINT",
+        help="keep a joint of the first motion in view (the root if no name)",
+    )
     p.add_argument("--ortho", action="store_true", help="orthographic instead of perspective")
     p.add_argument("--labels", action="store_true", help="joint names")
     p.add_argument("--no-overlay", dest="overlay", action="store_false", help="no text or timeline")

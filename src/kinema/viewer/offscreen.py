@@ -80,8 +80,7 @@ class Progress:
         try:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, desc=label, unit="frame", file=sys.stderr, leave=True,
-                             disable=total < 30)
+            self._bar = tqdm(total=total, desc=label, unit="frame", file=sys.stderr, leave=True, disable=total < 30)
         except ImportError:
             self._bar = None
 
@@ -92,8 +91,12 @@ class Progress:
         elif self.total >= 30 and (self.done % max(self.total // 20, 1) == 0 or self.done == self.total):
             width = 30
             full = int(width * self.done / self.total)
-            print(f"\r{self.label} [{'#' * full}{'.' * (width - full)}] {self.done}/{self.total}", end="",
-                  file=sys.stderr, flush=True)
+            print(
+                f"\r{self.label} [{'#' * full}{'.' * (width - full)}] {self.done}/{self.total}",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
             if self.done == self.total:
                 print(file=sys.stderr)
 
@@ -111,9 +114,16 @@ def write_images(path: str, images: Iterator[np.ndarray], count: int, fps: float
     try:
         if ext == ".mp4":
             # x264's "veryfast" preset leaves the cores to the software rasterizer
-            writer = imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8,
-                                        pixelformat="yuv420p", ffmpeg_log_level="error",
-                                        ffmpeg_params=["-preset", "veryfast"])
+            writer = imageio.get_writer(
+                path,
+                fps=fps,
+                codec="libx264",
+                quality=7,
+                macro_block_size=8,
+                pixelformat="yuv420p",
+                ffmpeg_log_level="error",
+                ffmpeg_params=["-preset", "veryfast"],
+            )
         else:
             writer = imageio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
         with writer:

@@ -35,7 +35,8 @@ vec3 phong(vec3 n, vec3 v, vec3 color) {
 }
 """
 
-_PHONG_FS = """
+_PHONG_FS = (
+    """
 #version 330 core
 in vec3 v_world;
 in vec3 v_normal;
@@ -44,12 +45,15 @@ uniform vec3 eye;
 uniform vec3 forward;
 uniform bool ortho;
 out vec4 frag;
-""" + _PHONG + """
+"""
+    + _PHONG
+    + """
 void main() {
     vec3 v = ortho ? -forward : normalize(eye - v_world);
     frag = vec4(phong(v_normal, v, v_color), 1.0);
 }
 """
+)
 
 _BONE_VS = """
 #version 330 core
@@ -111,7 +115,8 @@ void main() {
 }
 """
 
-_SPHERE_FS = """
+_SPHERE_FS = (
+    """
 #version 330 core
 in vec3 v_world;
 in vec3 v_centre;
@@ -122,7 +127,9 @@ uniform vec3 eye;
 uniform vec3 forward;
 uniform bool ortho;
 out vec4 frag;
-""" + _PHONG + """
+"""
+    + _PHONG
+    + """
 void main() {
     vec3 rd = ortho ? forward : normalize(v_world - eye);
     vec3 ro = ortho ? v_world - forward * 4.0 * v_radius : eye;
@@ -140,6 +147,7 @@ void main() {
 #endif
 }
 """
+)
 
 _LINE_VS = """
 #version 330 core
@@ -446,11 +454,17 @@ class Renderer:
         self._ground = (e, step)
 
     @staticmethod
-    def _set_view(prog: moderngl.Program, vp: np.ndarray, eye: np.ndarray, forward: np.ndarray, up: np.ndarray,
-                  ortho: bool) -> None:
+    def _set_view(
+        prog: moderngl.Program, vp: np.ndarray, eye: np.ndarray, forward: np.ndarray, up: np.ndarray, ortho: bool
+    ) -> None:
         """Set whichever camera uniforms a program uses."""
-        values = {"eye": tuple(eye), "forward": tuple(forward), "up": tuple(up), "ortho": ortho,
-                  "light_dir": tuple(LIGHT)}
+        values = {
+            "eye": tuple(eye),
+            "forward": tuple(forward),
+            "up": tuple(up),
+            "ortho": ortho,
+            "light_dir": tuple(LIGHT),
+        }
         prog["vp"].write(_f4(vp))
         for name, value in values.items():
             if name in prog:
@@ -515,8 +529,14 @@ class Renderer:
         self.line_vao.render(moderngl.POINTS, vertices=len(dots), first=len(lines))
         self.line_prog["point_size"].value = 1.0
 
-    def _draw_ground(self, poses: list, bones: np.ndarray | None, joints: np.ndarray | None,
-                     fbo: moderngl.Framebuffer, size: tuple[int, int]) -> None:
+    def _draw_ground(
+        self,
+        poses: list,
+        bones: np.ndarray | None,
+        joints: np.ndarray | None,
+        fbo: moderngl.Framebuffer,
+        size: tuple[int, int],
+    ) -> None:
         """Checker ground with a soft shadow.
 
         The figures are drawn cast along the light direction onto the ground plane, into a
@@ -539,10 +559,14 @@ class Renderer:
             # world -> ground along the light -> the patch as clip space (z = 0)
             cast_m = np.eye(4)
             cast_m[0, 1], cast_m[2, 1], cast_m[1, 1] = -LIGHT[0] / LIGHT[1], -LIGHT[2] / LIGHT[1], 0.0
-            to_clip = np.array([[2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
-                                [0, 0, 2 / (z1 - z0), -(z1 + z0) / (z1 - z0)],
-                                [0, 0, 0, 0],
-                                [0, 0, 0, 1.0]])
+            to_clip = np.array(
+                [
+                    [2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
+                    [0, 0, 2 / (z1 - z0), -(z1 + z0) / (z1 - z0)],
+                    [0, 0, 0, 0],
+                    [0, 0, 0, 1.0],
+                ]
+            )
             mvp = to_clip @ cast_m
             ctx.disable(moderngl.DEPTH_TEST)
             self.mask_fbo[0].use()
@@ -568,8 +592,9 @@ class Renderer:
         self.ground_vao.render(moderngl.TRIANGLES, vertices=self._ground_count)
 
     # -- overlay ---------------------------------------------------------------------
-    def _draw_overlay(self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int],
-                      fps: float | None) -> None:
+    def _draw_overlay(
+        self, state: ViewerState, poses: list, vp: np.ndarray, size: tuple[int, int], fps: float | None
+    ) -> None:
         width, height = size
         s = width / max(state.size[0], 1)  # framebuffer pixels per window unit (high-DPI)
         font, lh = self.font, self.font.height + 2 * self.ui_scale
@@ -604,8 +629,11 @@ class Renderer:
                 text(rect_quad(hx - 3 * s, y0 - 3 * s, hx + 3 * s, y1 + 3 * s, (1.0, 0.8, 0.3, 1.0), font.white))
                 hint = "? help" if not state.show_help else ""
                 text(font.quads(hint, x1 - font.width(hint), y0 - lh - 2 * s, (0.8, 0.8, 0.8, 0.8)))
-                where = (f"{clock.frame + 1}/{clock.num_frames}  {clock.time:.2f} s" if state.animated
-                         else f"rest pose  ({clock.num_frames} frames)")
+                where = (
+                    f"{clock.frame + 1}/{clock.num_frames}  {clock.time:.2f} s"
+                    if state.animated
+                    else f"rest pose  ({clock.num_frames} frames)"
+                )
                 text(font.quads(where, x0, y0 - lh - 2 * s, (0.9, 0.9, 0.9, 0.9)))
         if state.show_help:
             # one column, or two when the window is too short for one

@@ -339,16 +339,22 @@ class ViewerState:
         clock = self.playback
         frame = f"frame {clock.frame + 1}/{fig.num_frames}" if self.animated else f"rest pose ({fig.num_frames} frames)"
         state = "playing" if clock.playing else "paused"
-        flags = [f"{clock.speed:g}x", "loop" if clock.loop else "once", self.mode,
-                 "ortho" if self.camera.ortho else "persp"]
+        flags = [
+            f"{clock.speed:g}x",
+            "loop" if clock.loop else "once",
+            self.mode,
+            "ortho" if self.camera.ortho else "persp",
+        ]
         if (clock.start, clock.end) != (0, clock.num_frames - 1):
             flags.append(f"range {clock.start + 1}-{clock.end + 1}")
         if self.follow:
             flags.append("follow " + fig.motion.skeleton.names[self.follow_joint])
         lines = [
             f"{fig.name}   {frame}   {clock.time:.2f}/{fig.motion.duration:.2f} s   {state}",
-            f"{fig.motion.fps:g} fps file" + (f", {fps:.0f} fps view" if fps else "")
-            + f"   {fig.motion.skeleton.num_joints} joints   {fig.units}   up {fig.up}   " + "  ".join(flags),
+            f"{fig.motion.fps:g} fps file"
+            + (f", {fps:.0f} fps view" if fps else "")
+            + f"   {fig.motion.skeleton.num_joints} joints   {fig.units}   up {fig.up}   "
+            + "  ".join(flags),
         ]
         if len(self.figures) > 1:
             lines += [("> " if k == self.selected else "  ") + f"{k + 1}. {f.name}" for k, f in enumerate(self.figures)]
