@@ -114,7 +114,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=50000)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--subset", type=int, default=500, help="frames for bvhio's per-frame FK (scaled up)")
+    parser.add_argument("--subset", type=int, default=200, help="frames for bvhio's per-frame FK (scaled up)")
     parser.add_argument("--no-peers", action="store_true")
     parser.add_argument("--only", default="", help="run only the tasks whose name contains this text")
     args = parser.parse_args()
@@ -134,7 +134,9 @@ def main() -> None:
     for name, (env, _, _) in TASKS.items():
         if env not in pythons or args.only not in name:
             continue
-        res = run_task(pythons[env], name, big, work / f"out-{len(results)}.bvh", args.subset, args.repeat)
+        # bvhio takes seconds per call: once is enough to see where it stands
+        repeat = 1 if name.startswith("bvhio") else args.repeat
+        res = run_task(pythons[env], name, big, work / f"out-{len(results)}.bvh", args.subset, repeat)
         if res is None:
             continue
         if name == "bvhio FK":

@@ -71,8 +71,10 @@ def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) 
         off.ctx.finish()  # wait for the rasterizer, as a buffer swap would
 
     fps = frames_per_second(step, seconds)
-    print(f"viewer: {len(joints)} motions ({', '.join(map(str, joints))} joints), capsules, "
-          f"{size[0]}x{size[1]}: {fps:.1f} frames/s  (goal 60)")
+    print(
+        f"viewer: {len(joints)} motions ({', '.join(map(str, joints))} joints), capsules, "
+        f"{size[0]}x{size[1]}: {fps:.1f} frames/s  (goal 60)"
+    )
     return fps
 
 
@@ -88,8 +90,12 @@ def bench_window(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> f
             print("window: skipped (no DISPLAY and no Xvfb)")
             return None
         read, write = os.pipe()
-        xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
-                                pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        xvfb = subprocess.Popen(
+            ["Xvfb", "-displayfd", str(write), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+            pass_fds=(write,),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         os.close(write)
         with os.fdopen(read) as pipe:
             os.environ["DISPLAY"] = ":" + pipe.readline().strip()
@@ -118,8 +124,10 @@ def bench_render(frames: int = 1000) -> float:
         elapsed = time.perf_counter() - began
         assert status == 0 and out.stat().st_size > 0
     real = frames / 30.0
-    print(f"render: {frames} frames at 30 fps to MP4 (1280x720, capsules): {elapsed:.1f} s for a {real:.1f} s clip "
-          f"= {real / elapsed:.2f}x real time, {frames / elapsed:.1f} frames/s  (goal >= 1x)")
+    print(
+        f"render: {frames} frames at 30 fps to MP4 (1280x720, capsules): {elapsed:.1f} s for a {real:.1f} s clip "
+        f"= {real / elapsed:.2f}x real time, {frames / elapsed:.1f} frames/s  (goal >= 1x)"
+    )
     return real / elapsed
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -23,3 +24,15 @@ def corpus() -> Path:
     if not CORPUS.is_dir():
         pytest.skip(f"BVH corpus not found at {CORPUS}")
     return CORPUS
+
+
+@pytest.fixture(scope="module")
+def mesa_cache(tmp_path_factory):
+    """Mesa's shader cache goes to a temporary folder, not the user's home."""
+    old = os.environ.get("MESA_SHADER_CACHE_DIR")
+    os.environ["MESA_SHADER_CACHE_DIR"] = str(tmp_path_factory.mktemp("mesa-cache"))
+    yield
+    if old is None:
+        os.environ.pop("MESA_SHADER_CACHE_DIR", None)
+    else:
+        os.environ["MESA_SHADER_CACHE_DIR"] = old

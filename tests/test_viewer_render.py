@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
@@ -20,17 +19,7 @@ from kinema.viewer.state import ViewerState  # noqa: E402
 
 W, H = 320, 240
 
-
-@pytest.fixture(scope="module", autouse=True)
-def mesa_cache(tmp_path_factory):
-    """Mesa's shader cache goes to a temporary folder, not the user's home."""
-    old = os.environ.get("MESA_SHADER_CACHE_DIR")
-    os.environ["MESA_SHADER_CACHE_DIR"] = str(tmp_path_factory.mktemp("mesa-cache"))
-    yield
-    if old is None:
-        os.environ.pop("MESA_SHADER_CACHE_DIR", None)
-    else:
-        os.environ["MESA_SHADER_CACHE_DIR"] = old
+pytestmark = pytest.mark.usefixtures("mesa_cache")
 
 
 @pytest.fixture(scope="module")

@@ -15,19 +15,10 @@ import kinema
 from .conftest import corpus_file
 
 pytest.importorskip("glfw")
-pytestmark = pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def mesa_cache(tmp_path_factory):
-    """Mesa's shader cache goes to a temporary folder, not the user's home."""
-    old = os.environ.get("MESA_SHADER_CACHE_DIR")
-    os.environ["MESA_SHADER_CACHE_DIR"] = str(tmp_path_factory.mktemp("mesa-cache"))
-    yield
-    if old is None:
-        os.environ.pop("MESA_SHADER_CACHE_DIR", None)
-    else:
-        os.environ["MESA_SHADER_CACHE_DIR"] = old
+pytestmark = [
+    pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)"),
+    pytest.mark.usefixtures("mesa_cache"),
+]
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,8 @@ class CommandError(Exception):
     """A user-facing failure: printed as one line, exit status 2."""
 
 
-def _add_read_options(parser: argparse.ArgumentParser) -> None:
+def add_read_options(parser: argparse.ArgumentParser) -> None:
+    """``--offsets`` and ``--strict``, for every command that reads BVH."""
     parser.add_argument(
         "--offsets",
         choices=("replace", "add"),
@@ -30,6 +31,17 @@ def _add_read_options(parser: argparse.ArgumentParser) -> None:
         "Mixamo, LAFAN1, MotionBuilder) or add to it (original Biovision reading)",
     )
     parser.add_argument("--strict", action="store_true", help="treat every warning about the file as an error")
+
+
+def add_precision_option(parser: argparse.ArgumentParser) -> None:
+    """``--precision N``, for every command that writes BVH."""
+    parser.add_argument(
+        "--precision",
+        type=int,
+        default=None,
+        metavar="N",
+        help="decimals for BVH output (default: the shortest text that reads back exactly)",
+    )
 
 
 def load(path: str, args: argparse.Namespace) -> Motion:
@@ -133,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("files", nargs="*", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print the same as JSON")
-    _add_read_options(p)
+    add_read_options(p)
     p.set_defaults(run=cmd_info)
 
     p = sub.add_parser(
@@ -144,14 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("file", metavar="FILE.bvh")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.npz, OUT.csv or OUT.bvh")
-    p.add_argument(
-        "--precision",
-        type=int,
-        default=None,
-        metavar="N",
-        help="decimals for BVH output (default: shortest exact form)",
-    )
-    _add_read_options(p)
+    add_precision_option(p)
+    add_read_options(p)
     p.set_defaults(run=cmd_export)
 
     # each capability registers its own commands; none imports a heavy extra at this point

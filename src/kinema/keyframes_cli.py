@@ -111,7 +111,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``keyframes`` and ``plot`` subcommands to the ``kinema`` parser."""
-    from .cli import _add_read_options
+    from .cli import add_precision_option, add_read_options
 
     p = sub.add_parser(
         "keyframes",
@@ -123,13 +123,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", metavar="KEYS.toml", help="keyframe file: TOML, or JSON when it ends in .json")
     p.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
     _add_bake_options(p)
-    p.add_argument(
-        "--precision",
-        type=int,
-        default=None,
-        metavar="N",
-        help="decimals for BVH output (default: shortest exact form)",
-    )
+    add_precision_option(p)
     p.set_defaults(run=cmd_keyframes)
 
     p = sub.add_parser(
@@ -147,7 +141,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dpi", type=int, default=110, help="resolution of the image (default 110)")
     p.add_argument("--start", type=float, default=0.0, metavar="SECONDS", help="plot from this time (default 0)")
     _add_bake_options(p, plot=True)
-    _add_read_options(p)
+    add_read_options(p)
     p.set_defaults(run=cmd_plot)
 
 

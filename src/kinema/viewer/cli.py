@@ -84,9 +84,9 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
         default="side",
         help="several motions side by side (default) or overlaid",
     )
-    from ..cli import _add_read_options
+    from ..cli import add_read_options
 
-    _add_read_options(p)
+    add_read_options(p)
 
 
 def _need_extra() -> None:
