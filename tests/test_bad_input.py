@@ -283,3 +283,28 @@ def test_read_bvh_names_the_file(tmp_path):
         kinema.read_bvh(path)
     assert str(info.value).startswith(f"{path}:9:5: expected a number for OFFSET, found 'CHANNELS'")
     assert isinstance(info.value, ValueError)
+
+
+def test_several_roots_are_one_skeleton():
+    second = b"""ROOT Prop
+{
+  OFFSET 10 0 0
+  CHANNELS 3 Xposition Yposition Zposition
+  End Site
+  {
+    OFFSET 0 1 0
+  }
+}
+MOTION"""
+    data = SMALL.replace(b"MOTION", second, 1).replace(b"1 2 3\n", b"1 2 3 7 8 9\n")
+    m = parse(data)
+    assert m.skeleton.names == ("Hips", "Chest", "Prop") and list(m.skeleton.roots) == [0, 2]
+    pose = m.world()
+    np.testing.assert_allclose(pose.positions[:, 2], np.broadcast_to([7, 8, 9], (3, 3)))
+    np.testing.assert_allclose(pose.end_positions[:, 1], np.broadcast_to([7, 9, 9], (3, 3)))
+    import io
+
+    text = io.StringIO()
+    kinema.write_bvh(m, text)
+    again = parse(text.getvalue().encode())
+    assert list(again.skeleton.roots) == [0, 2] and np.array_equal(again.values, m.values)
