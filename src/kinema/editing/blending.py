@@ -1,0 +1,186 @@
+"""Blending: weighted mixes of motions of one skeleton, transitions and concatenation.
+
+Motions are put on one timeline *by time*, not by frame count, so clips of any
+frame rate mix: each input is sampled at the output's frame times (optionally
+after aligning them by duration or by dynamic time warping). Rotations mix by
+incremental quaternion slerp or by normalized weighted quaternion averaging;
+translations by weighted averaging. A transition and a concatenation with a
+blend window are the same operation: a cross-fade over an overlap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..motion import Motion
+from ..rotations import quat_normalize, quat_rotate, slerp
+from .root import ground, heading, move_roots, up_vector, yaw_quat
+from .sampling import decode, encode, frame_positions, interpolate
+from .timing import dtw_align
+
+BLEND_METHODS = ("slerp", "average")
+ALIGN_METHODS = ("none", "duration", "dtw")
+
+
+def check_same_skeleton(motions: Sequence[Motion]) -> None:
+    """Raise ``ValueError`` unless all motions share joint names, parents and channels."""
+    first = motions[0].skeleton
+    for m in motions[1:]:
+        s = m.skeleton
+        if s.names != first.names or not np.array_equal(s.parents, first.parents) or s.channels != first.channels:
+            raise ValueError("these motions do not share one skeleton (joint names, hierarchy and channels must match)")
+
+
+def mix(
+    quats: np.ndarray, trans: np.ndarray, weights: np.ndarray, method: str = "slerp"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted mix of ``K`` pose sequences: quaternions ``(K, F, J, 4)``, translations ``(K, F, J, 3)``.
+
+    ``weights`` are ``(K, F)``.
+
+    ``"slerp"``: incremental slerp, ``q = slerp(q, q_k, w_k / (w_0 + ... + w_k))``
+    (exact for two inputs, order-dependent for more). ``"average"``: the weighted
+    sum of quaternions flipped onto the first one's hemisphere, normalized.
+    Weights are normalized to sum 1 per frame.
+    """
+    if method not in BLEND_METHODS:
+        raise ValueError(f"blend method must be one of {BLEND_METHODS}, got {method!r}")
+    w = np.asarray(weights, dtype=np.float64)
+    total = w.sum(axis=0)
+    if np.any(w < 0) or np.any(total <= 0):
+        raise ValueError("blend weights must be non-negative with a positive sum on every frame")
+    w = w / total
+    t = np.einsum("kf,kfjc->fjc", w, trans)
+    if method == "slerp":
+        q, acc = quats[0], w[0]
+        for k in range(1, len(quats)):  # a loop over inputs, not frames
+            acc = acc + w[k]
+            frac = np.divide(w[k], acc, out=np.zeros_like(acc), where=acc > 0)
+            q = slerp(q, quats[k], np.broadcast_to(frac[:, None], q.shape[:2]))
+        return q, t
+    sign = np.where(np.sum(quats * quats[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return quat_normalize(np.einsum("kf,kfjc->fjc", w, quats * sign)), t
+
+
+def _source_times(ref: Motion, other: Motion, align: str, times: np.ndarray) -> np.ndarray:
+    if align == "none":
+        return times
+    if align == "duration":
+        span_ref = max((ref.num_frames - 1) * ref.frame_time, 1e-12)
+        return times * ((other.num_frames - 1) * other.frame_time / span_ref)
+    return dtw_align(ref, other).source_times
+
+
+def blend(
+    motions: Sequence[Motion],
+    weights: Sequence[float] | np.ndarray | None = None,
+    *,
+    method: str = "slerp",
+    align: str = "none",
+    translation: str = "linear",
+) -> Motion:
+    """Weighted blend of two or more motions of one skeleton, at the first motion's frame rate.
+
+    ``weights`` are one per motion, or ``(K, F)`` per output frame (default equal).
+    ``align``: ``"none"`` mixes postures at equal times (the output ends with the
+    shortest clip); ``"duration"`` stretches every clip to the first one's length;
+    ``"dtw"`` warps every clip onto the first by dynamic time warping.
+    """
+    motions = list(motions)
+    if len(motions) < 2:
+        raise ValueError("blend needs two or more motions")
+    if align not in ALIGN_METHODS:
+        raise ValueError(f"align must be one of {ALIGN_METHODS}, got {align!r}")
+    check_same_skeleton(motions)
+    ref = motions[0]
+    span = (ref.num_frames - 1) * ref.frame_time
+    if align == "none":
+        span = min(span, *((m.num_frames - 1) * m.frame_time for m in motions[1:]))
+    n = int(np.floor(span / ref.frame_time + 1e-6)) + 1
+    times = np.arange(n) * ref.frame_time
+    qs, ts = [], []
+    for m in motions:  # a loop over inputs, not frames
+        q, t = decode(m)
+        q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
+        qs.append(q)
+        ts.append(t)
+    w = np.ones(len(motions)) if weights is None else np.asarray(weights, dtype=np.float64)
+    if w.ndim == 1:
+        if len(w) != len(motions):
+            raise ValueError(f"expected {len(motions)} weights, got {len(w)}")
+        w = np.repeat(w[:, None], n, axis=1)
+    elif w.shape != (len(motions), n):
+        raise ValueError(f"per-frame weights must be ({len(motions)}, {n}), got {w.shape}")
+    q, t = mix(np.stack(qs), np.stack(ts), w, method)
+    return encode(ref, q, t)
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """The C1 ease ``3x^2 - 2x^3`` on ``[0, 1]``."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def transition(
+    a: Motion,
+    b: Motion,
+    frames: int = 0,
+    *,
+    align_root: bool = True,
+    method: str = "slerp",
+    up: str | None = None,
+) -> Motion:
+    """``a`` followed by ``b``, cross-faded over ``frames`` overlapping frames, at ``a``'s frame rate.
+
+    With ``align_root`` the second clip is turned about the up axis and moved on the
+    ground so its root position and heading continue where ``a`` ends: with a blend
+    window, ``b``'s first frame starts at the window's first frame; without one, it
+    lands one frame of ``a``'s own last step (travel and turn) beyond ``a``'s last
+    frame. The result has ``len(a) + len(b) - frames`` frames.
+    """
+    check_same_skeleton([a, b])
+    if not 0 <= frames <= min(a.num_frames, b.num_frames):
+        raise ValueError(f"the blend window must be 0 to {min(a.num_frames, b.num_frames)} frames, got {frames}")
+    qa, ta = decode(a)
+    qb, tb = decode(b)
+    if not np.isclose(a.frame_time, b.frame_time):
+        span = (b.num_frames - 1) * b.frame_time
+        u = frame_positions(b, np.arange(int(np.floor(span / a.frame_time + 1e-6)) + 1) * a.frame_time)
+        qb, tb = interpolate(qb, tb, u, "linear")
+        frames = min(frames, len(qb))
+    if align_root:
+        u = up_vector(a, up)
+        root = a.skeleton.roots[0]
+        ha, hb = heading(qa[:, root], u), heading(qb[:, root], u)
+        ga, gb = ground(ta[:, root], u), ground(tb[:, root], u)
+        k = len(qa) - frames
+        if frames or len(qa) < 2:
+            target_h, target_g = ha[min(k, len(qa) - 1)], ga[min(k, len(qa) - 1)]
+        else:
+            # continue by one frame of a's own last step, turned with a's last heading change
+            step = ga[-1] - ga[-2]
+            turn = ha[-1] - ha[-2]
+            target_h, target_g = ha[-1] + turn, ga[-1] + quat_rotate(yaw_quat(turn, u), step)
+        qb, tb = move_roots(qb, tb, a.skeleton.roots, target_h - hb[0], gb[0], target_g - gb[0], u)
+    k = len(qa) - frames
+    w = smoothstep(np.arange(1, frames + 1) / (frames + 1))
+    qm, tm = mix(np.stack([qa[k:], qb[:frames]]), np.stack([ta[k:], tb[:frames]]), np.stack([1 - w, w]), method)
+    q = np.concatenate([qa[:k], qm, qb[frames:]])
+    t = np.concatenate([ta[:k], tm, tb[frames:]])
+    return encode(a, quat_normalize(q), t)
+
+
+def concatenate(motions: Sequence[Motion], *, blend: int = 0, align_root: bool = True) -> Motion:
+    """Clips one after another, each continuing the previous one's root position and heading.
+
+    ``blend`` > 0 cross-fades ``blend`` frames at every seam (see :func:`transition`).
+    """
+    motions = list(motions)
+    if not motions:
+        raise ValueError("concatenate needs at least one motion")
+    out = motions[0]
+    for m in motions[1:]:  # a loop over clips, not frames
+        out = transition(out, m, blend, align_root=align_root)
+    return out if len(motions) > 1 else out.copy()

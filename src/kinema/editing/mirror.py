@@ -1,0 +1,102 @@
+"""Mirroring a motion left to right.
+
+Joint pairs come from names (``Left``/``Right``, ``L``/``R`` tokens such as
+``LHipJoint`` or ``L_Hip``, ``_l``/``_r`` and ``.L``/``.R`` suffixes, CMU's
+``lhumerus``/``rhumerus``) or are given. The mirror plane's normal defaults to
+the skeleton's lateral axis, the world axis along which paired joints sit apart
+in the rest pose. BVH joint frames are aligned with the world in the rest pose,
+so reflecting the world motion in a plane with normal ``n`` (``S = I - 2 n n^T``)
+is, joint by joint, ``R_j -> S R_pair(j) S`` and ``t_j -> S t_pair(j)``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..motion import Motion
+from ..skeleton import Skeleton
+from .sampling import decode, encode
+
+_SWAP = {"left": "right", "Left": "Right", "LEFT": "RIGHT", "L": "R", "l": "r"}
+_SWAP.update({v: k for k, v in _SWAP.items()})
+_PATTERNS = (
+    re.compile(r"left|Left|LEFT|right|Right|RIGHT"),  # LeftArm, mixamorig:RightHand
+    re.compile(r"(?:^|(?<=[:_.\s\-]))[LlRr](?=[A-Z_.\s\-\d]|$)"),  # LHipJoint, L_Hip, hip_l, Hip.L
+    re.compile(r"^[lr](?=[a-z])"),  # lhumerus (CMU ASF names)
+)
+
+
+def mirror_pairs(skeleton: Skeleton, pairs: Sequence[tuple[str, str]] = ()) -> np.ndarray:
+    """The joint each joint swaps with ``(J,)`` (itself for joints on the mid-line).
+
+    Name pairs are found from side markers in the names; ``pairs`` adds or overrides some.
+    """
+    names = skeleton.names
+    index = {n: j for j, n in enumerate(names)}
+    perm = np.arange(len(names))
+    for j, name in enumerate(names):
+        for pattern in _PATTERNS:
+            match = next((c for m in pattern.finditer(name)
+                          if (c := name[: m.start()] + _SWAP[m.group()] + name[m.end():]) in index), None)
+            if match is not None and match != name:
+                perm[j] = index[match]
+                break
+    for left, right in pairs:
+        for n in (left, right):
+            if n not in index:
+                raise ValueError(f"no joint named {n!r} in the skeleton")
+        perm[index[left]], perm[index[right]] = index[right], index[left]
+    if not np.array_equal(perm[perm], np.arange(len(names))):
+        raise ValueError("joint pairs must swap joints two by two")
+    return perm
+
+
+def lateral_axis(skeleton: Skeleton, perm: np.ndarray) -> np.ndarray:
+    """Unit world axis ``(3,)`` along which paired joints lie apart in the rest pose."""
+    rest, _ = skeleton.rest_positions()
+    spread = np.abs(rest - rest[perm]).sum(axis=0)
+    if not spread.any():
+        raise ValueError("no left/right joint pairs found; give pairs or the mirror plane's normal")
+    axis = np.zeros(3)
+    axis[int(np.argmax(spread))] = 1.0
+    return axis
+
+
+def _normal(normal: str | Sequence[float]) -> np.ndarray:
+    if isinstance(normal, str):
+        n = np.zeros(3)
+        n["XYZ".index(normal.strip("+-").upper())] = 1.0
+        return n
+    n = np.asarray(normal, dtype=np.float64)
+    return n / np.linalg.norm(n)
+
+
+def mirror(
+    motion: Motion,
+    *,
+    pairs: Sequence[tuple[str, str]] = (),
+    normal: str | Sequence[float] | None = None,
+    point: Sequence[float] = (0.0, 0.0, 0.0),
+) -> Motion:
+    """The motion reflected left to right: pairs swap, and the root's path reflects in the plane.
+
+    The plane passes through ``point`` with ``normal`` (an axis name such as ``"X"``
+    or a vector; default the skeleton's lateral axis). Mirroring twice returns the input.
+    """
+    skel = motion.skeleton
+    perm = mirror_pairs(skel, pairs)
+    n = lateral_axis(skel, perm) if normal is None else _normal(normal)
+    point = np.asarray(point, dtype=np.float64)
+    quats, trans = decode(motion)
+    q = quats[:, perm]
+    v = q[..., 1:]
+    # S R S for the reflection S = I - 2 n n^T is the rotation with quaternion (w, 2 (n.v) n - v)
+    q = np.concatenate([q[..., :1], 2.0 * (v @ n)[..., None] * n - v], axis=-1)
+    t = trans[:, perm] - 2.0 * (trans[:, perm] @ n)[..., None] * n
+    roots = skel.roots
+    # a root's translation is a world point: reflect it in the plane through `point`
+    t[:, roots] += 2.0 * (point @ n) * n
+    return encode(motion, q, t)

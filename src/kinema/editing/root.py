@@ -1,0 +1,127 @@
+"""Root edits: translate, rotate about the up axis, scale, and in place.
+
+The ground plane is the plane normal to the up axis (``Motion.guess_up_axis()``
+unless given); a root's *heading* is the twist of its rotation about that axis.
+Every edit here moves all roots rigidly (or scales the whole character), so the
+posture of the body is unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..motion import Motion
+from ..rotations import quat_mul, quat_rotate
+from .sampling import decode, encode
+
+
+def up_vector(motion: Motion, up: str | None = None) -> np.ndarray:
+    """The unit up vector ``(3,)`` of a signed axis name such as ``"+Y"`` (guessed when omitted)."""
+    up = up or motion.guess_up_axis()
+    v = np.zeros(3)
+    v["XYZ".index(up[-1].upper())] = -1.0 if up.startswith("-") else 1.0
+    return v
+
+
+def ground(points: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Points projected onto the ground plane through the origin (the up component removed)."""
+    return points - (points @ up)[..., None] * up
+
+
+def heading(quats: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Heading angle (radians, unwrapped over time) of rotations ``(F, 4)``: their twist about ``up``."""
+    angle = 2.0 * np.arctan2(quats[..., 1:] @ up, quats[..., 0])
+    return np.unwrap(angle, axis=0)
+
+
+def yaw_quat(angle: np.ndarray | float, up: np.ndarray) -> np.ndarray:
+    """Quaternions ``(..., 4)`` turning by ``angle`` (radians) about ``up``."""
+    half = 0.5 * np.asarray(angle, dtype=np.float64)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * up], axis=-1)
+
+
+def move_roots(
+    quats: np.ndarray, trans: np.ndarray, roots: np.ndarray, angle: np.ndarray | float, pivot: np.ndarray,
+    shift: np.ndarray, up: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Turn all roots by ``angle`` about the vertical line through ``pivot``, then move them by ``shift``.
+
+    ``angle`` is one value or one per frame; ``pivot`` and ``shift`` ``(3,)`` or ``(F, 3)``.
+    """
+    quats, trans = quats.copy(), trans.copy()
+    r = yaw_quat(np.broadcast_to(angle, quats.shape[:1]), up)[:, None]
+    pivot = np.asarray(pivot, dtype=np.float64).reshape(-1, 1, 3)
+    shift = np.asarray(shift, dtype=np.float64).reshape(-1, 1, 3)
+    quats[:, roots] = quat_mul(r, quats[:, roots])
+    trans[:, roots] = quat_rotate(r, trans[:, roots] - pivot) + pivot + shift
+    return quats, trans
+
+
+def _check_root_channels(motion: Motion, rotation: bool = False) -> None:
+    skel = motion.skeleton
+    has_pos = np.isin(skel.roots, skel.position_channels[0])
+    if not np.all(has_pos):
+        raise ValueError("root edits need position channels on the root")
+    if rotation and any(len(skel.rotation_orders[r]) < 3 for r in skel.roots):
+        raise ValueError("turning the root needs three rotation channels on the root")
+
+
+def translate(motion: Motion, offset: np.ndarray) -> Motion:
+    """The motion moved by ``offset`` ``(3,)`` in world units."""
+    _check_root_channels(motion)
+    quats, trans = decode(motion)
+    trans[:, motion.skeleton.roots] += np.asarray(offset, dtype=np.float64)
+    return encode(motion, quats, trans)
+
+
+def rotate(motion: Motion, degrees: float, *, up: str | None = None, pivot: np.ndarray | None = None) -> Motion:
+    """The motion turned by ``degrees`` about the up axis through ``pivot`` (default: the root's first ground point)."""
+    _check_root_channels(motion, rotation=True)
+    u = up_vector(motion, up)
+    quats, trans = decode(motion)
+    root = motion.skeleton.roots[0]
+    pivot = ground(trans[0, root], u) if pivot is None else np.asarray(pivot, dtype=np.float64)
+    quats, trans = move_roots(quats, trans, motion.skeleton.roots, np.radians(degrees), pivot, np.zeros(3), u)
+    return encode(motion, quats, trans)
+
+
+def scale(motion: Motion, factor: float, *, up: str | None = None, trajectory_only: bool = False) -> Motion:
+    """The motion scaled by ``factor`` about the root's first ground point.
+
+    By default the whole character scales (OFFSETs, End Sites and all translations),
+    a unit change that keeps the motion's look; ``trajectory_only=True`` scales only
+    the root's travel on the ground plane (its height and the skeleton unchanged).
+    """
+    if not factor > 0:
+        raise ValueError(f"scale factor must be positive, got {factor}")
+    _check_root_channels(motion)
+    u = up_vector(motion, up)
+    roots = motion.skeleton.roots
+    if trajectory_only:
+        quats, trans = decode(motion)
+        g = ground(trans[:, roots], u)
+        trans[:, roots] += (factor - 1.0) * (g - g[:1])
+        return encode(motion, quats, trans)
+    skel = motion.skeleton
+    scaled = dataclasses.replace(skel, offsets=skel.offsets * factor, end_offsets=skel.end_offsets * factor)
+    values = motion.values.copy()
+    cols = skel.position_channels[2]
+    values[:, cols] *= factor
+    out = motion.replace(skeleton=scaled, values=values)
+    pivot = ground(motion.local_translations()[0, roots[0]], u)
+    return translate(out, (1.0 - factor) * pivot)
+
+
+def in_place(motion: Motion, *, up: str | None = None) -> Motion:
+    """The motion with root travel on the ground plane removed: the root stays above the origin.
+
+    Height above the ground and all rotations (heading included) are kept.
+    """
+    _check_root_channels(motion)
+    u = up_vector(motion, up)
+    quats, trans = decode(motion)
+    roots = motion.skeleton.roots
+    trans[:, roots] -= ground(trans[:, roots[:1]], u)
+    return encode(motion, quats, trans)

@@ -1,0 +1,199 @@
+"""Motion warping (Witkin and Popovic 1995): displace a motion smoothly so it hits key postures.
+
+A key asks for a posture at a frame: a whole posture, one joint's local rotation
+or translation, or one joint's world position (reached by inverse kinematics on
+the joint's nearest ancestors). Each joint's displacement from the original,
+a rotation vector ``d_j(t)`` (applied as ``q_j(t) exp(d_j(t))``) and a translation
+offset, is a smooth curve through its key values: a sum of compactly supported
+Wendland C2 kernels, ``d(t) = sum_k c_k phi(|t - t_k| / r)``, whose weights solve
+the interpolation system at the key frames. The result passes exactly through
+every key and equals the original wherever no key lies within ``r`` frames, so
+the original's detail survives everywhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..kinematics import forward_kinematics
+from ..motion import Motion
+from ..rotations import axis_angle_from_quat, matrix_from_quat, quat_from_axis_angle, quat_inv, quat_mul
+from .sampling import decode, encode
+
+
+@dataclass(frozen=True)
+class Key:
+    """A posture to hit at ``frame``; make one with :meth:`posture`, :meth:`joint` or :meth:`position`."""
+
+    frame: int
+    joint: int | str | None = None
+    rotation: np.ndarray | None = None  # local quaternion (4,) of `joint`
+    translation: np.ndarray | None = None  # local translation (3,) of `joint`
+    position: np.ndarray | None = None  # world position (3,) of `joint`
+    posture: Motion | None = None  # a whole posture (a one-frame motion)
+
+    @classmethod
+    def whole(cls, frame: int, posture: Motion) -> Key:
+        """Every joint's local rotation and translation from a one-frame ``posture``."""
+        return cls(frame, posture=posture)
+
+    @classmethod
+    def local(cls, frame: int, joint: int | str, rotation: np.ndarray | None = None,
+              translation: np.ndarray | None = None) -> Key:
+        """One joint's local rotation (quaternion ``(w, x, y, z)``) and/or translation."""
+        return cls(frame, joint=joint, rotation=rotation, translation=translation)
+
+    @classmethod
+    def at(cls, frame: int, joint: int | str, position: np.ndarray) -> Key:
+        """One joint's world position, reached by moving its nearest ancestors (IK)."""
+        return cls(frame, joint=joint, position=np.asarray(position, dtype=np.float64))
+
+
+def wendland(s: np.ndarray) -> np.ndarray:
+    """The Wendland C2 kernel ``(1 - s)^4 (4 s + 1)`` for ``s < 1``, else 0 (positive definite)."""
+    s = np.abs(s)
+    return np.where(s < 1.0, (1.0 - np.minimum(s, 1.0)) ** 4 * (4.0 * s + 1.0), 0.0)
+
+
+class _Curve:
+    """One joint's displacement curve: key frames with fixed values, and unknown values to solve."""
+
+    def __init__(self) -> None:
+        self.frames: list[int] = []
+        self.values: list[np.ndarray] = []
+        self.free: list[bool] = []
+
+    def add(self, frame: int, value: np.ndarray | None, what: str) -> None:
+        if frame in self.frames:
+            raise ValueError(f"two keys set the same {what} at frame {frame}")
+        self.frames.append(frame)
+        self.values.append(np.zeros(3) if value is None else value)
+        self.free.append(value is None)
+
+    def weights(self, radius: float) -> np.ndarray:
+        """Interpolation matrix ``Phi^-1`` mapping key values to kernel weights."""
+        f = np.array(self.frames, dtype=np.float64)
+        return np.linalg.inv(wendland((f[:, None] - f[None]) / radius))
+
+    def basis(self, at: np.ndarray, radius: float) -> np.ndarray:
+        return wendland((np.asarray(at, dtype=np.float64)[:, None] - np.array(self.frames)[None]) / radius)
+
+
+def _collect(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], chain: int):
+    skel = motion.skeleton
+    rot_curves: dict[int, _Curve] = {}
+    pos_curves: dict[int, _Curve] = {}
+    targets: list[tuple[int, int, np.ndarray]] = []  # (frame, joint, world position)
+    has_rot = np.array([len(o) > 0 for o in skel.rotation_orders])
+    pos_joints = set(skel.position_channels[0].tolist())
+
+    def rot_key(frame: int, j: int, q: np.ndarray | None) -> None:
+        value = None if q is None else axis_angle_from_quat(quat_mul(quat_inv(quats[frame, j]), q))
+        rot_curves.setdefault(j, _Curve()).add(frame, value, f"rotation of {skel.names[j]}")
+
+    def pos_key(frame: int, j: int, t: np.ndarray) -> None:
+        pos_curves.setdefault(j, _Curve()).add(frame, np.asarray(t, dtype=np.float64) - trans[frame, j],
+                                              f"translation of {skel.names[j]}")
+
+    for key in keys:
+        frame = int(key.frame)
+        if not 0 <= frame < motion.num_frames:
+            raise ValueError(f"key frame {frame} is outside the motion's {motion.num_frames} frames")
+        j = None if key.joint is None else (skel.index(key.joint) if isinstance(key.joint, str) else int(key.joint))
+        if key.posture is not None:
+            pq, pt = decode(key.posture[:1])
+            for jj in np.flatnonzero(has_rot):
+                rot_key(frame, jj, pq[0, jj])
+            for jj in sorted(pos_joints):
+                pos_key(frame, jj, pt[0, jj])
+        elif key.position is not None:
+            ancestors = []
+            p = skel.parents[j]
+            while p >= 0 and len(ancestors) < chain:
+                if has_rot[p]:
+                    ancestors.append(p)
+                p = skel.parents[p]
+            if not ancestors:
+                raise ValueError(f"joint {skel.names[j]!r} has no ancestor with rotation channels to move it")
+            for a in ancestors:
+                curve = rot_curves.setdefault(a, _Curve())
+                if frame not in curve.frames:
+                    curve.add(frame, None, "rotation")
+                elif not curve.free[curve.frames.index(frame)]:
+                    raise ValueError(f"joint {skel.names[a]!r} is both keyed and moved by IK at frame {frame}")
+            targets.append((frame, j, np.asarray(key.position, dtype=np.float64)))
+        else:
+            if j is None:
+                raise ValueError("a key needs a posture, or a joint with a rotation, translation or position")
+            if key.rotation is not None:
+                if not has_rot[j]:
+                    raise ValueError(f"joint {skel.names[j]!r} has no rotation channels")
+                rot_key(frame, j, np.asarray(key.rotation, dtype=np.float64))
+            if key.translation is not None:
+                if j not in pos_joints:
+                    raise ValueError(f"joint {skel.names[j]!r} has no position channels")
+                pos_key(frame, j, key.translation)
+    return rot_curves, pos_curves, targets
+
+
+def motion_warp(
+    motion: Motion,
+    keys: Sequence[Key],
+    *,
+    radius: float = 0.5,
+    chain: int = 2,
+) -> Motion:
+    """The motion smoothly displaced to pass through every key (Witkin and Popovic's motion warping).
+
+    ``radius`` (seconds) is how far a key's influence reaches; frames farther than
+    that from every key are unchanged. Position keys move the constrained joint's
+    ``chain`` nearest ancestors with rotation channels, solved jointly for all
+    position keys (so overlapping keys do not fight).
+    """
+    if not keys:
+        return motion.copy()
+    r = max(radius * motion.fps, 1.0)
+    quats, trans = decode(motion)
+    skel = motion.skeleton
+    rot_curves, pos_curves, targets = _collect(motion, quats, trans, keys, chain)
+    inv = {j: c.weights(r) for j, c in rot_curves.items()}
+    pinv = {j: c.weights(r) for j, c in pos_curves.items()}
+
+    def displace(frames: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Warped local quaternions and translations at ``frames`` given the free key values."""
+        q, t = quats[frames].copy(), trans[frames].copy()
+        k = 0
+        for j, c in rot_curves.items():  # a loop over keyed joints; frames are vectorized
+            values = np.array(c.values)
+            n_free = int(np.sum(c.free))
+            if n_free:
+                values[np.array(c.free)] = free[k : k + n_free]
+                k += n_free
+            d = c.basis(frames, r) @ (inv[j] @ values)
+            q[:, j] = quat_mul(q[:, j], quat_from_axis_angle(d))
+        for j, c in pos_curves.items():
+            t[:, j] += c.basis(frames, r) @ (pinv[j] @ np.array(c.values))
+        return q, t
+
+    n_free = sum(int(np.sum(c.free)) for c in rot_curves.values())
+    solution = np.zeros((n_free, 3))
+    if targets:
+        key_frames = np.unique([f for f, _, _ in targets])
+        rows = np.searchsorted(key_frames, [f for f, _, _ in targets])
+        joints = np.array([j for _, j, _ in targets])
+        goal = np.array([p for _, _, p in targets])
+        height = motion.rest_height() or 1.0
+
+        def residual(x: np.ndarray) -> np.ndarray:
+            q, t = displace(key_frames, x.reshape(-1, 3))
+            _, pos = forward_kinematics(skel.parents, matrix_from_quat(q), t)
+            return ((pos[rows, joints] - goal) / height).ravel()
+
+        fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        solution = fit.x.reshape(-1, 3)
+    q, t = displace(np.arange(motion.num_frames), solution)
+    return encode(motion, q, t)
