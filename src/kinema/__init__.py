@@ -6,7 +6,7 @@ screens; formats live in :mod:`kinema.io`, the command line in :mod:`kinema.cli`
 
 from importlib.resources import files as _files
 
-from . import rotations
+from . import editing, rotations
 from .io import BVHError, BVHWarning, parse_bvh, read_bvh, write_bvh, write_csv, write_npz
 from .kinematics import WorldPose, forward_kinematics, transform_points
 from .motion import Motion
@@ -26,6 +26,7 @@ __all__ = [
     "Motion",
     "Skeleton",
     "WorldPose",
+    "editing",
     "forward_kinematics",
     "parse_bvh",
     "read_bvh",

@@ -140,6 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="decimals for BVH output (default: shortest exact form)")
     _add_read_options(p)
     p.set_defaults(run=cmd_export)
+
+    from .editing.cli import register as register_edit
+
+    register_edit(sub)
     return parser
 
 
