@@ -167,6 +167,31 @@ def dtw_path(cost: np.ndarray) -> tuple[np.ndarray, float]:
     return np.array(path[::-1], dtype=np.int64), float(acc[n, m])
 
 
+def warp_from_path(path: np.ndarray, n: int, m: int) -> np.ndarray:
+    """A monotone map from each of ``n`` frames of a to a fractional frame of b, from a DTW path.
+
+    Runs of the path are replaced by their centres (the mean frame of b matched to
+    a frame of a, and the mean frame of a matched to a frame of b) and the map is
+    interpolated linearly between them, so a stretch or a squeeze gives a smooth
+    line rather than a staircase.
+    """
+    i, j = path[:, 0].astype(np.float64), path[:, 1].astype(np.float64)
+    counts_i = np.bincount(path[:, 0], minlength=n)
+    counts_j = np.bincount(path[:, 1], minlength=m)
+    mean_j = np.bincount(path[:, 0], weights=j, minlength=n) / np.maximum(counts_i, 1)
+    mean_i = np.bincount(path[:, 1], weights=i, minlength=m) / np.maximum(counts_j, 1)
+    # a frame of a stands for itself unless it lies inside a run of a's frames matched to one frame of b
+    single_j = np.zeros(n, bool)
+    single_j[path[counts_j[path[:, 1]] == 1, 0]] = True
+    keep_i = (counts_i > 1) | single_j
+    keep_j = counts_j > 1
+    x = np.concatenate([np.arange(n)[keep_i], mean_i[keep_j]])
+    y = np.concatenate([mean_j[keep_i], np.arange(m)[keep_j]])
+    xs, inverse = np.unique(x, return_inverse=True)
+    ys = np.bincount(inverse, weights=y) / np.bincount(inverse)
+    return np.maximum.accumulate(np.interp(np.arange(n), xs, np.maximum.accumulate(ys)))
+
+
 def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: str = "positions") -> Alignment:
     """Align ``b`` to ``a`` by dynamic time warping on pose features; returns the warp and the aligned motion.
 
@@ -185,9 +210,6 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
         fa = np.hstack([fa, np.gradient(fa, a.frame_time, axis=0) * 0.1])
         fb = np.hstack([fb, np.gradient(fb, b.frame_time, axis=0) * 0.1])
     path, total = dtw_path(cdist(fa, fb, "sqeuclidean"))
-    # each frame of a: the mean matched frame of b (a monotone map), in seconds
-    counts = np.bincount(path[:, 0], minlength=a.num_frames)
-    mean_j = np.bincount(path[:, 0], weights=path[:, 1], minlength=a.num_frames) / counts
-    source_times = np.maximum.accumulate(mean_j * b.frame_time)
+    source_times = warp_from_path(path, a.num_frames, b.num_frames) * b.frame_time
     aligned = sample(b, source_times, frame_time=a.frame_time, translation=translation)
     return Alignment(path, source_times, aligned, total)

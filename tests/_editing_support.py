@@ -1,0 +1,73 @@
+"""Shared helpers for the editing tests: corpus clips and comparisons."""
+
+from __future__ import annotations
+
+import io
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import kinema
+
+CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
+
+# Real clips with different frame rates (120, 60, 50, 40, 30), rotation orders, up axes and rigs.
+CLIPS = [
+    "cmu_12_01.bvh",  # CMU walk, 120 fps, ZYX, +Y up
+    "games105_walk60.bvh",  # 60 fps
+    "mocopi_MCPM_20230806_154241.BVH",  # 50 fps
+    "perfume_ofxBvh_perfume.bvh",  # 40 fps dance, YXZ
+    "pybvh_bvh_test1.bvh",  # 30 fps, +Z up, mixed rotation orders
+    "bandai2_walk_elderly_004.bvh",  # 30 fps, position channels on every joint, mm
+]
+
+
+@lru_cache(maxsize=None)
+def _read(name: str) -> kinema.Motion:
+    path = CORPUS / name
+    if not path.exists():
+        pytest.skip(f"corpus file {name} not found at {CORPUS}")
+    return kinema.read_bvh(path)
+
+
+def clip(name: str, frames: int | None = None) -> kinema.Motion:
+    """A corpus clip (optionally its first ``frames`` frames); a fresh copy, so tests cannot share edits."""
+    m = _read(name)
+    return (m if frames is None else m[:frames]).copy()
+
+
+def height(m: kinema.Motion) -> float:
+    return m.rest_height()
+
+
+def world_error(a: kinema.Motion, b: kinema.Motion) -> np.ndarray:
+    """Per-frame largest joint distance between two motions of one skeleton."""
+    pa, pb = a.world().positions, b.world().positions
+    return np.linalg.norm(pa - pb, axis=-1).max(axis=-1)
+
+
+def rotation_error(a: kinema.Motion, b: kinema.Motion) -> float:
+    """Largest difference of local rotation matrices (all frames and joints)."""
+    return float(np.abs(a.local_rotations() - b.local_rotations()).max())
+
+
+def assert_same_motion(a: kinema.Motion, b: kinema.Motion, tol: float = 1e-9) -> None:
+    """Same frame count, frame time, local rotations and world positions (relative to the height)."""
+    assert a.num_frames == b.num_frames
+    assert a.frame_time == pytest.approx(b.frame_time)
+    assert rotation_error(a, b) < tol
+    assert world_error(a, b).max() < tol * height(a)
+
+
+def assert_written_cleanly(m: kinema.Motion) -> None:
+    """The motion round-trips through BVH exactly, and its Euler curves have no jumps over 180 degrees."""
+    buf = io.StringIO()
+    kinema.write_bvh(m, buf)
+    back = kinema.parse_bvh(buf.getvalue().encode(), offsets=m.offset_rule)
+    np.testing.assert_array_equal(back.values, m.values)
+    assert back.frame_time == m.frame_time
+    for _, _, cols in m.skeleton.rotation_groups:
+        if m.num_frames > 1:
+            assert np.abs(np.diff(m.values[:, cols.ravel()], axis=0)).max() < 180.0
