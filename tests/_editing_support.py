@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import io
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import kinema
+from kinema.editing.root import guess_up
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
 
@@ -24,7 +25,7 @@ CLIPS = [
 ]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _read(name: str) -> kinema.Motion:
     path = CORPUS / name
     if not path.exists():
@@ -39,7 +40,7 @@ def clip(name: str, frames: int | None = None) -> kinema.Motion:
 
 
 def height(m: kinema.Motion) -> float:
-    return m.rest_height()
+    return m.rest_height(guess_up(m))
 
 
 def world_error(a: kinema.Motion, b: kinema.Motion) -> np.ndarray:

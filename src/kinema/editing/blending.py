@@ -16,7 +16,7 @@ import numpy as np
 
 from ..motion import Motion
 from ..rotations import quat_normalize, quat_rotate, slerp
-from .root import ground, heading, move_roots, up_vector, yaw_quat
+from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
 from .sampling import decode, encode, frame_positions, interpolate
 from .timing import dtw_align
 
@@ -152,9 +152,9 @@ def transition(
         frames = min(frames, len(qb))
     if align_root:
         u = up_vector(a, up)
-        root = a.skeleton.roots[0]
-        ha, hb = heading(qa[:, root], u), heading(qb[:, root], u)
-        ga, gb = ground(ta[:, root], u), ground(tb[:, root], u)
+        (wa, pa), (wb, pb) = body_transform(a, qa, ta), body_transform(b, qb, tb)
+        ha, hb = heading(wa, u), heading(wb, u)
+        ga, gb = ground(pa, u), ground(pb, u)
         k = len(qa) - frames
         if frames or len(qa) < 2:
             target_h, target_g = ha[min(k, len(qa) - 1)], ga[min(k, len(qa) - 1)]

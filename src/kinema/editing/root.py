@@ -1,9 +1,11 @@
 """Root edits: translate, rotate about the up axis, scale, and in place.
 
-The ground plane is the plane normal to the up axis (``Motion.guess_up_axis()``
-unless given); a root's *heading* is the twist of its rotation about that axis.
-Every edit here moves all roots rigidly (or scales the whole character), so the
-posture of the body is unchanged.
+The ground plane is the plane normal to the up axis (guessed unless given). The
+*body joint* is the hips: usually the root itself, but some rigs put a static
+``Root`` above the hips (see :func:`body_joint`); its
+ground point is where the character is and its *heading* is the twist of its
+world rotation about the up axis. Every edit here moves all roots rigidly (or
+scales the whole character), so the posture of the body is unchanged.
 """
 
 from __future__ import annotations
@@ -14,12 +16,57 @@ import numpy as np
 
 from ..motion import Motion
 from ..rotations import quat_mul, quat_rotate
+from ..skeleton import guess_up_axis
 from .sampling import decode, encode
+
+
+def body_joint(motion: Motion) -> int:
+    """The joint that carries the character: the first root, or below it while a lone child has its own position.
+
+    Rigs such as Bandai-Namco's put a static ``joint_Root`` above ``Hips``; the
+    hips (with position channels of their own) are then the body joint.
+    """
+    skel = motion.skeleton
+    with_position = set(skel.position_channels[0].tolist())
+    j = int(skel.roots[0])
+    while True:
+        children = np.flatnonzero(skel.parents == j)
+        if len(children) != 1 or int(children[0]) not in with_position:
+            return j
+        j = int(children[0])
+
+
+def chain_to(skeleton, joint: int) -> list[int]:  # noqa: ANN001
+    """The joints from a root down to ``joint``, root first."""
+    chain = [joint]
+    while skeleton.parents[chain[-1]] >= 0:
+        chain.append(int(skeleton.parents[chain[-1]]))
+    return chain[::-1]
+
+
+def body_transform(motion: Motion, quats: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World rotation ``(F, 4)`` and position ``(F, 3)`` of the body joint, from local transforms."""
+    chain = chain_to(motion.skeleton, body_joint(motion))
+    q, p = quats[:, chain[0]], trans[:, chain[0]]
+    for j in chain[1:]:  # a loop down a short chain, frames vectorized
+        p = p + quat_rotate(q, trans[:, j])
+        q = quat_mul(q, quats[:, j])
+    return q, p
+
+
+def guess_up(motion: Motion) -> str:
+    """The up axis guessed from the first posture, measured from the body joint (not a static root)."""
+    if motion.num_frames == 0:
+        return motion.guess_up_axis()
+    positions = motion[0].world().positions[0]
+    body = body_joint(motion)
+    order = [body] + [j for j in range(len(positions)) if j != body]
+    return guess_up_axis(positions[order], [motion.skeleton.names[j] for j in order])
 
 
 def up_vector(motion: Motion, up: str | None = None) -> np.ndarray:
     """The unit up vector ``(3,)`` of a signed axis name such as ``"+Y"`` (guessed when omitted)."""
-    up = up or motion.guess_up_axis()
+    up = up or guess_up(motion)
     v = np.zeros(3)
     v["XYZ".index(up[-1].upper())] = -1.0 if up.startswith("-") else 1.0
     return v
@@ -77,18 +124,17 @@ def translate(motion: Motion, offset: np.ndarray) -> Motion:
 
 
 def rotate(motion: Motion, degrees: float, *, up: str | None = None, pivot: np.ndarray | None = None) -> Motion:
-    """The motion turned by ``degrees`` about the up axis through ``pivot`` (default: the root's first ground point)."""
+    """The motion turned by ``degrees`` about the up axis through ``pivot`` (default: the body's first ground point)."""
     _check_root_channels(motion, rotation=True)
     u = up_vector(motion, up)
     quats, trans = decode(motion)
-    root = motion.skeleton.roots[0]
-    pivot = ground(trans[0, root], u) if pivot is None else np.asarray(pivot, dtype=np.float64)
+    pivot = ground(body_transform(motion, quats, trans)[1][0], u) if pivot is None else np.asarray(pivot, float)
     quats, trans = move_roots(quats, trans, motion.skeleton.roots, np.radians(degrees), pivot, np.zeros(3), u)
     return encode(motion, quats, trans)
 
 
 def scale(motion: Motion, factor: float, *, up: str | None = None, trajectory_only: bool = False) -> Motion:
-    """The motion scaled by ``factor`` about the root's first ground point.
+    """The motion scaled by ``factor`` about the body joint's first ground point.
 
     By default the whole character scales (OFFSETs, End Sites and all translations),
     a unit change that keeps the motion's look; ``trajectory_only=True`` scales only
@@ -99,10 +145,10 @@ def scale(motion: Motion, factor: float, *, up: str | None = None, trajectory_on
     _check_root_channels(motion)
     u = up_vector(motion, up)
     roots = motion.skeleton.roots
+    quats, trans = decode(motion)
+    g = ground(body_transform(motion, quats, trans)[1], u)
     if trajectory_only:
-        quats, trans = decode(motion)
-        g = ground(trans[:, roots], u)
-        trans[:, roots] += (factor - 1.0) * (g - g[:1])
+        trans[:, roots] += (factor - 1.0) * (g - g[:1])[:, None]
         return encode(motion, quats, trans)
     skel = motion.skeleton
     scaled = dataclasses.replace(skel, offsets=skel.offsets * factor, end_offsets=skel.end_offsets * factor)
@@ -110,12 +156,11 @@ def scale(motion: Motion, factor: float, *, up: str | None = None, trajectory_on
     cols = skel.position_channels[2]
     values[:, cols] *= factor
     out = motion.replace(skeleton=scaled, values=values)
-    pivot = ground(motion.local_translations()[0, roots[0]], u)
-    return translate(out, (1.0 - factor) * pivot)
+    return translate(out, (1.0 - factor) * g[0])
 
 
 def in_place(motion: Motion, *, up: str | None = None) -> Motion:
-    """The motion with root travel on the ground plane removed: the root stays above the origin.
+    """The motion with travel on the ground plane removed: the body joint stays above the origin.
 
     Height above the ground and all rotations (heading included) are kept.
     """
@@ -123,5 +168,5 @@ def in_place(motion: Motion, *, up: str | None = None) -> Motion:
     u = up_vector(motion, up)
     quats, trans = decode(motion)
     roots = motion.skeleton.roots
-    trans[:, roots] -= ground(trans[:, roots[:1]], u)
+    trans[:, roots] -= ground(body_transform(motion, quats, trans)[1], u)[:, None]
     return encode(motion, quats, trans)

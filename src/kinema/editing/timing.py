@@ -14,6 +14,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.spatial.distance import cdist
 
 from ..motion import Motion
+from .root import body_joint, guess_up
 from .sampling import sample
 
 
@@ -119,10 +120,11 @@ def pose_features(motion: Motion, *, up: str | None = None) -> np.ndarray:
     The root's position on the ground plane is removed (not its height), so a clip
     matches a copy of itself walked elsewhere; lengths are divided by the rest height.
     """
-    up = up or motion.guess_up_axis()
+    up = up or guess_up(motion)
     axis = "XYZ".index(up[-1])
     pos = motion.world().positions.copy()
-    ground = pos[:, :1].copy()
+    body = body_joint(motion)
+    ground = pos[:, body : body + 1].copy()
     ground[..., axis] = 0.0
     pos -= ground
     height = motion.rest_height(up) or 1.0
@@ -204,7 +206,7 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
         raise ValueError("dtw_align needs motions of one skeleton (same joints)")
     if features not in ("positions", "positions+velocities"):
         raise ValueError("features must be 'positions' or 'positions+velocities'")
-    up = a.guess_up_axis()
+    up = guess_up(a)
     fa, fb = pose_features(a, up=up), pose_features(b, up=up)
     if features == "positions+velocities":
         fa = np.hstack([fa, np.gradient(fa, a.frame_time, axis=0) * 0.1])

@@ -22,6 +22,7 @@ from scipy.optimize import least_squares
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import axis_angle_from_quat, matrix_from_quat, quat_from_axis_angle, quat_inv, quat_mul
+from .root import guess_up
 from .sampling import decode, encode
 
 
@@ -186,7 +187,7 @@ def motion_warp(
         rows = np.searchsorted(key_frames, [f for f, _, _ in targets])
         joints = np.array([j for _, j, _ in targets])
         goal = np.array([p for _, _, p in targets])
-        height = motion.rest_height() or 1.0
+        height = motion.rest_height(guess_up(motion)) or 1.0
 
         def residual(x: np.ndarray) -> np.ndarray:
             q, t = displace(key_frames, x.reshape(-1, 3))

@@ -1,0 +1,133 @@
+"""Blending, transitions and concatenation on real corpus clips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
+
+from kinema import editing
+from kinema.editing.root import body_transform, ground, heading, up_vector
+
+
+@pytest.mark.parametrize("name", CLIPS)
+@pytest.mark.parametrize("method", ["slerp", "average"])
+def test_weight_zero_or_one_returns_an_input(name, method):
+    m = clip(name, 300)
+    other = editing.time_warp(m, speed=0.8)[: m.num_frames]  # the same skeleton, other postures
+    assert_same_motion(editing.blend([m, other], [1.0, 0.0], method=method), m)
+    assert_same_motion(editing.blend([m, other], [0.0, 1.0], method=method), other)
+    three = editing.blend([m, other, editing.mirror(m)], [0.0, 1.0, 0.0], method=method)
+    assert_same_motion(three, other)
+
+
+@pytest.mark.parametrize("method", ["slerp", "average"])
+def test_half_blend_lies_between_the_inputs(method):
+    a = clip("cmu_12_01.bvh", 300)
+    b = editing.mirror(a)
+    mid = editing.blend([a, b], [0.5, 0.5], method=method)
+    qa, qb, qm = a.local_quaternions(), b.local_quaternions(), mid.local_quaternions()
+    # the blended rotation is halfway: equal angles to both inputs
+    ang = lambda p, q: 2 * np.arccos(np.clip(np.abs(np.sum(p * q, axis=-1)), 0, 1))  # noqa: E731
+    np.testing.assert_allclose(ang(qm, qa), ang(qm, qb), atol=1e-6 if method == "slerp" else 0.05)
+    np.testing.assert_allclose(mid.root_translations(), 0.5 * (a.root_translations() + b.root_translations()))
+    assert_written_cleanly(mid)
+
+
+@pytest.mark.parametrize("name", ["cmu_12_01.bvh", "perfume_ofxBvh_perfume.bvh", "pybvh_bvh_test1.bvh"])
+def test_blending_clips_of_other_frame_rates_works_by_time(name):
+    """A clip blended with itself at another frame rate (47 fps, not 60) is itself."""
+    m = clip(name, 240)
+    other = editing.resample(m, 47.0, translation="cubic")
+    out = editing.blend([m, other], [0.5, 0.5])
+    assert out.fps == pytest.approx(m.fps)
+    n = out.num_frames
+    assert n >= m.num_frames - m.fps / 47 - 1
+    assert np.median(world_error(out, m[:n])) < 0.01 * height(m)
+    # duration alignment: a slowed-down copy at another rate blends back onto the original
+    slow = editing.time_warp(m, speed=0.75, fps=47.0)
+    out = editing.blend([m, slow], [0.5, 0.5], align="duration")
+    assert out.num_frames == m.num_frames
+    assert np.median(world_error(out, m)) < 0.01 * height(m)
+
+
+def test_dtw_alignment_before_blending():
+    m = clip("games105_walk60.bvh")
+    end = (m.num_frames - 1) * m.frame_time
+    warped = editing.time_warp(m, keys=[(0, 0), (0.5 * end, 0.3 * end), (end, end)], fps=30)
+    plain = editing.blend([m, warped], [0.5, 0.5], align="duration")
+    aligned = editing.blend([m, warped], [0.5, 0.5], align="dtw")
+    assert np.median(world_error(aligned, m)) < 0.5 * np.median(world_error(plain, m))
+
+
+def test_blend_rejects_other_skeletons_and_bad_weights():
+    a, b = clip("cmu_12_01.bvh", 50), clip("games105_walk60.bvh", 50)
+    with pytest.raises(ValueError, match="skeleton"):
+        editing.blend([a, b])
+    with pytest.raises(ValueError):
+        editing.blend([a, a], [0.0, 0.0])
+    with pytest.raises(ValueError):
+        editing.blend([a])
+
+
+def _seam_report(out, a_len, b, frames):
+    """Per-frame root travel and heading change around the seam, and the clips' own largest."""
+    up = up_vector(out)
+    q, t = body_transform(out, out.local_quaternions(), out.local_translations())
+    travel = np.linalg.norm(np.diff(ground(t, up), axis=0), axis=1)
+    turn = np.abs(np.diff(heading(q, up)))
+    return travel, turn
+
+
+@pytest.mark.parametrize(
+    "first,second",
+    [("cmu_12_01.bvh", "cmu_05_02.bvh"), ("games105_walk60.bvh", "games105_walk60.bvh"),
+     ("bandai2_walk_elderly_004.bvh", "bandai2_walk_elderly_004.bvh")],
+)
+@pytest.mark.parametrize("frames", [0, 20])
+def test_concatenation_has_no_jump_at_the_seam(first, second, frames):
+    a = clip(first, 300)
+    b = editing.rotate(editing.translate(clip(second)[40:300], [50.0, 0.0, -30.0]), 70.0)  # elsewhere, turned
+    out = editing.concatenate([a, b], blend=frames)
+    assert out.num_frames == a.num_frames + b.num_frames - frames
+    travel, turn = _seam_report(out, a.num_frames, b, frames)
+    own_travel = max(_seam_report(m, 0, None, 0)[0].max() for m in (a, b))
+    own_turn = max(_seam_report(m, 0, None, 0)[1].max() for m in (a, b))
+    seam = slice(a.num_frames - frames - 2, a.num_frames + 2)
+    # without a window the seam step is one frame of a's own motion; a cross-fade also mixes two
+    # root paths that drift apart over the window, which may add a fraction of a frame's motion
+    slack = 1.0 if frames == 0 else 1.6
+    assert travel[seam].max() <= slack * own_travel * (1 + 1e-9) + 1e-9
+    assert turn[seam].max() <= slack * own_turn * (1 + 1e-9) + 1e-9
+    # away from the seam the second clip moves exactly as before (a rigid move on the ground)
+    tail = out[a.num_frames + 5 :]
+    b_tail = b[5 + frames :].replace(skeleton=a.skeleton)  # the result is on the first clip's skeleton
+    rel = tail.world().positions - tail.world().positions[:, :1]
+    rel_b = b_tail.world().positions - b_tail.world().positions[:, :1]
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=-1), np.linalg.norm(rel_b, axis=-1), atol=1e-6 * height(a))
+    assert_written_cleanly(out)
+
+
+def test_concatenation_continues_position_and_heading():
+    a = clip("games105_walk60.bvh")
+    b = editing.rotate(clip("games105_walk60.bvh"), 120.0)
+    out = editing.concatenate([a, b])
+    up = up_vector(a)
+    h = heading(out.local_quaternions()[:, 0], up)
+    k = a.num_frames
+    ha = heading(a.local_quaternions()[:, 0], up)
+    # b's first frame continues a's last step and turn
+    assert h[k] - h[k - 1] == pytest.approx(ha[-1] - ha[-2], abs=1e-9)
+    g = ground(out.root_translations(), up)
+    ga = ground(a.root_translations(), up)
+    assert np.linalg.norm(g[k] - g[k - 1]) == pytest.approx(np.linalg.norm(ga[-1] - ga[-2]), abs=1e-9)
+
+
+def test_transition_crossfades_from_a_to_b():
+    a, b = clip("cmu_12_01.bvh", 240), clip("cmu_05_02.bvh", 240)
+    out = editing.transition(a, b, 40)
+    assert out.num_frames == 440
+    np.testing.assert_allclose(out.local_rotations()[:200], a.local_rotations()[:200], atol=1e-9)
+    # after the window: b's postures (local rotations below the root are untouched by root alignment)
+    np.testing.assert_allclose(out.local_rotations()[240:, 1:], b.local_rotations()[40:, 1:], atol=1e-9)
+    assert_written_cleanly(out)
