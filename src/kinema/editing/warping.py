@@ -13,6 +13,7 @@ the original's detail survives everywhere.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -152,13 +153,31 @@ def motion_warp(
 
     ``radius`` (seconds) is how far a key's influence reaches; frames farther than
     that from every key are unchanged. Position keys move the constrained joint's
-    ``chain`` nearest ancestors with rotation channels, solved jointly for all
-    position keys (so overlapping keys do not fight).
+    ``chain`` nearest ancestors with rotation channels (more when a target is out
+    of their reach), solved jointly for all position keys by least squares, so
+    keys whose influence overlaps do not fight. A target out of reach of the
+    whole body gives a warning and the closest posture.
     """
     if not keys:
         return motion.copy()
     r = max(radius * motion.fps, 1.0)
     quats, trans = decode(motion)
+    depth = int(motion.skeleton.depths.max()) if motion.skeleton.num_joints else 0
+    # a target out of reach of `chain` ancestors is retried with longer chains, up to the root
+    for length in range(max(chain, 1), max(chain, depth) + 1):
+        q, t, error = _warp(motion, quats, trans, keys, r, length)
+        if error <= _REACHED:
+            break
+    else:
+        warnings.warn(f"motion_warp: a position key is out of reach (off by {error:.3g} of the height)", stacklevel=2)
+    return encode(motion, q, t)
+
+
+_REACHED = 1e-9  # position-key error allowed, relative to the skeleton's height
+
+
+def _warp(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], r: float, chain: int):
+    """Warped local quaternions and translations for every frame, and the largest position-key error."""
     skel = motion.skeleton
     rot_curves, pos_curves, targets = _collect(motion, quats, trans, keys, chain)
     inv = {j: c.weights(r) for j, c in rot_curves.items()}
@@ -174,27 +193,42 @@ def motion_warp(
             if n_free:
                 values[np.array(c.free)] = free[k : k + n_free]
                 k += n_free
-            d = c.basis(frames, r) @ (inv[j] @ values)
-            q[:, j] = quat_mul(q[:, j], quat_from_axis_angle(d))
+            q[:, j] = quat_mul(q[:, j], quat_from_axis_angle(c.basis(frames, r) @ (inv[j] @ values)))
         for j, c in pos_curves.items():
             t[:, j] += c.basis(frames, r) @ (pinv[j] @ np.array(c.values))
         return q, t
 
     n_free = sum(int(np.sum(c.free)) for c in rot_curves.values())
     solution = np.zeros((n_free, 3))
+    error = 0.0
     if targets:
         key_frames = np.unique([f for f, _, _ in targets])
         rows = np.searchsorted(key_frames, [f for f, _, _ in targets])
         joints = np.array([j for _, j, _ in targets])
         goal = np.array([p for _, _, p in targets])
         height = motion.rest_height(guess_up(motion)) or 1.0
+        # at the key frames every displacement is linear in the free values: d_j = fixed_j + G_j x_j
+        base_q, base_t = displace(key_frames, solution)
+        moving = []
+        for j, c in rot_curves.items():
+            free = np.array(c.free)
+            if free.any():
+                values = np.array(c.values)
+                values[free] = 0.0
+                weights = c.basis(key_frames, r) @ inv[j]
+                moving.append((j, int(free.sum()), weights @ values, weights[:, free]))
 
         def residual(x: np.ndarray) -> np.ndarray:
-            q, t = displace(key_frames, x.reshape(-1, 3))
-            _, pos = forward_kinematics(skel.parents, matrix_from_quat(q), t)
+            q, k = base_q.copy(), 0
+            for j, n, fixed, gain in moving:  # the joints IK moves: a few
+                d = fixed + gain @ x.reshape(-1, 3)[k : k + n]
+                q[:, j] = quat_mul(quats[key_frames, j], quat_from_axis_angle(d))
+                k += n
+            _, pos = forward_kinematics(skel.parents, matrix_from_quat(q), base_t)
             return ((pos[rows, joints] - goal) / height).ravel()
 
         fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
         solution = fit.x.reshape(-1, 3)
+        error = float(np.abs(fit.fun).max())
     q, t = displace(np.arange(motion.num_frames), solution)
-    return encode(motion, q, t)
+    return q, t, error
