@@ -1,0 +1,126 @@
+"""``kinema edit ...`` through ``kinema.cli.main``: outputs are BVH files that say what the library says."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _editing_support import CORPUS, assert_same_motion, assert_written_cleanly, clip, height
+
+import kinema
+from kinema import editing
+from kinema.cli import build_parser, main
+
+WALK = str(CORPUS / "cmu_12_01.bvh")
+WALK60 = str(CORPUS / "games105_walk60.bvh")
+WALK2 = str(CORPUS / "cmu_05_02.bvh")  # another CMU subject: same joints, other OFFSETs
+
+
+def run(tmp_path, *args):
+    out = tmp_path / "out.bvh"
+    assert main(["edit", *args, "-o", str(out)]) == 0
+    m = kinema.read_bvh(out)
+    assert_written_cleanly(m)
+    return m
+
+
+OPERATIONS = ["slice", "concat", "resample", "timewarp", "align", "blend", "transition", "warp", "mirror",
+              "translate", "rotate", "scale", "inplace"]
+
+
+@pytest.mark.parametrize("op", OPERATIONS)
+def test_help_shows_an_example(op, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["edit", op, "--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    assert "example:" in text and f"kinema edit {op}" in text
+
+
+def test_every_operation_is_a_subcommand():
+    edit = build_parser()._subparsers._group_actions[0].choices["edit"]
+    assert set(edit._subparsers._group_actions[0].choices) == set(OPERATIONS)
+
+
+def test_slice(tmp_path):
+    m = run(tmp_path, "slice", WALK, "--start", "100", "--stop", "250")
+    np.testing.assert_array_equal(m.values, clip("cmu_12_01.bvh").values[100:250])
+    m = run(tmp_path, "slice", WALK, "--start-time", "1", "--stop-time", "2")
+    assert m.num_frames == pytest.approx(120, abs=1)
+
+
+def test_resample_and_timewarp(tmp_path):
+    m = run(tmp_path, "resample", WALK, "--fps", "30")
+    assert m.fps == pytest.approx(30) and m.num_frames == 131
+    assert_same_motion(m, editing.resample(clip("cmu_12_01.bvh"), 30), tol=1e-9)
+    slow = run(tmp_path, "timewarp", WALK, "--speed", "0.5")
+    assert slow.num_frames == pytest.approx(2 * 524, abs=2)
+    keyed = run(tmp_path, "timewarp", WALK, "--keys", "0,0;1,2;4,3", "--fps", "60")
+    assert keyed.fps == pytest.approx(60) and keyed.num_frames == 181
+
+
+def test_concat_blend_transition(tmp_path):
+    a, b = clip("games105_walk60.bvh"), clip("cmu_05_02.bvh")
+    m = run(tmp_path, "concat", WALK, WALK2, WALK, "--blend", "10")
+    assert m.num_frames == 2 * 524 + b.num_frames - 20
+    m = run(tmp_path, "transition", WALK, WALK2, "--frames", "15")
+    assert m.num_frames == 524 + b.num_frames - 15
+    m = run(tmp_path, "blend", WALK60, WALK60, "--weights", "0.3,0.7", "--align", "dtw")
+    assert_same_motion(m, a, tol=1e-9)
+
+
+def test_align_writes_the_warp(tmp_path):
+    fast = tmp_path / "fast.bvh"
+    kinema.write_bvh(editing.time_warp(clip("games105_walk60.bvh"), speed=1.25), fast)
+    warp = tmp_path / "warp.csv"
+    m = run(tmp_path, "align", WALK60, str(fast), "--warp", str(warp))
+    assert m.num_frames == clip("games105_walk60.bvh").num_frames
+    table = np.loadtxt(warp, delimiter=",", skiprows=1)
+    inner = table[20:-20]
+    np.testing.assert_allclose(inner[:, 1], inner[:, 0] / 1.25, atol=2 / 60)
+
+
+def test_warp(tmp_path):
+    walk = clip("cmu_12_01.bvh")
+    m = run(tmp_path, "warp", WALK, "--move", "120:LeftHand:0,5,0", "--pose", "300=250", "--radius", "0.3")
+    j = walk.skeleton.index("LeftHand")
+    want = walk.world().positions[120, j] + [0, 5, 0]
+    assert np.abs(m.world().positions[120, j] - want).max() < 1e-6 * height(walk)
+    assert np.abs(m.world().positions[300] - walk.world().positions[250]).max() < 1e-6 * height(walk)
+
+
+def test_mirror_and_root_edits(tmp_path):
+    walk = clip("cmu_12_01.bvh")
+    assert_same_motion(run(tmp_path, "mirror", WALK), editing.mirror(walk))
+    m = run(tmp_path, "mirror", WALK, "--normal", "Z", "--pair", "LeftArm,RightArm")
+    assert_same_motion(m, editing.mirror(walk, normal="Z"))
+    m = run(tmp_path, "translate", WALK, "--by", "1,0,-2")
+    np.testing.assert_allclose(m.world().positions, walk.world().positions + [1, 0, -2], atol=1e-9)
+    assert_same_motion(run(tmp_path, "rotate", WALK, "--degrees", "45"), editing.rotate(walk, 45))
+    assert_same_motion(run(tmp_path, "scale", WALK, "--factor", "2.54"), editing.scale(walk, 2.54))
+    assert_same_motion(run(tmp_path, "inplace", WALK), editing.in_place(walk))
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["warp", WALK, "--move", "120:Nope:0,5,0"],
+        ["warp", WALK],
+        ["warp", WALK, "--pose", "9999=1"],
+        ["blend", WALK, WALK60],
+        ["concat", WALK, "/no/such/file.bvh"],
+        ["timewarp", WALK, "--keys", "0,0;2,1;1,2"],
+        ["timewarp", WALK],
+        ["resample", WALK, "--fps", "-3"],
+        ["slice", WALK, "--start", "3", "--start-time", "1"],
+        ["mirror", WALK, "--pair", "LeftArm"],
+        ["transition", WALK, WALK, "--frames", "100000"],
+        ["translate", str(CORPUS / "bvhio_test_bandai-rewritten.bvh"), "--by", "1,0,0"],
+        ["resample", str(CORPUS / "jalderson_kick_MALFORMED.bvh"), "--fps", "30"],
+    ],
+)
+def test_errors_are_one_line_and_exit_2(tmp_path, capsys, args):
+    out = tmp_path / "out.bvh"
+    assert main(["edit", *args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err and "\n" not in err and "Traceback" not in err
+    assert not out.exists()
