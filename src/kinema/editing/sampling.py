@@ -9,18 +9,43 @@ nothing writes (to rounding) the same numbers it read.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation
 
 from ..motion import Motion
-from ..rotations import euler_unroll, matrix_from_quat, quat_normalize, slerp
+from ..rotations import (
+    euler_from_matrix,
+    euler_unroll,
+    matrix_from_quat,
+    quat_from_euler,
+    quat_normalize,
+    quat_unroll,
+    slerp,
+)
 
 TRANSLATION_METHODS = ("linear", "cubic")
 
 
 def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Local quaternions ``(F, J, 4)`` (continuous in time) and translations ``(F, J, 3)``."""
-    return motion.local_quaternions(), motion.local_translations()
+    """Local quaternions ``(F, J, 4)`` (continuous in time) and translations ``(F, J, 3)``.
+
+    The same rotations as ``motion.local_quaternions()``, built straight from the
+    Euler angles (no matrices in between), which is several times faster.
+    """
+    skel = motion.skeleton
+    q = np.zeros((motion.num_frames, skel.num_joints, 4))
+    q[..., 0] = 1.0
+    for order, joints, cols in skel.rotation_groups:
+        q[:, joints] = quat_from_euler(motion.values[:, cols], order, degrees=True)
+    return quat_unroll(quat_canonical(q), axis=0), motion.local_translations()
+
+
+def quat_canonical(q: np.ndarray) -> np.ndarray:
+    """Quaternions with ``w >= 0`` (the same rotations)."""
+    return np.where(q[..., :1] < 0, -q, q)
 
 
 def encode(
@@ -36,24 +61,61 @@ def encode(
     Euler angles are continuous from frame to frame and start on the branch nearest
     ``anchor`` (a row of channel values; default ``like``'s first frame).
     """
-    rotations = matrix_from_quat(quats)
-    out = like.with_local(rotations, translations) if len(quats) else like.replace(
-        values=np.zeros((0, like.skeleton.num_channels)))
-    if frame_time is not None:
-        out = out.replace(frame_time=frame_time)
+    skel = like.skeleton
+    values = np.zeros((len(quats), skel.num_channels))
+    joints, axes, cols = skel.position_channels
+    t = translations[:, joints, axes]
+    values[:, cols] = t if like.offset_rule == "replace" else t - skel.offsets[joints, axes]
     if anchor is None and like.num_frames:
         anchor = like.values[0]
-    if anchor is not None and out.num_frames:
-        values = out.values
-        for order, _, cols in like.skeleton.rotation_groups:
-            angles = np.concatenate([anchor[cols][None], values[:, cols]])
-            values[:, cols] = euler_unroll(angles, order, degrees=True, axis=0)[1:]
-    return out
+    for order, joints, cols in skel.rotation_groups:
+        if not len(quats):
+            break
+        angles = euler_unroll(euler_from_quat(quats[:, joints], order), order, degrees=True, axis=0)
+        values[:, cols] = angles if anchor is None else continue_branch(angles, anchor[cols], order)
+    return like.replace(values=values, frame_time=frame_time)
+
+
+def euler_from_quat(quats: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles in degrees ``(..., len(order))`` from quaternions ``(..., 4)``.
+
+    Three-axis orders go straight from quaternions (scipy); orders of fewer axes
+    through :func:`kinema.rotations.euler_from_matrix`, which projects the rotation.
+    """
+    if len(order) < 3:
+        return euler_from_matrix(matrix_from_quat(quats), order, degrees=True)
+    flat = quats.reshape(-1, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # scipy's gimbal-lock notice
+        angles = Rotation.from_quat(np.roll(flat, -1, axis=-1)).as_euler(order.upper(), degrees=True)
+    return angles.reshape(quats.shape[:-1] + (3,))
+
+
+def continue_branch(angles: np.ndarray, anchor: np.ndarray, order: str) -> np.ndarray:
+    """A continuous Euler curve ``(F, n, k)`` (degrees) moved onto the branch and turns nearest ``anchor`` ``(n, k)``.
+
+    For three-axis orders each joint's whole curve may switch to the other Euler
+    solution (``a0 + 180, 180 - a1, a2 + 180``, or ``-a1`` for proper orders), which
+    is continuous too; then every angle moves by whole turns. Both choices are made
+    on the first frame, so the curve stays continuous and starts next to ``anchor``.
+    """
+    a = angles
+    if len(order) == 3:
+        alt = a + 180.0
+        alt[..., 1] = -a[..., 1] if order[0] == order[2] else 180.0 - a[..., 1]
+
+        def distance(x: np.ndarray) -> np.ndarray:
+            return np.abs((x[0] - anchor + 180.0) % 360.0 - 180.0).sum(axis=-1)
+
+        a = np.where((distance(alt) + 1e-9 < distance(a))[None, :, None], alt, a)
+    return a + 360.0 * np.round((anchor - a[0]) / 360.0)
 
 
 def frame_positions(motion: Motion, times: np.ndarray) -> np.ndarray:
-    """Fractional frame indices of ``times`` (seconds), clamped to the clip."""
+    """Fractional frame indices of ``times`` (seconds), clamped to the clip; within 1e-9 of a frame is that frame."""
     u = np.asarray(times, dtype=np.float64) / motion.frame_time
+    whole = np.round(u)
+    u = np.where(np.abs(u - whole) < 1e-9, whole, u)  # k * frame_time / frame_time is k, not k + 1 ulp
     return np.clip(u, 0.0, max(motion.num_frames - 1, 0))
 
 
@@ -64,14 +126,17 @@ def interpolate(
     if translation not in TRANSLATION_METHODS:
         raise ValueError(f"translation must be one of {TRANSLATION_METHODS}, got {translation!r}")
     n = len(quats)
+    if np.array_equal(u, np.round(u)):  # whole frames (same rate, no warp): nothing to interpolate
+        i = u.astype(np.int64)
+        return quats[i], translations[i]
     i0 = np.minimum(np.floor(u).astype(np.int64), max(n - 2, 0))
     i1 = np.minimum(i0 + 1, n - 1)
     a = u - i0
     q = slerp(quats[i0], quats[i1], np.broadcast_to(a[:, None], (len(u), quats.shape[1])))
+    t = translations[i0] + (translations[i1] - translations[i0]) * a[:, None, None]
     if translation == "cubic" and n >= 3:
-        t = CubicSpline(np.arange(n), translations, axis=0)(u)
-    else:
-        t = translations[i0] + (translations[i1] - translations[i0]) * a[:, None, None]
+        moving = np.flatnonzero(np.ptp(translations, axis=0).any(axis=-1))  # joints whose translation changes
+        t[:, moving] = CubicSpline(np.arange(n), translations[:, moving], axis=0)(u)
     return q, t
 
 

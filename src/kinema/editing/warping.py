@@ -186,6 +186,11 @@ def _warp(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[K
     def displace(frames: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Warped local quaternions and translations at ``frames`` given the free key values."""
         q, t = quats[frames].copy(), trans[frames].copy()
+        bases: dict[tuple[int, ...], np.ndarray] = {}  # joints keyed at the same frames share one basis
+
+        def basis(c: _Curve) -> np.ndarray:
+            return bases.setdefault(tuple(c.frames), c.basis(frames, r))
+
         k = 0
         for j, c in rot_curves.items():  # a loop over keyed joints; frames are vectorized
             values = np.array(c.values)
@@ -193,9 +198,9 @@ def _warp(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[K
             if n_free:
                 values[np.array(c.free)] = free[k : k + n_free]
                 k += n_free
-            q[:, j] = quat_mul(q[:, j], quat_from_axis_angle(c.basis(frames, r) @ (inv[j] @ values)))
+            q[:, j] = quat_mul(q[:, j], quat_from_axis_angle(basis(c) @ (inv[j] @ values)))
         for j, c in pos_curves.items():
-            t[:, j] += c.basis(frames, r) @ (pinv[j] @ np.array(c.values))
+            t[:, j] += basis(c) @ (pinv[j] @ np.array(c.values))
         return q, t
 
     n_free = sum(int(np.sum(c.free)) for c in rot_curves.values())
@@ -230,5 +235,15 @@ def _warp(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[K
         fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
         solution = fit.x.reshape(-1, 3)
         error = float(np.abs(fit.fun).max())
-    q, t = displace(np.arange(motion.num_frames), solution)
+    # only frames within the radius of some key move; the rest keep the original transforms
+    all_keys = np.unique([f for c in (*rot_curves.values(), *pos_curves.values()) for f in c.frames])
+    frames = np.arange(motion.num_frames)
+    lo = np.searchsorted(frames, all_keys - r, side="right")
+    hi = np.searchsorted(frames, all_keys + r, side="left")
+    cover = np.zeros(motion.num_frames + 1, np.int64)
+    np.add.at(cover, lo, 1)
+    np.add.at(cover, hi, -1)
+    near = np.cumsum(cover[:-1]) > 0
+    q, t = quats.copy(), trans.copy()
+    q[near], t[near] = displace(frames[near], solution)
     return q, t, error
