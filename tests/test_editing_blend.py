@@ -131,3 +131,24 @@ def test_transition_crossfades_from_a_to_b():
     # after the window: b's postures (local rotations below the root are untouched by root alignment)
     np.testing.assert_allclose(out.local_rotations()[240:, 1:], b.local_rotations()[40:, 1:], atol=1e-9)
     assert_written_cleanly(out)
+
+
+def test_same_rig_with_another_joint_order_and_frame_rate():
+    """games105's walk (60 fps), run (60 fps) and walk_forward (100 fps) list their joints in other orders."""
+    walk, run = clip("games105_walk60.bvh"), clip("games105_run_forward.bvh")
+    fwd = clip("games105_walk_forward.bvh")
+    assert walk.skeleton.names != run.skeleton.names
+    perm = [fwd.skeleton.names.index(n) for n in walk.skeleton.names]
+    out = editing.blend([walk, fwd], [0.0, 1.0])  # fwd's postures, on walk's skeleton and frame rate
+    assert out.fps == pytest.approx(walk.fps)
+    want = editing.resample(fwd, walk.fps)
+    n = min(out.num_frames, want.num_frames)
+    np.testing.assert_allclose(out.world().positions[:n], want.world().positions[:n, perm], atol=1e-9 * height(fwd))
+    tr = editing.transition(walk, run, 15)
+    assert tr.num_frames == walk.num_frames + run.num_frames - 15
+    travel, turn = _seam_report(tr, walk.num_frames, run, 15)
+    own = max(_seam_report(m, 0, None, 0)[0].max() for m in (walk, run))
+    assert travel[walk.num_frames - 20 : walk.num_frames + 2].max() <= 1.6 * own
+    assert_written_cleanly(tr)
+    aligned = editing.dtw_align(walk, fwd)
+    assert aligned.aligned.num_frames == walk.num_frames

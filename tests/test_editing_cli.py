@@ -12,6 +12,7 @@ from kinema.cli import build_parser, main
 
 WALK = str(CORPUS / "cmu_12_01.bvh")
 WALK60 = str(CORPUS / "games105_walk60.bvh")
+RUN60 = str(CORPUS / "games105_run_forward.bvh")  # the same rig as WALK60, joints in another order
 WALK2 = str(CORPUS / "cmu_05_02.bvh")  # another CMU subject: same joints, other OFFSETs
 
 
@@ -62,6 +63,8 @@ def test_concat_blend_transition(tmp_path):
     a, b = clip("games105_walk60.bvh"), clip("cmu_05_02.bvh")
     m = run(tmp_path, "concat", WALK, WALK2, WALK, "--blend", "10")
     assert m.num_frames == 2 * 524 + b.num_frames - 20
+    m = run(tmp_path, "concat", WALK60, RUN60)
+    assert m.num_frames == a.num_frames + 45
     m = run(tmp_path, "transition", WALK, WALK2, "--frames", "15")
     assert m.num_frames == 524 + b.num_frames - 15
     m = run(tmp_path, "blend", WALK60, WALK60, "--weights", "0.3,0.7", "--align", "dtw")

@@ -122,3 +122,17 @@ def test_dtw_recovers_a_nonuniform_warp_across_frame_rates():
     truth = np.interp(m.times, expected(grid), grid)
     inner = slice(len(m) // 10, -len(m) // 10)
     assert np.median(np.abs(result.source_times - truth)[inner]) < 1.5 / 50
+
+
+def test_biovision_offset_rule_is_kept():
+    """Under offsets="add" the channels are written relative to the OFFSET again."""
+    from _editing_support import CORPUS
+
+    import kinema
+
+    m = kinema.read_bvh(CORPUS / "hyu_cse4020_sample-walk.bvh", offsets="add")
+    out = editing.resample(m, m.fps)
+    assert out.offset_rule == "add"
+    assert_same_motion(out, m)
+    np.testing.assert_allclose(out.values[:, :3], m.values[:, :3], atol=1e-9)
+    assert_written_cleanly(editing.time_warp(m, speed=0.7))

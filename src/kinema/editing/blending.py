@@ -17,20 +17,11 @@ import numpy as np
 from ..motion import Motion
 from ..rotations import quat_normalize, quat_rotate, slerp
 from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
-from .sampling import decode, encode, frame_positions, interpolate
+from .sampling import decode, decode_as, encode, frame_positions, interpolate
 from .timing import dtw_align
 
 BLEND_METHODS = ("slerp", "average")
 ALIGN_METHODS = ("none", "duration", "dtw")
-
-
-def check_same_skeleton(motions: Sequence[Motion]) -> None:
-    """Raise ``ValueError`` unless all motions share joint names, parents and channels."""
-    first = motions[0].skeleton
-    for m in motions[1:]:
-        s = m.skeleton
-        if s.names != first.names or not np.array_equal(s.parents, first.parents) or s.channels != first.channels:
-            raise ValueError("these motions do not share one skeleton (joint names, hierarchy and channels must match)")
 
 
 def mix(
@@ -83,6 +74,9 @@ def blend(
 ) -> Motion:
     """Weighted blend of two or more motions of one skeleton, at the first motion's frame rate.
 
+    One skeleton means the same joint names and hierarchy (joint order, rotation
+    orders and OFFSETs may differ); the result has the first motion's skeleton.
+
     ``weights`` are one per motion, or ``(K, F)`` per output frame (default equal).
     ``align``: ``"none"`` mixes postures at equal times (the output ends with the
     shortest clip); ``"duration"`` stretches every clip to the first one's length;
@@ -93,7 +87,6 @@ def blend(
         raise ValueError("blend needs two or more motions")
     if align not in ALIGN_METHODS:
         raise ValueError(f"align must be one of {ALIGN_METHODS}, got {align!r}")
-    check_same_skeleton(motions)
     ref = motions[0]
     span = (ref.num_frames - 1) * ref.frame_time
     if align == "none":
@@ -102,7 +95,7 @@ def blend(
     times = np.arange(n) * ref.frame_time
     qs, ts = [], []
     for m in motions:  # a loop over inputs, not frames
-        q, t = decode(m)
+        q, t = decode_as(ref, m)
         q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
         qs.append(q)
         ts.append(t)
@@ -140,11 +133,10 @@ def transition(
     lands one frame of ``a``'s own last step (travel and turn) beyond ``a``'s last
     frame. The result has ``len(a) + len(b) - frames`` frames.
     """
-    check_same_skeleton([a, b])
     if not 0 <= frames <= min(a.num_frames, b.num_frames):
         raise ValueError(f"the blend window must be 0 to {min(a.num_frames, b.num_frames)} frames, got {frames}")
     qa, ta = decode(a)
-    qb, tb = decode(b)
+    qb, tb = decode_as(a, b)
     if not np.isclose(a.frame_time, b.frame_time):
         span = (b.num_frames - 1) * b.frame_time
         u = frame_positions(b, np.arange(int(np.floor(span / a.frame_time + 1e-6)) + 1) * a.frame_time)
@@ -152,7 +144,7 @@ def transition(
         frames = min(frames, len(qb))
     if align_root:
         u = up_vector(a, up)
-        (wa, pa), (wb, pb) = body_transform(a, qa, ta), body_transform(b, qb, tb)
+        (wa, pa), (wb, pb) = body_transform(a, qa, ta), body_transform(a, qb, tb)
         ha, hb = heading(wa, u), heading(wb, u)
         ga, gb = ground(pa, u), ground(pb, u)
         k = len(qa) - frames

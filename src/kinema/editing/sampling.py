@@ -43,6 +43,32 @@ def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     return quat_unroll(quat_canonical(q), axis=0), motion.local_translations()
 
 
+def joint_order(ref: Motion, other: Motion) -> np.ndarray:
+    """Where each of ``ref``'s joints is in ``other`` ``(J,)``: same joint names and hierarchy, any order.
+
+    Raises ``ValueError`` when the two are not one skeleton. Rotation orders, channel
+    layouts and OFFSETs may differ (edits work on transforms, not on channels).
+    """
+    a, b = ref.skeleton, other.skeleton
+    if a.names == b.names and np.array_equal(a.parents, b.parents):
+        return np.arange(len(a.names))
+    index = {n: j for j, n in enumerate(b.names)}
+    if set(index) != set(a.names):
+        raise ValueError("these motions do not share one skeleton (their joint names differ)")
+    perm = np.array([index[n] for n in a.names], dtype=np.int64)
+    parent_names = [b.names[p] if p >= 0 else None for p in b.parents[perm]]
+    if parent_names != [a.names[p] if p >= 0 else None for p in a.parents]:
+        raise ValueError("these motions do not share one skeleton (their joint hierarchies differ)")
+    return perm
+
+
+def decode_as(ref: Motion, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`decode` with the joints put in ``ref``'s order (see :func:`joint_order`)."""
+    perm = joint_order(ref, motion)
+    q, t = decode(motion)
+    return q[:, perm], t[:, perm]
+
+
 def quat_canonical(q: np.ndarray) -> np.ndarray:
     """Quaternions with ``w >= 0`` (the same rotations)."""
     return np.where(q[..., :1] < 0, -q, q)

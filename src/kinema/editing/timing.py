@@ -15,7 +15,7 @@ from scipy.spatial.distance import cdist
 
 from ..motion import Motion
 from .root import body_joint, guess_up
-from .sampling import sample
+from .sampling import joint_order, sample
 
 
 def slice_frames(motion: Motion, start: int | None = None, stop: int | None = None, step: int = 1) -> Motion:
@@ -202,12 +202,12 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
     per-second velocities. Frames are matched by time, so the clips may have
     different frame rates. The aligned motion has ``a``'s frames and rate.
     """
-    if a.skeleton.num_joints != b.skeleton.num_joints:
-        raise ValueError("dtw_align needs motions of one skeleton (same joints)")
+    perm = joint_order(a, b)
     if features not in ("positions", "positions+velocities"):
         raise ValueError("features must be 'positions' or 'positions+velocities'")
     up = guess_up(a)
-    fa, fb = pose_features(a, up=up), pose_features(b, up=up)
+    fa = pose_features(a, up=up)
+    fb = pose_features(b, up=up).reshape(b.num_frames, -1, 3)[:, perm].reshape(b.num_frames, -1)
     if features == "positions+velocities":
         fa = np.hstack([fa, np.gradient(fa, a.frame_time, axis=0) * 0.1])
         fb = np.hstack([fb, np.gradient(fb, b.frame_time, axis=0) * 0.1])

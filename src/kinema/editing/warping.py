@@ -24,7 +24,7 @@ from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import axis_angle_from_quat, matrix_from_quat, quat_from_axis_angle, quat_inv, quat_mul
 from .root import guess_up
-from .sampling import decode, encode
+from .sampling import decode, decode_as, encode
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,7 @@ def _collect(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequenc
             raise ValueError(f"key frame {frame} is outside the motion's {motion.num_frames} frames")
         j = None if key.joint is None else (skel.index(key.joint) if isinstance(key.joint, str) else int(key.joint))
         if key.posture is not None:
-            pq, pt = decode(key.posture[:1])
+            pq, pt = decode_as(motion, key.posture[:1])
             for jj in np.flatnonzero(has_rot):
                 rot_key(frame, jj, pq[0, jj])
             for jj in sorted(pos_joints):
