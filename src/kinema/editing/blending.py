@@ -129,7 +129,8 @@ def transition(
 
     With ``align_root`` the second clip is turned about the up axis and moved on the
     ground so its root position and heading continue where ``a`` ends: with a blend
-    window, ``b``'s first frame starts at the window's first frame; without one, it
+    window, ``b``'s root matches ``a``'s in the middle of the window (where the
+    cross-fade weight changes fastest); without one, ``b``'s first frame
     lands one frame of ``a``'s own last step (travel and turn) beyond ``a``'s last
     frame. The result has ``len(a) + len(b) - frames`` frames.
     """
@@ -149,13 +150,17 @@ def transition(
         ga, gb = ground(pa, u), ground(pb, u)
         k = len(qa) - frames
         if frames or len(qa) < 2:
-            target_h, target_g = ha[min(k, len(qa) - 1)], ga[min(k, len(qa) - 1)]
+            # b's frame in the middle of the window coincides with a's there, where the weight changes fastest
+            mid = frames // 2
+            src = min(mid, len(qb) - 1)
+            target_h, target_g = ha[min(k + mid, len(qa) - 1)], ga[min(k + mid, len(qa) - 1)]
         else:
             # continue by one frame of a's own last step, turned with a's last heading change
+            src = 0
             step = ga[-1] - ga[-2]
             turn = ha[-1] - ha[-2]
             target_h, target_g = ha[-1] + turn, ga[-1] + quat_rotate(yaw_quat(turn, u), step)
-        qb, tb = move_roots(qb, tb, a.skeleton.roots, target_h - hb[0], gb[0], target_g - gb[0], u)
+        qb, tb = move_roots(qb, tb, a.skeleton.roots, target_h - hb[src], gb[src], target_g - gb[src], u)
     k = len(qa) - frames
     w = smoothstep(np.arange(1, frames + 1) / (frames + 1))
     qm, tm = mix(np.stack([qa[k:], qb[:frames]]), np.stack([ta[k:], tb[:frames]]), np.stack([1 - w, w]), method)
