@@ -166,7 +166,7 @@ def transition(
     qm, tm = mix(np.stack([qa[k:], qb[:frames]]), np.stack([ta[k:], tb[:frames]]), np.stack([1 - w, w]), method)
     q = np.concatenate([qa[:k], qm, qb[frames:]])
     t = np.concatenate([ta[:k], tm, tb[frames:]])
-    return encode(a, quat_normalize(q), t)
+    return encode(a, q, t)
 
 
 def concatenate(motions: Sequence[Motion], *, blend: int = 0, align_root: bool = True) -> Motion:

@@ -21,7 +21,6 @@ from ..rotations import (
     euler_unroll,
     matrix_from_quat,
     quat_from_euler,
-    quat_normalize,
     quat_unroll,
     slerp,
 )
@@ -179,4 +178,4 @@ def sample(
         raise ValueError("cannot sample a motion with no frames")
     quats, trans = decode(motion)
     q, t = interpolate(quats, trans, frame_positions(motion, times), translation)
-    return encode(motion, quat_normalize(q), t, frame_time)
+    return encode(motion, q, t, frame_time)
