@@ -4,7 +4,8 @@
 
 Without a file it makes one with /work/shared/bench/make_big_bvh.py (a CMU clip
 repeated). Each figure is the best of ``--repeat`` runs, divided by the best time
-of one forward-kinematics pass (``motion.world()``) over the same clip.
+of one forward-kinematics pass (``motion.world()``) over the same clip, timed
+alternately with it so that a change in the machine's load affects both alike.
 """
 
 from __future__ import annotations
@@ -23,13 +24,16 @@ from kinema import editing
 MAKER = Path(__file__).resolve().parents[2] / "shared" / "bench" / "make_big_bvh.py"
 
 
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+def timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def best_pair(fn, fk, repeat: int) -> tuple[float, float]:
+    """Best time of ``fn`` and of ``fk``, run in turn ``repeat`` times."""
+    pairs = [(timed(fn), timed(fk)) for _ in range(repeat)]
+    return min(p[0] for p in pairs), min(p[1] for p in pairs)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -52,7 +56,6 @@ def main(argv: list[str] | None = None) -> None:
     keys += [editing.Key.at(f, "RightHand", pos[f, hand] + [0.0, 2.0, 1.0]) for f in frames[1::4]]
     keys += [editing.Key.at(f + 5, "LeftFoot", pos[f + 5, foot] + [0.0, 1.0, 0.0]) for f in frames[3::4]]
 
-    fk = best(motion.world, a.repeat)
     cases = {
         f"resample {motion.fps:.0f} -> 30 fps": lambda: editing.resample(motion, 30.0),
         f"resample {motion.fps:.0f} -> 240 fps (cubic)": lambda: editing.resample(motion, 240.0, translation="cubic"),
@@ -60,11 +63,12 @@ def main(argv: list[str] | None = None) -> None:
         "blend 2 motions (average)": lambda: editing.blend([motion, other], [0.3, 0.7], method="average"),
         f"motion warp ({len(keys)} keys)": lambda: editing.motion_warp(motion, keys, radius=0.5),
     }
-    print(f"{n} frames, {sk.num_joints} joints, {motion.fps:g} fps; one FK pass (motion.world()): {fk * 1e3:.0f} ms")
-    print(f"{'operation':<36} {'time':>9} {'x FK':>7}")
+    print(f"{n} frames, {sk.num_joints} joints, {motion.fps:g} fps, best of {a.repeat}")
+    print(f"| {'operation':<36} | {'time':>9} | {'FK pass':>9} | {'x FK':>6} |")
+    print(f"|{'-' * 38}|{'-' * 10}:|{'-' * 10}:|{'-' * 6}:|")
     for name, fn in cases.items():
-        t = best(fn, a.repeat)
-        print(f"{name:<36} {t * 1e3:>7.0f} ms {t / fk:>6.1f}x")
+        t, fk = best_pair(fn, motion.world, a.repeat)
+        print(f"| {name:<36} | {t * 1e3:>6.0f} ms | {fk * 1e3:>6.0f} ms | {t / fk:>5.1f}x |")
 
 
 if __name__ == "__main__":

@@ -93,12 +93,6 @@ def blend(
         span = min(span, *((m.num_frames - 1) * m.frame_time for m in motions[1:]))
     n = int(np.floor(span / ref.frame_time + 1e-6)) + 1
     times = np.arange(n) * ref.frame_time
-    qs, ts = [], []
-    for m in motions:  # a loop over inputs, not frames
-        q, t = decode_as(ref, m)
-        q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
-        qs.append(q)
-        ts.append(t)
     w = np.ones(len(motions)) if weights is None else np.asarray(weights, dtype=np.float64)
     if w.ndim == 1:
         if len(w) != len(motions):
@@ -106,6 +100,12 @@ def blend(
         w = np.repeat(w[:, None], n, axis=1)
     elif w.shape != (len(motions), n):
         raise ValueError(f"per-frame weights must be ({len(motions)}, {n}), got {w.shape}")
+    qs, ts = [], []
+    for m in motions:  # a loop over inputs, not frames
+        q, t = decode_as(ref, m)
+        q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
+        qs.append(q)
+        ts.append(t)
     q, t = mix(np.stack(qs), np.stack(ts), w, method)
     return encode(ref, q, t)
 
