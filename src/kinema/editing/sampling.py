@@ -9,7 +9,9 @@ nothing writes (to rounding) the same numbers it read.
 
 from __future__ import annotations
 
+import os
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -26,6 +28,19 @@ from ..rotations import (
 )
 
 TRANSLATION_METHODS = ("linear", "cubic")
+_BLOCK = 4096  # frames per block for work spread over the cores (NumPy releases the GIL)
+
+
+def by_blocks(fn, *arrays: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """``fn(*arrays)`` for a per-frame function, computed in blocks of frames on all cores."""
+    n = len(arrays[0])
+    starts = range(0, n, _BLOCK)
+    workers = min(len(starts), os.cpu_count() or 1)
+    if workers < 2:
+        return fn(*arrays)
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(lambda s: fn(*(a[s : s + _BLOCK] for a in arrays)), starts))
+    return np.concatenate(parts)
 
 
 def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +53,7 @@ def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     q = np.zeros((motion.num_frames, skel.num_joints, 4))
     q[..., 0] = 1.0
     for order, joints, cols in skel.rotation_groups:
-        q[:, joints] = quat_from_euler(motion.values[:, cols], order, degrees=True)
+        q[:, joints] = by_blocks(lambda v, o=order: quat_from_euler(v, o, degrees=True), motion.values[:, cols])
     return quat_unroll(quat_canonical(q), axis=0), motion.local_translations()
 
 
@@ -96,7 +111,10 @@ def encode(
     for order, joints, cols in skel.rotation_groups:
         if not len(quats):
             break
-        angles = euler_unroll(euler_from_quat(quats[:, joints], order), order, degrees=True, axis=0)
+        # continuous Euler curves block by block on all cores, each block then continuing the one before
+        angles = by_blocks(lambda q, o=order: euler_unroll(euler_from_quat(q, o), o, degrees=True), quats[:, joints])
+        for start in range(_BLOCK, len(angles), _BLOCK):  # a loop over blocks, not frames
+            angles[start : start + _BLOCK] = continue_branch(angles[start : start + _BLOCK], angles[start - 1], order)
         values[:, cols] = angles if anchor is None else continue_branch(angles, anchor[cols], order)
     return like.replace(values=values, frame_time=frame_time)
 
@@ -157,7 +175,8 @@ def interpolate(
     i0 = np.minimum(np.floor(u).astype(np.int64), max(n - 2, 0))
     i1 = np.minimum(i0 + 1, n - 1)
     a = u - i0
-    q = slerp(quats[i0], quats[i1], np.broadcast_to(a[:, None], (len(u), quats.shape[1])))
+    q = by_blocks(lambda i, k, f: slerp(quats[i], quats[k], np.broadcast_to(f[:, None], (len(f), quats.shape[1]))),
+                  i0, i1, a)
     t = translations[i0] + (translations[i1] - translations[i0]) * a[:, None, None]
     if translation == "cubic" and n >= 3:
         moving = np.flatnonzero(np.ptp(translations, axis=0).any(axis=-1))  # joints whose translation changes
