@@ -136,3 +136,9 @@ def test_biovision_offset_rule_is_kept():
     assert_same_motion(out, m)
     np.testing.assert_allclose(out.values[:, :3], m.values[:, :3], atol=1e-9)
     assert_written_cleanly(editing.time_warp(m, speed=0.7))
+
+
+def test_dtw_refuses_tables_too_large_to_hold():
+    m = clip("cmu_06_13.bvh")  # 4906 frames
+    with pytest.raises(ValueError, match="resample"):
+        editing.dtw_align(m, editing.concatenate([m, m]))

@@ -131,6 +131,9 @@ def pose_features(motion: Motion, *, up: str | None = None) -> np.ndarray:
     return pos.reshape(len(pos), -1) / height
 
 
+MAX_DTW_CELLS = 40_000_000  # frame pairs (about 400 MB of cost and path tables)
+
+
 @dataclass(frozen=True)
 class Alignment:
     """Result of :func:`dtw_align`: the warping path, the time map and ``b`` aligned to ``a``."""
@@ -141,14 +144,23 @@ class Alignment:
     cost: float  # total cost of the path
 
 
+def _check_size(n: int, m: int) -> None:
+    if n * m > MAX_DTW_CELLS:
+        raise ValueError(f"dynamic time warping of {n} x {m} frames needs too much memory; "
+                         "slice or resample the clips first (e.g. to 30 fps)")
+
+
 def dtw_path(cost: np.ndarray) -> tuple[np.ndarray, float]:
     """Minimum-cost monotone path through a cost matrix ``(n, m)`` with steps (1,0), (0,1), (1,1).
 
     The dynamic programme sweeps anti-diagonals ``i + j = k``: every cell on one
     diagonal depends only on the two before it, so each sweep step is one
-    vectorized NumPy operation (``n + m`` steps). Backtracking follows stored moves.
+    vectorized NumPy operation (``n + m`` steps). Backtracking follows stored moves
+    (a Python loop over the path's at most ``n + m`` cells). The tables are
+    ``n x m``; more than ``MAX_DTW_CELLS`` cells is refused.
     """
     n, m = cost.shape
+    _check_size(n, m)
     acc = np.full((n + 1, m + 1), np.inf)
     acc[0, 0] = 0.0
     move = np.zeros((n + 1, m + 1), np.int8)
@@ -203,6 +215,7 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
     different frame rates. The aligned motion has ``a``'s frames and rate.
     """
     perm = joint_order(a, b)
+    _check_size(a.num_frames, b.num_frames)
     if features not in ("positions", "positions+velocities"):
         raise ValueError("features must be 'positions' or 'positions+velocities'")
     up = guess_up(a)
