@@ -17,7 +17,7 @@ import numpy as np
 from ..motion import Motion
 from ..rotations import quat_normalize, quat_rotate, slerp
 from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
-from .sampling import decode, decode_as, encode, frame_positions, interpolate
+from .sampling import by_blocks, decode, decode_as, encode, frame_positions, interpolate
 from .timing import dtw_align
 
 BLEND_METHODS = ("slerp", "average")
@@ -49,7 +49,7 @@ def mix(
         for k in range(1, len(quats)):  # a loop over inputs, not frames
             acc = acc + w[k]
             frac = np.divide(w[k], acc, out=np.zeros_like(acc), where=acc > 0)
-            q = slerp(q, quats[k], np.broadcast_to(frac[:, None], q.shape[:2]))
+            q = by_blocks(lambda p, r, f: slerp(p, r, np.broadcast_to(f[:, None], p.shape[:2])), q, quats[k], frac)
         return q, t
     sign = np.where(np.sum(quats * quats[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
     return quat_normalize(np.einsum("kf,kfjc->fjc", w, quats * sign)), t

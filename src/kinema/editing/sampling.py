@@ -80,6 +80,8 @@ def decode_as(ref: Motion, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     """:func:`decode` with the joints put in ``ref``'s order (see :func:`joint_order`)."""
     perm = joint_order(ref, motion)
     q, t = decode(motion)
+    if np.array_equal(perm, np.arange(len(perm))):
+        return q, t
     return q[:, perm], t[:, perm]
 
 
