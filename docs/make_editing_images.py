@@ -50,11 +50,12 @@ def save(fig, name: str) -> None:
 
 
 def concat() -> None:
-    a, b = read("cmu_12_01.bvh"), read("cmu_05_02.bvh")
+    a = read("cmu_12_01.bvh")
+    b = editing.translate(editing.rotate(read("cmu_05_02.bvh"), 100), [30, 0, -10])  # elsewhere, turned
     out = editing.concatenate([a, b], blend=30)
     fig, ax = plt.subplots(1, 2, figsize=(8, 3.2))
     ax[0].plot(*top(a).T, label="walk (cmu_12_01)")
-    ax[0].plot(*top(b).T, label="second clip (cmu_05_02)")
+    ax[0].plot(*top(b).T, label="second clip (cmu_05_02, moved)")
     ax[0].set_title("before: two clips, each where it was shot")
     k = a.num_frames
     ax[1].plot(*top(out)[: k - 30].T, label="first clip")
@@ -70,14 +71,14 @@ def concat() -> None:
 
 
 def resample() -> None:
-    m = read("cmu_12_01.bvh")[:120]
-    j = m.skeleton.index("LeftLeg")
+    m = read("cmu_12_01.bvh")[120:240]
+    j = m.skeleton.index("LeftLeg")  # channels Z, Y, X: the knee bends about X
     down = editing.resample(m, 30)
     up = editing.resample(down, 240, translation="cubic")
     fig, ax = plt.subplots(figsize=(6, 2.8))
-    ax.plot(m.times, m.euler(j)[:, 1], "k.", ms=3, label="original, 120 fps")
-    ax.plot(down.times, down.euler(j)[:, 1], "o", mfc="none", label="resample --fps 30")
-    ax.plot(up.times, up.euler(j)[:, 1], "-", lw=1, label="then --fps 240 (slerp)")
+    ax.plot(m.times, m.euler(j)[:, 2], "k.", ms=3, label="original, 120 fps")
+    ax.plot(down.times, down.euler(j)[:, 2], "o", mfc="none", label="resample --fps 30")
+    ax.plot(up.times, up.euler(j)[:, 2], "-", lw=1, label="then --fps 240 (slerp)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("LeftLeg knee angle (deg)")
     ax.legend(fontsize=7)
