@@ -69,6 +69,10 @@ def test_concat_blend_transition(tmp_path):
     assert m.num_frames == 524 + b.num_frames - 15
     m = run(tmp_path, "blend", WALK60, WALK60, "--weights", "0.3,0.7", "--align", "dtw")
     assert_same_motion(m, a, tol=1e-9)
+    moved = tmp_path / "moved.bvh"
+    kinema.write_bvh(editing.rotate(editing.translate(a, [3.0, 0.0, 1.0]), 40), moved)
+    m = run(tmp_path, "blend", WALK60, str(moved), "--align-root")
+    assert_same_motion(m, a, tol=1e-9)  # the same walk, once brought back to where the first starts
 
 
 def test_align_writes_the_warp(tmp_path):
@@ -89,6 +93,9 @@ def test_warp(tmp_path):
     want = walk.world().positions[120, j] + [0, 5, 0]
     assert np.abs(m.world().positions[120, j] - want).max() < 1e-6 * height(walk)
     assert np.abs(m.world().positions[300] - walk.world().positions[250]).max() < 1e-6 * height(walk)
+    m = run(tmp_path, "warp", WALK, "--angles", "200:LeftLeg:0,0,80")
+    np.testing.assert_allclose(m.local_rotations()[200, walk.skeleton.index("LeftLeg")],
+                               kinema.rotations.matrix_from_euler([0, 0, 80], "ZYX", degrees=True), atol=1e-9)
 
 
 def test_mirror_and_root_edits(tmp_path):
@@ -109,6 +116,7 @@ def test_mirror_and_root_edits(tmp_path):
         ["warp", WALK, "--move", "120:Nope:0,5,0"],
         ["warp", WALK],
         ["warp", WALK, "--pose", "9999=1"],
+        ["warp", WALK, "--angles", "10:LeftLeg:1,2"],
         ["blend", WALK, WALK60],
         ["concat", WALK, "/no/such/file.bvh"],
         ["timewarp", WALK, "--keys", "0,0;2,1;1,2"],

@@ -70,6 +70,7 @@ def blend(
     *,
     method: str = "slerp",
     align: str = "none",
+    align_root: bool = False,
     translation: str = "linear",
 ) -> Motion:
     """Weighted blend of two or more motions of one skeleton, at the first motion's frame rate.
@@ -81,6 +82,8 @@ def blend(
     ``align``: ``"none"`` mixes postures at equal times (the output ends with the
     shortest clip); ``"duration"`` stretches every clip to the first one's length;
     ``"dtw"`` warps every clip onto the first by dynamic time warping.
+    ``align_root`` first moves every clip on the ground (and turns it about the up
+    axis) so it starts where and as the first one starts.
     """
     motions = list(motions)
     if len(motions) < 2:
@@ -103,11 +106,25 @@ def blend(
     qs, ts = [], []
     for m in motions:  # a loop over inputs, not frames
         q, t = decode_as(ref, m)
+        if align_root and qs:
+            q, t = start_like(ref, qs[0], ts[0], q, t)
         q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
         qs.append(q)
         ts.append(t)
     q, t = mix(np.stack(qs), np.stack(ts), w, method)
     return encode(ref, q, t)
+
+
+def start_like(
+    ref: Motion, q_ref: np.ndarray, t_ref: np.ndarray, q: np.ndarray, t: np.ndarray, *, at: int = 0,
+    up: str | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Transforms ``q, t`` moved rigidly on the ground so their frame ``at`` has the body position
+    and heading of frame 0 of ``q_ref, t_ref`` (both in ``ref``'s joint order)."""
+    u = up_vector(ref, up)
+    (w0, p0), (w1, p1) = body_transform(ref, q_ref[:1], t_ref[:1]), body_transform(ref, q[at : at + 1], t[at : at + 1])
+    g0, g1 = ground(p0[0], u), ground(p1[0], u)
+    return move_roots(q, t, ref.skeleton.roots, heading(w0, u)[0] - heading(w1, u)[0], g1, g0 - g1, u)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 from ..cli import CommandError, _add_read_options, load
 from ..io.bvh import write_bvh
 from ..motion import Motion
+from ..rotations import quat_from_euler
 from . import blending, root, timing, warping
 from .mirror import mirror as mirror_motion
 
@@ -90,7 +91,8 @@ def _align(args: argparse.Namespace) -> Motion:
 def _blend(args: argparse.Namespace) -> Motion:
     motions = [load(f, args) for f in args.files]
     weights = None if args.weights is None else _floats(args.weights)
-    return blending.blend(motions, weights, method=args.method, align=args.align, translation=args.translation)
+    return blending.blend(motions, weights, method=args.method, align=args.align, align_root=args.align_root,
+                          translation=args.translation)
 
 
 def _transition(args: argparse.Namespace) -> Motion:
@@ -128,8 +130,18 @@ def _warp(args: argparse.Namespace) -> Motion:
     for text in args.at or []:
         frame, joint, vec = _parse_key(text, "--at")
         keys.append(warping.Key.at(frame, joint, _vec3(vec)))
+    for text in args.angles or []:
+        frame, joint, vec = _parse_key(text, "--angles")
+        order = m.skeleton.rotation_orders[m.skeleton.index(joint)]
+        if not order:
+            raise CommandError(f"--angles {text!r}: joint {joint!r} has no rotation channels")
+        try:
+            angles = _floats(vec, len(order))
+        except argparse.ArgumentTypeError as exc:
+            raise CommandError(f"--angles {text!r}: {exc} (the joint's channels are {', '.join(order)})") from None
+        keys.append(warping.Key.local(frame, joint, rotation=quat_from_euler(angles, order, degrees=True)))
     if not keys:
-        raise CommandError("give at least one key: --pose, --move or --at")
+        raise CommandError("give at least one key: --pose, --move, --at or --angles")
     return warping.motion_warp(m, keys, radius=args.radius, chain=args.chain)
 
 
@@ -242,6 +254,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="incremental slerp or normalized weighted quaternion average")
     p.add_argument("--align", choices=blending.ALIGN_METHODS, default="none",
                    help="time alignment first: none (equal times), duration (stretch to the first), dtw")
+    p.add_argument("--align-root", action="store_true",
+                   help="start every clip where and as the first one starts (ground position and heading)")
     _translation(p)
     _output(p)
 
@@ -255,7 +269,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _output(p)
 
     p = _command(ops, "warp", _warp, "motion warping: hit key postures, keep the detail elsewhere",
-                 "kinema edit warp walk.bvh --move 120:LeftHand:0,10,0 --pose 300=250 --radius 0.4 -o warped.bvh")
+                 "kinema edit warp walk.bvh --move 120:LeftHand:0,10,0 --pose 300=250 --radius 0.4 -o warped.bvh\n"
+                 "  kinema edit warp walk.bvh --angles 200:LeftLeg:0,0,80 -o knee.bvh  # LeftLeg channels Z,Y,X")
     p.add_argument("file", metavar="FILE.bvh")
     p.add_argument("--pose", action="append", metavar="FRAME=SOURCE",
                    help="at FRAME, the whole posture of frame SOURCE (repeatable)")
@@ -263,6 +278,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="at FRAME, move JOINT by this world offset (IK; repeatable)")
     p.add_argument("--at", action="append", metavar="FRAME:JOINT:X,Y,Z",
                    help="at FRAME, put JOINT at this world position (IK; repeatable)")
+    p.add_argument("--angles", action="append", metavar="FRAME:JOINT:A,B,C",
+                   help="at FRAME, JOINT's rotation channels (degrees, in its channel order; repeatable)")
     p.add_argument("--radius", type=float, default=0.5, metavar="SECONDS", help="reach of each key (default 0.5)")
     p.add_argument("--chain", type=int, default=2, help="ancestors moved by a position key (default 2)")
     _output(p)
