@@ -127,6 +127,7 @@ def test_mirror_and_root_edits(tmp_path):
         ["transition", WALK, WALK, "--frames", "100000"],
         ["translate", str(CORPUS / "bvhio_test_bandai-rewritten.bvh"), "--by", "1,0,0"],
         ["resample", str(CORPUS / "jalderson_kick_MALFORMED.bvh"), "--fps", "30"],
+        ["rotate", str(CORPUS / "noitom_PNS.bvh"), "--degrees", "30"],  # Frames: 0
     ],
 )
 def test_errors_are_one_line_and_exit_2(tmp_path, capsys, args):

@@ -17,7 +17,7 @@ import numpy as np
 from ..motion import Motion
 from ..rotations import quat_normalize, quat_rotate, slerp
 from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
-from .sampling import by_blocks, decode, decode_as, encode, frame_positions, interpolate
+from .sampling import by_blocks, decode, decode_as, encode, frame_positions, interpolate, require_frames
 from .timing import dtw_align
 
 BLEND_METHODS = ("slerp", "average")
@@ -90,6 +90,7 @@ def blend(
         raise ValueError("blend needs two or more motions")
     if align not in ALIGN_METHODS:
         raise ValueError(f"align must be one of {ALIGN_METHODS}, got {align!r}")
+    require_frames(*motions, what="blend")
     ref = motions[0]
     span = (ref.num_frames - 1) * ref.frame_time
     if align == "none":
@@ -151,6 +152,7 @@ def transition(
     lands one frame of ``a``'s own last step (travel and turn) beyond ``a``'s last
     frame. The result has ``len(a) + len(b) - frames`` frames.
     """
+    require_frames(a, b, what="transition")
     if not 0 <= frames <= min(a.num_frames, b.num_frames):
         raise ValueError(f"the blend window must be 0 to {min(a.num_frames, b.num_frames)} frames, got {frames}")
     qa, ta = decode(a)

@@ -17,7 +17,7 @@ import numpy as np
 from ..motion import Motion
 from ..rotations import quat_mul, quat_rotate
 from ..skeleton import guess_up_axis
-from .sampling import decode, encode
+from .sampling import decode, encode, require_frames
 
 
 def body_joint(motion: Motion) -> int:
@@ -126,6 +126,7 @@ def translate(motion: Motion, offset: np.ndarray) -> Motion:
 def rotate(motion: Motion, degrees: float, *, up: str | None = None, pivot: np.ndarray | None = None) -> Motion:
     """The motion turned by ``degrees`` about the up axis through ``pivot`` (default: the body's first ground point)."""
     _check_root_channels(motion, rotation=True)
+    require_frames(motion, what="rotate")
     u = up_vector(motion, up)
     quats, trans = decode(motion)
     pivot = ground(body_transform(motion, quats, trans)[1][0], u) if pivot is None else np.asarray(pivot, float)
@@ -143,6 +144,7 @@ def scale(motion: Motion, factor: float, *, up: str | None = None, trajectory_on
     if not factor > 0:
         raise ValueError(f"scale factor must be positive, got {factor}")
     _check_root_channels(motion)
+    require_frames(motion, what="scale")
     u = up_vector(motion, up)
     roots = motion.skeleton.roots
     quats, trans = decode(motion)

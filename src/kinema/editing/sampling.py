@@ -57,6 +57,12 @@ def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     return quat_unroll(quat_canonical(q), axis=0), motion.local_translations()
 
 
+def require_frames(*motions: Motion, what: str = "this edit") -> None:
+    """Raise ``ValueError`` when a motion has no frames."""
+    if any(m.num_frames == 0 for m in motions):
+        raise ValueError(f"{what} needs motions with at least one frame")
+
+
 def joint_order(ref: Motion, other: Motion) -> np.ndarray:
     """Where each of ``ref``'s joints is in ``other`` ``(J,)``: same joint names and hierarchy, any order.
 
@@ -195,8 +201,7 @@ def sample(
     quaternions), translations interpolated linearly or with a cubic spline.
     The result has ``frame_time`` (default the input's) between its frames.
     """
-    if motion.num_frames == 0:
-        raise ValueError("cannot sample a motion with no frames")
+    require_frames(motion, what="sampling")
     quats, trans = decode(motion)
     q, t = interpolate(quats, trans, frame_positions(motion, times), translation)
     return encode(motion, q, t, frame_time)

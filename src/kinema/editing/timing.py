@@ -15,7 +15,7 @@ from scipy.spatial.distance import cdist
 
 from ..motion import Motion
 from .root import body_joint, guess_up
-from .sampling import joint_order, sample
+from .sampling import joint_order, require_frames, sample
 
 
 def slice_frames(motion: Motion, start: int | None = None, stop: int | None = None, step: int = 1) -> Motion:
@@ -100,6 +100,7 @@ def time_warp(
     ``source_times`` gives, for each output frame, the source time to sample.
     The output has ``fps`` (default the input's).
     """
+    require_frames(motion, what="time_warp")
     given = [x is not None for x in (speed, keys, source_times)]
     if sum(given) != 1:
         raise ValueError("give exactly one of speed, keys, source_times")
@@ -214,6 +215,7 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
     per-second velocities. Frames are matched by time, so the clips may have
     different frame rates. The aligned motion has ``a``'s frames and rate.
     """
+    require_frames(a, b, what="dtw_align")
     perm = joint_order(a, b)
     _check_size(a.num_frames, b.num_frames)
     if features not in ("positions", "positions+velocities"):
