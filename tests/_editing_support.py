@@ -40,7 +40,9 @@ def clip(name: str, frames: int | None = None) -> kinema.Motion:
 
 
 def height(m: kinema.Motion) -> float:
-    return m.rest_height(guess_up(m))
+    """The rest pose's height along the up axis (its largest extent for rigs lying flat, such as 4-joint toys)."""
+    joints, ends = m.skeleton.rest_positions()
+    return max(m.rest_height(guess_up(m)), float(np.ptp(np.concatenate([joints, ends]), axis=0).max()))
 
 
 def world_error(a: kinema.Motion, b: kinema.Motion) -> np.ndarray:
