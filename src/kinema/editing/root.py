@@ -16,7 +16,7 @@ import numpy as np
 
 from ..motion import Motion
 from ..rotations import quat_mul, quat_rotate
-from ..skeleton import guess_up_axis
+from ..skeleton import Skeleton, guess_up_axis
 from .sampling import decode, encode, require_frames
 
 
@@ -36,7 +36,7 @@ def body_joint(motion: Motion) -> int:
         j = int(children[0])
 
 
-def chain_to(skeleton, joint: int) -> list[int]:  # noqa: ANN001
+def chain_to(skeleton: Skeleton, joint: int) -> list[int]:
     """The joints from a root down to ``joint``, root first."""
     chain = [joint]
     while skeleton.parents[chain[-1]] >= 0:

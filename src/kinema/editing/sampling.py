@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -31,7 +32,7 @@ TRANSLATION_METHODS = ("linear", "cubic")
 _BLOCK = 4096  # frames per block for work spread over the cores (NumPy releases the GIL)
 
 
-def by_blocks(fn, *arrays: np.ndarray) -> np.ndarray:  # noqa: ANN001
+def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray) -> np.ndarray:
     """``fn(*arrays)`` for a per-frame function, computed in blocks of frames on all cores."""
     n = len(arrays[0])
     starts = range(0, n, _BLOCK)

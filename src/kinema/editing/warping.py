@@ -85,7 +85,9 @@ class _Curve:
         return wendland((np.asarray(at, dtype=np.float64)[:, None] - np.array(self.frames)[None]) / radius)
 
 
-def _collect(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], chain: int):
+def _collect(
+    motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], chain: int
+) -> tuple[dict[int, _Curve], dict[int, _Curve], list[tuple[int, int, np.ndarray]]]:
     skel = motion.skeleton
     rot_curves: dict[int, _Curve] = {}
     pos_curves: dict[int, _Curve] = {}
@@ -176,7 +178,9 @@ def motion_warp(
 _REACHED = 1e-9  # position-key error allowed, relative to the skeleton's height
 
 
-def _warp(motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], r: float, chain: int):
+def _warp(
+    motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], r: float, chain: int
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Warped local quaternions and translations for every frame, and the largest position-key error."""
     skel = motion.skeleton
     rot_curves, pos_curves, targets = _collect(motion, quats, trans, keys, chain)
