@@ -14,7 +14,7 @@ the original's detail survives everywhere.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -167,12 +167,12 @@ def motion_warp(
     depth = int(motion.skeleton.depths.max()) if motion.skeleton.num_joints else 0
     # a target out of reach of `chain` ancestors is retried with longer chains, up to the root
     for length in range(max(chain, 1), max(chain, depth) + 1):
-        q, t, error = _warp(motion, quats, trans, keys, r, length)
+        apply, error = _warp(motion, quats, trans, keys, r, length)
         if error <= _REACHED:
             break
     else:
         warnings.warn(f"motion_warp: a position key is out of reach (off by {error:.3g} of the height)", stacklevel=2)
-    return encode(motion, q, t)
+    return encode(motion, *apply())
 
 
 _REACHED = 1e-9  # position-key error allowed, relative to the skeleton's height
@@ -180,8 +180,9 @@ _REACHED = 1e-9  # position-key error allowed, relative to the skeleton's height
 
 def _warp(
     motion: Motion, quats: np.ndarray, trans: np.ndarray, keys: Sequence[Key], r: float, chain: int
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Warped local quaternions and translations for every frame, and the largest position-key error."""
+) -> tuple[Callable[[], tuple[np.ndarray, np.ndarray]], float]:
+    """Solve the keys; returns a function giving the warped local quaternions and translations of
+    every frame, and the largest position-key error."""
     skel = motion.skeleton
     rot_curves, pos_curves, targets = _collect(motion, quats, trans, keys, chain)
     inv = {j: c.weights(r) for j, c in rot_curves.items()}
@@ -193,7 +194,10 @@ def _warp(
         bases: dict[tuple[int, ...], np.ndarray] = {}  # joints keyed at the same frames share one basis
 
         def basis(c: _Curve) -> np.ndarray:
-            return bases.setdefault(tuple(c.frames), c.basis(frames, r))
+            key = tuple(c.frames)
+            if key not in bases:
+                bases[key] = c.basis(frames, r)
+            return bases[key]
 
         k = 0
         for j, c in rot_curves.items():  # a loop over keyed joints; frames are vectorized
@@ -239,15 +243,16 @@ def _warp(
         fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
         solution = fit.x.reshape(-1, 3)
         error = float(np.abs(fit.fun).max())
-    # only frames within the radius of some key move; the rest keep the original transforms
-    all_keys = np.unique([f for c in (*rot_curves.values(), *pos_curves.values()) for f in c.frames])
-    frames = np.arange(motion.num_frames)
-    lo = np.searchsorted(frames, all_keys - r, side="right")
-    hi = np.searchsorted(frames, all_keys + r, side="left")
-    cover = np.zeros(motion.num_frames + 1, np.int64)
-    np.add.at(cover, lo, 1)
-    np.add.at(cover, hi, -1)
-    near = np.cumsum(cover[:-1]) > 0
-    q, t = quats.copy(), trans.copy()
-    q[near], t[near] = displace(frames[near], solution)
-    return q, t, error
+    def apply() -> tuple[np.ndarray, np.ndarray]:
+        """Only frames within the radius of some key move; the rest keep the original transforms."""
+        all_keys = np.unique([f for c in (*rot_curves.values(), *pos_curves.values()) for f in c.frames])
+        frames = np.arange(motion.num_frames)
+        cover = np.zeros(motion.num_frames + 1, np.int64)
+        np.add.at(cover, np.searchsorted(frames, all_keys - r, side="right"), 1)
+        np.add.at(cover, np.searchsorted(frames, all_keys + r, side="left"), -1)
+        near = np.cumsum(cover[:-1]) > 0
+        q, t = quats.copy(), trans.copy()
+        q[near], t[near] = displace(frames[near], solution)
+        return q, t
+
+    return apply, error
