@@ -116,3 +116,13 @@ def test_bad_keys_are_refused():
     with pytest.raises(KeyError):
         editing.motion_warp(m, [Key.at(10, "Nope", [0, 0, 0])])
     assert editing.motion_warp(m, []).values is not m.values
+
+
+def test_out_of_reach_target_warns_and_comes_closest():
+    m = clip("games105_walk60.bvh", 120)
+    j = m.skeleton.index("rWrist")
+    far = m.world().positions[60, j] + np.array([0.0, 10.0, 0.0]) * height(m)
+    with pytest.warns(UserWarning, match="out of reach"):
+        out = editing.motion_warp(m, [Key.at(60, "rWrist", far)])
+    before = np.linalg.norm(m.world().positions[60, j] - far)
+    assert np.linalg.norm(out.world().positions[60, j] - far) < before - 0.1 * height(m)
