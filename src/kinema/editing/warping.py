@@ -155,8 +155,8 @@ def motion_warp(
 
     ``radius`` (seconds) is how far a key's influence reaches; frames farther than
     that from every key are unchanged. Position keys move the constrained joint's
-    ``chain`` nearest ancestors with rotation channels (more when a target is out
-    of their reach), solved jointly for all position keys by least squares, so
+    ``chain`` nearest ancestors with rotation channels (all up to the root when a
+    target is out of their reach), solved jointly for all position keys by least squares, so
     keys whose influence overlaps do not fight. A target out of reach of the
     whole body gives a warning and the closest posture.
     """
@@ -165,8 +165,8 @@ def motion_warp(
     r = max(radius * motion.fps, 1.0)
     quats, trans = decode(motion)
     depth = int(motion.skeleton.depths.max()) if motion.skeleton.num_joints else 0
-    # a target out of reach of `chain` ancestors is retried with longer chains, up to the root
-    for length in range(max(chain, 1), max(chain, depth) + 1):
+    # a target out of reach of `chain` ancestors is retried with the whole chain up to the root
+    for length in sorted({max(chain, 1), max(chain, depth)}):
         apply, error = _warp(motion, quats, trans, keys, r, length)
         if error <= _REACHED:
             break
@@ -240,7 +240,8 @@ def _warp(
             _, pos = forward_kinematics(skel.parents, matrix_from_quat(q), base_t)
             return ((pos[rows, joints] - goal) / height).ravel()
 
-        fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                            max_nfev=200)
         solution = fit.x.reshape(-1, 3)
         error = float(np.abs(fit.fun).max())
     def apply() -> tuple[np.ndarray, np.ndarray]:
