@@ -15,7 +15,6 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from ..motion import Motion
@@ -188,6 +187,8 @@ def interpolate(
                   i0, i1, a)
     t = translations[i0] + (translations[i1] - translations[i0]) * a[:, None, None]
     if translation == "cubic" and n >= 3:
+        from scipy.interpolate import CubicSpline  # imported when used: scipy.interpolate is slow to import
+
         moving = np.flatnonzero(np.ptp(translations, axis=0).any(axis=-1))  # joints whose translation changes
         t[:, moving] = CubicSpline(np.arange(n), translations[:, moving], axis=0)(u)
     return q, t

@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
-from scipy.spatial.distance import cdist
 
 from ..motion import Motion
 from .root import body_joint, guess_up
@@ -82,6 +80,8 @@ def time_map_from_keys(
     n = int(np.floor((dst[-1] - dst[0]) * fps + 1e-6)) + 1
     out_times = dst[0] + np.arange(n) / fps
     if smooth and len(keys) > 2:
+        from scipy.interpolate import PchipInterpolator  # imported when used (slow to import)
+
         return PchipInterpolator(dst, src)(out_times)
     return np.interp(out_times, dst, src)
 
@@ -226,6 +226,8 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
     if features == "positions+velocities":
         fa = np.hstack([fa, np.gradient(fa, a.frame_time, axis=0) * 0.1])
         fb = np.hstack([fb, np.gradient(fb, b.frame_time, axis=0) * 0.1])
+    from scipy.spatial.distance import cdist
+
     path, total = dtw_path(cdist(fa, fb, "sqeuclidean"))
     source_times = warp_from_path(path, a.num_frames, b.num_frames) * b.frame_time
     aligned = sample(b, source_times, frame_time=a.frame_time, translation=translation)

@@ -18,7 +18,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from ..kinematics import forward_kinematics
 from ..motion import Motion
@@ -239,6 +238,8 @@ def _warp(
                 k += n
             _, pos = forward_kinematics(skel.parents, matrix_from_quat(q), base_t)
             return ((pos[rows, joints] - goal) / height).ravel()
+
+        from scipy.optimize import least_squares  # imported when used (slow to import)
 
         fit = least_squares(residual, np.zeros(n_free * 3), method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15,
                             max_nfev=200)
