@@ -124,6 +124,9 @@ def test_mirror_and_root_edits(tmp_path):
         ["resample", WALK, "--fps", "-3"],
         ["slice", WALK, "--start", "3", "--start-time", "1"],
         ["mirror", WALK, "--pair", "LeftArm"],
+        ["mirror", WALK, "--normal", "1,0"],
+        ["blend", WALK, WALK, "--weights", "a,b"],
+        ["timewarp", WALK, "--keys", "0,0;1"],
         ["transition", WALK, WALK, "--frames", "100000"],
         ["translate", str(CORPUS / "bvhio_test_bandai-rewritten.bvh"), "--by", "1,0,0"],
         ["resample", str(CORPUS / "jalderson_kick_MALFORMED.bvh"), "--fps", "30"],
@@ -136,3 +139,11 @@ def test_errors_are_one_line_and_exit_2(tmp_path, capsys, args):
     err = capsys.readouterr().err.strip()
     assert err and "\n" not in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_malformed_option_values_are_usage_errors(tmp_path, capsys):
+    """Values argparse itself checks end as its usage errors: status 2, the error on the last line."""
+    with pytest.raises(SystemExit) as exit_:
+        main(["edit", "translate", WALK, "--by", "1,2", "-o", str(tmp_path / "out.bvh")])
+    assert exit_.value.code == 2
+    assert "expected 3 comma-separated numbers" in capsys.readouterr().err.strip().splitlines()[-1]

@@ -44,7 +44,7 @@ def _guard(run: Callable[[argparse.Namespace], Motion]) -> Callable[[argparse.Na
     def wrapped(args: argparse.Namespace) -> int:
         try:
             motion = run(args)
-        except (ValueError, KeyError) as exc:
+        except (ValueError, KeyError, argparse.ArgumentTypeError) as exc:
             if isinstance(exc, CommandError) or type(exc).__name__ == "BVHError":
                 raise
             message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
