@@ -161,11 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_export)
 
     # each capability registers its own commands; none imports a heavy extra at this point
+    from .editing.cli import register as register_edit
     from .keyframes_cli import register as register_keyframes
     from .viewer.cli import register as register_viewer
 
     register_viewer(sub)
     register_keyframes(sub)
+    register_edit(sub)
     return parser
 
 

@@ -1,0 +1,208 @@
+"""Blending: weighted mixes of motions of one skeleton, transitions and concatenation.
+
+Motions are put on one timeline *by time*, not by frame count, so clips of any
+frame rate mix: each input is sampled at the output's frame times (optionally
+after aligning them by duration or by dynamic time warping). Rotations mix by
+incremental quaternion slerp or by normalized weighted quaternion averaging;
+translations by weighted averaging. A transition and a concatenation with a
+blend window are the same operation: a cross-fade over an overlap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..motion import Motion
+from ..rotations import quat_normalize, quat_rotate, slerp
+from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
+from .sampling import by_blocks, decode, decode_as, encode, frame_positions, interpolate, require_frames
+from .timing import dtw_align
+
+BLEND_METHODS = ("slerp", "average")
+ALIGN_METHODS = ("none", "duration", "dtw")
+
+
+def mix(
+    quats: np.ndarray, trans: np.ndarray, weights: np.ndarray, method: str = "slerp"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted mix of ``K`` pose sequences: quaternions ``(K, F, J, 4)``, translations ``(K, F, J, 3)``.
+
+    ``weights`` are ``(K, F)``.
+
+    ``"slerp"``: incremental slerp, ``q = slerp(q, q_k, w_k / (w_0 + ... + w_k))``
+    (exact for two inputs, order-dependent for more). ``"average"``: the weighted
+    sum of quaternions flipped onto the first one's hemisphere, normalized.
+    Weights are normalized to sum 1 per frame.
+    """
+    if method not in BLEND_METHODS:
+        raise ValueError(f"blend method must be one of {BLEND_METHODS}, got {method!r}")
+    w = np.asarray(weights, dtype=np.float64)
+    total = w.sum(axis=0)
+    if np.any(w < 0) or np.any(total <= 0):
+        raise ValueError("blend weights must be non-negative with a positive sum on every frame")
+    w = w / total
+    t = np.einsum("kf,kfjc->fjc", w, trans)
+    if method == "slerp":
+        q, acc = quats[0], w[0]
+        for k in range(1, len(quats)):  # a loop over inputs, not frames
+            acc = acc + w[k]
+            frac = np.divide(w[k], acc, out=np.zeros_like(acc), where=acc > 0)
+            q = by_blocks(lambda p, r, f: slerp(p, r, np.broadcast_to(f[:, None], p.shape[:2])), q, quats[k], frac)
+        return q, t
+    sign = np.where(np.sum(quats * quats[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return quat_normalize(np.einsum("kf,kfjc->fjc", w, quats * sign)), t
+
+
+def _source_times(ref: Motion, other: Motion, align: str, times: np.ndarray) -> np.ndarray:
+    if align == "none":
+        return times
+    if align == "duration":
+        span_ref = max((ref.num_frames - 1) * ref.frame_time, 1e-12)
+        return times * ((other.num_frames - 1) * other.frame_time / span_ref)
+    return dtw_align(ref, other).source_times
+
+
+def blend(
+    motions: Sequence[Motion],
+    weights: Sequence[float] | np.ndarray | None = None,
+    *,
+    method: str = "slerp",
+    align: str = "none",
+    align_root: bool = False,
+    translation: str = "linear",
+) -> Motion:
+    """Weighted blend of two or more motions of one skeleton, at the first motion's frame rate.
+
+    One skeleton means the same joint names and hierarchy (joint order, rotation
+    orders and OFFSETs may differ); the result has the first motion's skeleton.
+
+    ``weights`` are one per motion, or ``(K, F)`` per output frame (default equal).
+    ``align``: ``"none"`` mixes postures at equal times (the output ends with the
+    shortest clip); ``"duration"`` stretches every clip to the first one's length;
+    ``"dtw"`` warps every clip onto the first by dynamic time warping.
+    ``align_root`` first moves every clip on the ground (and turns it about the up
+    axis) so it starts where and as the first one starts.
+    """
+    motions = list(motions)
+    if len(motions) < 2:
+        raise ValueError("blend needs two or more motions")
+    if align not in ALIGN_METHODS:
+        raise ValueError(f"align must be one of {ALIGN_METHODS}, got {align!r}")
+    require_frames(*motions, what="blend")
+    ref = motions[0]
+    span = (ref.num_frames - 1) * ref.frame_time
+    if align == "none":
+        span = min(span, *((m.num_frames - 1) * m.frame_time for m in motions[1:]))
+    n = int(np.floor(span / ref.frame_time + 1e-6)) + 1
+    times = np.arange(n) * ref.frame_time
+    w = np.ones(len(motions)) if weights is None else np.asarray(weights, dtype=np.float64)
+    if w.ndim == 1:
+        if len(w) != len(motions):
+            raise ValueError(f"expected {len(motions)} weights, got {len(w)}")
+        w = np.repeat(w[:, None], n, axis=1)
+    elif w.shape != (len(motions), n):
+        raise ValueError(f"per-frame weights must be ({len(motions)}, {n}), got {w.shape}")
+    qs, ts = [], []
+    for m in motions:  # a loop over inputs, not frames
+        q, t = decode_as(ref, m)
+        if align_root and qs:
+            q, t = start_like(ref, qs[0], ts[0], q, t)
+        q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
+        qs.append(q)
+        ts.append(t)
+    q, t = mix(np.stack(qs), np.stack(ts), w, method)
+    return encode(ref, q, t)
+
+
+def start_like(
+    ref: Motion,
+    q_ref: np.ndarray,
+    t_ref: np.ndarray,
+    q: np.ndarray,
+    t: np.ndarray,
+    *,
+    at: int = 0,
+    up: str | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Transforms ``q, t`` moved rigidly on the ground so their frame ``at`` has the body position
+    and heading of frame 0 of ``q_ref, t_ref`` (both in ``ref``'s joint order)."""
+    u = up_vector(ref, up)
+    (w0, p0), (w1, p1) = body_transform(ref, q_ref[:1], t_ref[:1]), body_transform(ref, q[at : at + 1], t[at : at + 1])
+    g0, g1 = ground(p0[0], u), ground(p1[0], u)
+    return move_roots(q, t, ref.skeleton.roots, heading(w0, u)[0] - heading(w1, u)[0], g1, g0 - g1, u)
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """The C1 ease ``3x^2 - 2x^3`` on ``[0, 1]``."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def transition(
+    a: Motion,
+    b: Motion,
+    frames: int = 0,
+    *,
+    align_root: bool = True,
+    method: str = "slerp",
+    up: str | None = None,
+) -> Motion:
+    """``a`` followed by ``b``, cross-faded over ``frames`` overlapping frames, at ``a``'s frame rate.
+
+    With ``align_root`` the second clip is turned about the up axis and moved on the
+    ground so its root position and heading continue where ``a`` ends: with a blend
+    window, ``b``'s root matches ``a``'s in the middle of the window (where the
+    cross-fade weight changes fastest); without one, ``b``'s first frame
+    lands one frame of ``a``'s own last step (travel and turn) beyond ``a``'s last
+    frame. The result has ``len(a) + len(b) - frames`` frames.
+    """
+    require_frames(a, b, what="transition")
+    if not 0 <= frames <= min(a.num_frames, b.num_frames):
+        raise ValueError(f"the blend window must be 0 to {min(a.num_frames, b.num_frames)} frames, got {frames}")
+    qa, ta = decode(a)
+    qb, tb = decode_as(a, b)
+    if not np.isclose(a.frame_time, b.frame_time):
+        span = (b.num_frames - 1) * b.frame_time
+        u = frame_positions(b, np.arange(int(np.floor(span / a.frame_time + 1e-6)) + 1) * a.frame_time)
+        qb, tb = interpolate(qb, tb, u, "linear")
+        frames = min(frames, len(qb))
+    if align_root:
+        u = up_vector(a, up)
+        (wa, pa), (wb, pb) = body_transform(a, qa, ta), body_transform(a, qb, tb)
+        ha, hb = heading(wa, u), heading(wb, u)
+        ga, gb = ground(pa, u), ground(pb, u)
+        k = len(qa) - frames
+        if frames or len(qa) < 2:
+            # b's frame in the middle of the window coincides with a's there, where the weight changes fastest
+            mid = frames // 2
+            src = min(mid, len(qb) - 1)
+            target_h, target_g = ha[min(k + mid, len(qa) - 1)], ga[min(k + mid, len(qa) - 1)]
+        else:
+            # continue by one frame of a's own last step, turned with a's last heading change
+            src = 0
+            step = ga[-1] - ga[-2]
+            turn = ha[-1] - ha[-2]
+            target_h, target_g = ha[-1] + turn, ga[-1] + quat_rotate(yaw_quat(turn, u), step)
+        qb, tb = move_roots(qb, tb, a.skeleton.roots, target_h - hb[src], gb[src], target_g - gb[src], u)
+    k = len(qa) - frames
+    w = smoothstep(np.arange(1, frames + 1) / (frames + 1))
+    qm, tm = mix(np.stack([qa[k:], qb[:frames]]), np.stack([ta[k:], tb[:frames]]), np.stack([1 - w, w]), method)
+    q = np.concatenate([qa[:k], qm, qb[frames:]])
+    t = np.concatenate([ta[:k], tm, tb[frames:]])
+    return encode(a, q, t)
+
+
+def concatenate(motions: Sequence[Motion], *, blend: int = 0, align_root: bool = True) -> Motion:
+    """Clips one after another, each continuing the previous one's root position and heading.
+
+    ``blend`` > 0 cross-fades ``blend`` frames at every seam (see :func:`transition`).
+    """
+    motions = list(motions)
+    if not motions:
+        raise ValueError("concatenate needs at least one motion")
+    out = motions[0]
+    for m in motions[1:]:  # a loop over clips, not frames
+        out = transition(out, m, blend, align_root=align_root)
+    return out if len(motions) > 1 else out.copy()

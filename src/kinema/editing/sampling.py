@@ -1,0 +1,210 @@
+"""Shared machinery: a motion as local quaternions and translations, and back; sampling at any times.
+
+Every editing operation works on the joint transformations: unrolled unit
+quaternions ``(F, J, 4)`` and local translations ``(F, J, 3)``. :func:`encode`
+turns edited transforms back into channel values with continuous Euler angles,
+continuing the Euler branch of a reference posture so that an edit that changes
+nothing writes (to rounding) the same numbers it read.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..motion import Motion
+from ..rotations import (
+    euler_from_matrix,
+    euler_unroll,
+    matrix_from_quat,
+    quat_from_euler,
+    quat_unroll,
+    slerp,
+)
+
+TRANSLATION_METHODS = ("linear", "cubic")
+_BLOCK = 4096  # frames per block for work spread over the cores (NumPy releases the GIL)
+
+
+def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray) -> np.ndarray:
+    """``fn(*arrays)`` for a per-frame function, computed in blocks of frames on all cores."""
+    n = len(arrays[0])
+    starts = range(0, n, _BLOCK)
+    workers = min(len(starts), os.cpu_count() or 1)
+    if workers < 2:
+        return fn(*arrays)
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(lambda s: fn(*(a[s : s + _BLOCK] for a in arrays)), starts))
+    return np.concatenate(parts)
+
+
+def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Local quaternions ``(F, J, 4)`` (continuous in time) and translations ``(F, J, 3)``.
+
+    The same rotations as ``motion.local_quaternions()``, built straight from the
+    Euler angles (no matrices in between), which is several times faster.
+    """
+    skel = motion.skeleton
+    q = np.zeros((motion.num_frames, skel.num_joints, 4))
+    q[..., 0] = 1.0
+    for order, joints, cols in skel.rotation_groups:
+        q[:, joints] = by_blocks(lambda v, o=order: quat_from_euler(v, o, degrees=True), motion.values[:, cols])
+    return quat_unroll(quat_canonical(q), axis=0), motion.local_translations()
+
+
+def require_frames(*motions: Motion, what: str = "this edit") -> None:
+    """Raise ``ValueError`` when a motion has no frames."""
+    if any(m.num_frames == 0 for m in motions):
+        raise ValueError(f"{what} needs motions with at least one frame")
+
+
+def joint_order(ref: Motion, other: Motion) -> np.ndarray:
+    """Where each of ``ref``'s joints is in ``other`` ``(J,)``: same joint names and hierarchy, any order.
+
+    Raises ``ValueError`` when the two are not one skeleton. Rotation orders, channel
+    layouts and OFFSETs may differ (edits work on transforms, not on channels).
+    """
+    a, b = ref.skeleton, other.skeleton
+    if a.names == b.names and np.array_equal(a.parents, b.parents):
+        return np.arange(len(a.names))
+    index = {n: j for j, n in enumerate(b.names)}
+    if set(index) != set(a.names):
+        raise ValueError("these motions do not share one skeleton (their joint names differ)")
+    perm = np.array([index[n] for n in a.names], dtype=np.int64)
+    parent_names = [b.names[p] if p >= 0 else None for p in b.parents[perm]]
+    if parent_names != [a.names[p] if p >= 0 else None for p in a.parents]:
+        raise ValueError("these motions do not share one skeleton (their joint hierarchies differ)")
+    return perm
+
+
+def decode_as(ref: Motion, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`decode` with the joints put in ``ref``'s order (see :func:`joint_order`)."""
+    perm = joint_order(ref, motion)
+    q, t = decode(motion)
+    if np.array_equal(perm, np.arange(len(perm))):
+        return q, t
+    return q[:, perm], t[:, perm]
+
+
+def quat_canonical(q: np.ndarray) -> np.ndarray:
+    """Quaternions with ``w >= 0`` (the same rotations)."""
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def encode(
+    like: Motion,
+    quats: np.ndarray,
+    translations: np.ndarray,
+    frame_time: float | None = None,
+    *,
+    anchor: np.ndarray | None = None,
+) -> Motion:
+    """A motion of ``like``'s skeleton whose channels encode the given local transforms.
+
+    Euler angles are continuous from frame to frame and start on the branch nearest
+    ``anchor`` (a row of channel values; default ``like``'s first frame).
+    """
+    skel = like.skeleton
+    values = np.zeros((len(quats), skel.num_channels))
+    joints, axes, cols = skel.position_channels
+    t = translations[:, joints, axes]
+    values[:, cols] = t if like.offset_rule == "replace" else t - skel.offsets[joints, axes]
+    if anchor is None and like.num_frames:
+        anchor = like.values[0]
+    for order, joints, cols in skel.rotation_groups:
+        if not len(quats):
+            break
+        # continuous Euler curves block by block on all cores, each block then continuing the one before
+        angles = by_blocks(lambda q, o=order: euler_unroll(euler_from_quat(q, o), o, degrees=True), quats[:, joints])
+        for start in range(_BLOCK, len(angles), _BLOCK):  # a loop over blocks, not frames
+            angles[start : start + _BLOCK] = continue_branch(angles[start : start + _BLOCK], angles[start - 1], order)
+        values[:, cols] = angles if anchor is None else continue_branch(angles, anchor[cols], order)
+    return like.replace(values=values, frame_time=frame_time)
+
+
+def euler_from_quat(quats: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles in degrees ``(..., len(order))`` from quaternions ``(..., 4)``.
+
+    Three-axis orders go straight from quaternions (scipy); orders of fewer axes
+    through :func:`kinema.rotations.euler_from_matrix`, which projects the rotation.
+    """
+    if len(order) < 3:
+        return euler_from_matrix(matrix_from_quat(quats), order, degrees=True)
+    flat = quats.reshape(-1, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # scipy's gimbal-lock notice
+        angles = Rotation.from_quat(np.roll(flat, -1, axis=-1)).as_euler(order.upper(), degrees=True)
+    return angles.reshape(quats.shape[:-1] + (3,))
+
+
+def continue_branch(angles: np.ndarray, anchor: np.ndarray, order: str) -> np.ndarray:
+    """A continuous Euler curve ``(F, n, k)`` (degrees) moved onto the branch and turns nearest ``anchor`` ``(n, k)``.
+
+    For three-axis orders each joint's whole curve may switch to the other Euler
+    solution (``a0 + 180, 180 - a1, a2 + 180``, or ``-a1`` for proper orders), which
+    is continuous too; then every angle moves by whole turns. Both choices are made
+    on the first frame, so the curve stays continuous and starts next to ``anchor``.
+    """
+    a = angles
+    if len(order) == 3:
+        alt = a + 180.0
+        alt[..., 1] = -a[..., 1] if order[0] == order[2] else 180.0 - a[..., 1]
+
+        def distance(x: np.ndarray) -> np.ndarray:
+            return np.abs((x[0] - anchor + 180.0) % 360.0 - 180.0).sum(axis=-1)
+
+        a = np.where((distance(alt) + 1e-9 < distance(a))[None, :, None], alt, a)
+    return a + 360.0 * np.round((anchor - a[0]) / 360.0)
+
+
+def frame_positions(motion: Motion, times: np.ndarray) -> np.ndarray:
+    """Fractional frame indices of ``times`` (seconds), clamped to the clip; within 1e-9 of a frame is that frame."""
+    u = np.asarray(times, dtype=np.float64) / motion.frame_time
+    whole = np.round(u)
+    u = np.where(np.abs(u - whole) < 1e-9, whole, u)  # k * frame_time / frame_time is k, not k + 1 ulp
+    return np.clip(u, 0.0, max(motion.num_frames - 1, 0))
+
+
+def interpolate(
+    quats: np.ndarray, translations: np.ndarray, u: np.ndarray, translation: str = "linear"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Transforms at fractional frames ``u``: slerp between neighbouring frames, lerp or cubic for translations."""
+    if translation not in TRANSLATION_METHODS:
+        raise ValueError(f"translation must be one of {TRANSLATION_METHODS}, got {translation!r}")
+    n = len(quats)
+    if np.array_equal(u, np.round(u)):  # whole frames (same rate, no warp): nothing to interpolate
+        i = u.astype(np.int64)
+        return quats[i], translations[i]
+    i0 = np.minimum(np.floor(u).astype(np.int64), max(n - 2, 0))
+    i1 = np.minimum(i0 + 1, n - 1)
+    a = u - i0
+    q = by_blocks(
+        lambda i, k, f: slerp(quats[i], quats[k], np.broadcast_to(f[:, None], (len(f), quats.shape[1]))), i0, i1, a
+    )
+    t = translations[i0] + (translations[i1] - translations[i0]) * a[:, None, None]
+    if translation == "cubic" and n >= 3:
+        from scipy.interpolate import CubicSpline  # imported when used: scipy.interpolate is slow to import
+
+        moving = np.flatnonzero(np.ptp(translations, axis=0).any(axis=-1))  # joints whose translation changes
+        t[:, moving] = CubicSpline(np.arange(n), translations[:, moving], axis=0)(u)
+    return q, t
+
+
+def sample(
+    motion: Motion, times: np.ndarray, *, frame_time: float | None = None, translation: str = "linear"
+) -> Motion:
+    """The motion's postures at arbitrary ``times`` (seconds, clamped to the clip) as a new motion.
+
+    Rotations are slerped between the two nearest frames (on unrolled local
+    quaternions), translations interpolated linearly or with a cubic spline.
+    The result has ``frame_time`` (default the input's) between its frames.
+    """
+    require_frames(motion, what="sampling")
+    quats, trans = decode(motion)
+    q, t = interpolate(quats, trans, frame_positions(motion, times), translation)
+    return encode(motion, q, t, frame_time)
