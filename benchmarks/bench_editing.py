@@ -2,7 +2,7 @@
 
     python benchmarks/bench_editing.py [BIG.bvh] [--frames 50000] [--repeat 3]
 
-Without a file it makes one with /work/shared/bench/make_big_bvh.py (a CMU clip
+Without a file it makes one with ../shared/bench/make_big_bvh.py (a CMU clip
 repeated). Each figure is the best of ``--repeat`` runs, divided by the best time
 of one forward-kinematics pass (``motion.world()``) over the same clip, timed
 alternately with it so that a change in the machine's load affects both alike.

@@ -136,8 +136,10 @@ def warp() -> None:
     m = read("cmu_12_01.bvh")[2:]  # the clip's first two frames are a capture glitch
     j = m.skeleton.index("RightHand")
     pos = m.world().positions
-    keys = [editing.Key.at(150, "RightHand", pos[150, j] + [0, 6, 0]),
-            editing.Key.at(330, "RightHand", pos[330, j] + [0, -3, 3])]
+    keys = [
+        editing.Key.at(150, "RightHand", pos[150, j] + [0, 6, 0]),
+        editing.Key.at(330, "RightHand", pos[330, j] + [0, -3, 3]),
+    ]
     out = editing.motion_warp(m, keys, radius=0.4)
     fig, ax = plt.subplots(1, 2, figsize=(8, 3))
     ax[0].plot(m.times, pos[:, j, 1], label="original")
@@ -169,10 +171,13 @@ def mirror_root() -> None:
     ax[0].set_title("mirror: original (left), mirrored; dot = hand")
     walk = read("games105_walk60.bvh")
     up = up_vector(walk)
-    for motion, label in ((walk, "original"), (editing.rotate(walk, 90), "rotate --degrees 90"),
-                          (editing.translate(walk, [1, 0, -1]), "translate --by 1,0,-1"),
-                          (editing.scale(walk, 0.5, trajectory_only=True), "scale --factor 0.5 --trajectory"),
-                          (editing.in_place(walk), "inplace")):
+    for motion, label in (
+        (walk, "original"),
+        (editing.rotate(walk, 90), "rotate --degrees 90"),
+        (editing.translate(walk, [1, 0, -1]), "translate --by 1,0,-1"),
+        (editing.scale(walk, 0.5, trajectory_only=True), "scale --factor 0.5 --trajectory"),
+        (editing.in_place(walk), "inplace"),
+    ):
         _, p = body_transform(motion, motion.local_quaternions(), motion.local_translations())
         g = ground(p, up)
         ax[1].plot(g[:, 0], g[:, 2], ".-" if label == "inplace" else "-", ms=6, label=label)

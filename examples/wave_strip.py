@@ -1,6 +1,6 @@
 """Draw the wave example as a strip of stick figures seen from the front (matplotlib).
 
-    python examples/wave_strip.py docs/images/wave_strip.png
+python examples/wave_strip.py docs/images/wave_strip.png
 """
 
 from __future__ import annotations

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
 
 from kinema import editing
 from kinema.editing.root import body_transform, ground, heading, up_vector
+
+from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
 
 
 @pytest.mark.parametrize("name", CLIPS)

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ._editing_support import CORPUS, assert_same_motion, assert_written_cleanly, clip, height
 
 import kinema
 from kinema import editing
 from kinema.cli import build_parser, main
+
+from ._editing_support import CORPUS, assert_same_motion, assert_written_cleanly, clip, height
 
 WALK = str(CORPUS / "cmu_12_01.bvh")
 WALK60 = str(CORPUS / "games105_walk60.bvh")

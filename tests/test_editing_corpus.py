@@ -6,10 +6,11 @@ import warnings
 
 import numpy as np
 import pytest
-from ._editing_support import CORPUS, assert_same_motion, assert_written_cleanly
 
 import kinema
 from kinema import editing
+
+from ._editing_support import CORPUS, assert_same_motion, assert_written_cleanly
 
 FILES = sorted(p.name for p in CORPUS.glob("*") if p.suffix.lower() == ".bvh")
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height
 
 from kinema import Skeleton, editing
 from kinema.editing.mirror import lateral_axis, mirror_pairs
 from kinema.editing.root import body_joint, body_transform, ground, heading, up_vector
+
+from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height
 
 
 @pytest.mark.parametrize("name", CLIPS + ["mixamo_Joe_Walk-In-Circle.bvh", "ipi_default_ipi_rig.bvh"])

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from ._editing_support import assert_same_motion, assert_written_cleanly, clip
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from kinema import editing
 from kinema.editing.sampling import decode, encode
+
+from ._editing_support import assert_same_motion, assert_written_cleanly, clip
 
 SETTINGS = settings(max_examples=20, deadline=None)
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
 
 from kinema import editing
+
+from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
 
 
 @pytest.mark.parametrize("name", CLIPS)
@@ -126,9 +127,9 @@ def test_dtw_recovers_a_nonuniform_warp_across_frame_rates():
 
 def test_biovision_offset_rule_is_kept():
     """Under offsets="add" the channels are written relative to the OFFSET again."""
-    from ._editing_support import CORPUS
-
     import kinema
+
+    from ._editing_support import CORPUS
 
     m = kinema.read_bvh(CORPUS / "hyu_cse4020_sample-walk.bvh", offsets="add")
     out = editing.resample(m, m.fps)

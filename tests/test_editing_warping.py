@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ._editing_support import CLIPS, assert_written_cleanly, clip, height
 
 from kinema import editing
 from kinema.editing import Key
 from kinema.editing.mirror import mirror_pairs
+
+from ._editing_support import CLIPS, assert_written_cleanly, clip, height
 
 # (clip, hand or wrist joint, foot or ankle joint)
 LIMBS = {

@@ -20,7 +20,14 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .kinematics import WorldPose, end_site_pose, forward_kinematics_soa
-from .rotations import euler_from_matrix, euler_matrix_entries, euler_unroll, quat_from_euler, quat_unroll
+from .rotations import (
+    euler_from_matrix,
+    euler_matrix_entries,
+    euler_unroll,
+    matrix_from_quat,
+    quat_from_euler,
+    quat_unroll,
+)
 from .skeleton import Skeleton, guess_up_axis
 
 OFFSET_RULES = ("replace", "add")
@@ -162,6 +169,7 @@ class Motion:
         q[..., 0] = 1.0
         for order, joints, cols in skel.rotation_groups:
             q[:, joints] = quat_from_euler(self.values[:, cols], order, degrees=True)
+        q[:1] *= np.where(q[:1, :, :1] < 0, -1.0, 1.0)  # start with w >= 0, then stay continuous
         return quat_unroll(q, axis=0)
 
     def euler(self, joint: int | str) -> np.ndarray:
@@ -216,14 +224,23 @@ class Motion:
         return float(np.ptp(np.concatenate([joints, ends])[:, "XYZ".index(up[-1])]))
 
     # -- building motions from transforms -----------------------------------
-    def with_local(self, rotations: np.ndarray | None = None, translations: np.ndarray | None = None) -> Motion:
+    def with_local(
+        self,
+        rotations: np.ndarray | None = None,
+        translations: np.ndarray | None = None,
+        *,
+        reference: np.ndarray | None = None,
+    ) -> Motion:
         """A new motion whose channels encode the given local transforms.
 
-        ``rotations`` ``(frames, J, 3, 3)`` become each joint's Euler angles in its own
-        channel order, kept continuous from frame to frame; ``translations``
-        ``(frames, J, 3)`` fill the position channels. Joints without the channels to
-        express a transform keep only the part they can express. Omitted arrays keep
-        this motion's values (the frame count must then match).
+        ``rotations`` are matrices ``(frames, J, 3, 3)`` or quaternions ``(frames, J, 4)``;
+        they become each joint's Euler angles in its own channel order, continuous from
+        frame to frame and on the branch nearest ``reference`` (a row of channel values;
+        by default this motion's first frame, so an unchanged rotation writes back the
+        numbers it was read with). ``translations`` ``(frames, J, 3)`` fill the position
+        channels. Joints without the channels to express a transform keep the part they
+        can express. Omitted arrays keep this motion's values (the frame count must
+        then match).
         """
         skel = self.skeleton
         given = [len(a) for a in (rotations, translations) if a is not None]
@@ -234,11 +251,16 @@ class Motion:
                 "and as this motion when one of them is omitted"
             )
         values = self.values.copy() if frames == self.num_frames else np.zeros((frames, skel.num_channels))
+        if reference is None and self.num_frames:
+            reference = self.values[0]
         if rotations is not None:
             rotations = np.asarray(rotations, dtype=np.float64)
+            if rotations.ndim == 3:  # quaternions
+                rotations = matrix_from_quat(rotations)
             for order, joints, cols in skel.rotation_groups:
                 angles = euler_from_matrix(rotations[:, joints], order, degrees=True)
-                values[:, cols] = euler_unroll(angles, order, degrees=True, axis=0)
+                ref = None if reference is None else np.asarray(reference)[cols]
+                values[:, cols] = euler_unroll(angles, order, degrees=True, axis=0, reference=ref)
         if translations is not None:
             translations = np.asarray(translations, dtype=np.float64)
             joints, axes, cols = skel.position_channels

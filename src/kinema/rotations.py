@@ -292,30 +292,51 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
-def euler_unroll(angles: np.ndarray, order: str, *, degrees: bool = False, axis: int = 0) -> np.ndarray:
+def euler_unroll(
+    angles: np.ndarray,
+    order: str,
+    *,
+    degrees: bool = False,
+    axis: int = 0,
+    reference: np.ndarray | None = None,
+) -> np.ndarray:
     """Make an Euler-angle sequence continuous along ``axis`` (time) without changing the rotations.
 
     Each triple is replaced by the equivalent one (the other Euler branch, and any
     multiple of a full turn per angle) closest to its predecessor, so written
     curves have no 360- or 180-degree jumps. One- and two-axis orders only unwrap.
+    With ``reference`` (angles shaped like one time step) the whole curve is then
+    moved to the branch and turns nearest it, so an unchanged rotation keeps the
+    numbers it was written with.
     """
     order = _check_order(order)
     a = np.moveaxis(np.asarray(angles, dtype=np.float64), axis, 0)
     if degrees:
         a = np.radians(a)
+    proper = order[0] == order[-1]
+
+    def other_branch(x: np.ndarray) -> np.ndarray:
+        alt = x + np.pi
+        alt[..., 1] = -x[..., 1] if proper else np.pi - x[..., 1]
+        return alt
+
+    def distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.sum(np.abs(_wrap(p - q)), axis=-1)
+
     if a.shape[0] >= 2 and len(order) == 3:
-        proper = order[0] == order[2]
-        alt = a + np.pi
-        alt[..., 1] = -a[..., 1] if proper else np.pi - a[..., 1]
-
-        def distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-            return np.sum(np.abs(_wrap(p - q)), axis=-1)
-
+        alt = other_branch(a)
         switch = distance(a[1:], alt[:-1]) + 1e-9 < distance(a[1:], a[:-1])
         use_alt = np.concatenate([np.zeros((1,) + switch.shape[1:], bool), np.cumsum(switch, axis=0) % 2 == 1])
         a = np.where(use_alt[..., None], alt, a)
     if a.shape[0] >= 2:
         a = np.unwrap(a, axis=0)
+    if reference is not None and a.shape[0]:
+        ref = np.asarray(reference, dtype=np.float64)
+        ref = np.radians(ref) if degrees else ref
+        if len(order) == 3:  # the other branch of a continuous curve is continuous too
+            alt = other_branch(a)
+            a = np.where((distance(alt[0], ref) + 1e-9 < distance(a[0], ref))[None, ..., None], alt, a)
+        a = a + 2 * np.pi * np.round((ref - a[0]) / (2 * np.pi))
     if degrees:
         a = np.degrees(a)
     return np.moveaxis(a, 0, axis)

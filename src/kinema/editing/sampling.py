@@ -10,20 +10,13 @@ nothing writes (to rounding) the same numbers it read.
 from __future__ import annotations
 
 import os
-import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..motion import Motion
 from ..rotations import (
-    euler_from_matrix,
-    euler_unroll,
-    matrix_from_quat,
-    quat_from_euler,
-    quat_unroll,
     slerp,
 )
 
@@ -44,17 +37,8 @@ def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray) -> np.ndarray:
 
 
 def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Local quaternions ``(F, J, 4)`` (continuous in time) and translations ``(F, J, 3)``.
-
-    The same rotations as ``motion.local_quaternions()``, built straight from the
-    Euler angles (no matrices in between), which is several times faster.
-    """
-    skel = motion.skeleton
-    q = np.zeros((motion.num_frames, skel.num_joints, 4))
-    q[..., 0] = 1.0
-    for order, joints, cols in skel.rotation_groups:
-        q[:, joints] = by_blocks(lambda v, o=order: quat_from_euler(v, o, degrees=True), motion.values[:, cols])
-    return quat_unroll(quat_canonical(q), axis=0), motion.local_translations()
+    """Local quaternions ``(F, J, 4)`` (continuous in time) and translations ``(F, J, 3)``."""
+    return motion.local_quaternions(), motion.local_translations()
 
 
 def require_frames(*motions: Motion, what: str = "this edit") -> None:
@@ -91,11 +75,6 @@ def decode_as(ref: Motion, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     return q[:, perm], t[:, perm]
 
 
-def quat_canonical(q: np.ndarray) -> np.ndarray:
-    """Quaternions with ``w >= 0`` (the same rotations)."""
-    return np.where(q[..., :1] < 0, -q, q)
-
-
 def encode(
     like: Motion,
     quats: np.ndarray,
@@ -107,59 +86,10 @@ def encode(
     """A motion of ``like``'s skeleton whose channels encode the given local transforms.
 
     Euler angles are continuous from frame to frame and start on the branch nearest
-    ``anchor`` (a row of channel values; default ``like``'s first frame).
+    ``anchor`` (a row of channel values; default ``like``'s first frame), see
+    :meth:`kinema.Motion.with_local`.
     """
-    skel = like.skeleton
-    values = np.zeros((len(quats), skel.num_channels))
-    joints, axes, cols = skel.position_channels
-    t = translations[:, joints, axes]
-    values[:, cols] = t if like.offset_rule == "replace" else t - skel.offsets[joints, axes]
-    if anchor is None and like.num_frames:
-        anchor = like.values[0]
-    for order, joints, cols in skel.rotation_groups:
-        if not len(quats):
-            break
-        # continuous Euler curves block by block on all cores, each block then continuing the one before
-        angles = by_blocks(lambda q, o=order: euler_unroll(euler_from_quat(q, o), o, degrees=True), quats[:, joints])
-        for start in range(_BLOCK, len(angles), _BLOCK):  # a loop over blocks, not frames
-            angles[start : start + _BLOCK] = continue_branch(angles[start : start + _BLOCK], angles[start - 1], order)
-        values[:, cols] = angles if anchor is None else continue_branch(angles, anchor[cols], order)
-    return like.replace(values=values, frame_time=frame_time)
-
-
-def euler_from_quat(quats: np.ndarray, order: str) -> np.ndarray:
-    """Intrinsic Euler angles in degrees ``(..., len(order))`` from quaternions ``(..., 4)``.
-
-    Three-axis orders go straight from quaternions (scipy); orders of fewer axes
-    through :func:`kinema.rotations.euler_from_matrix`, which projects the rotation.
-    """
-    if len(order) < 3:
-        return euler_from_matrix(matrix_from_quat(quats), order, degrees=True)
-    flat = quats.reshape(-1, 4)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # scipy's gimbal-lock notice
-        angles = Rotation.from_quat(np.roll(flat, -1, axis=-1)).as_euler(order.upper(), degrees=True)
-    return angles.reshape(quats.shape[:-1] + (3,))
-
-
-def continue_branch(angles: np.ndarray, anchor: np.ndarray, order: str) -> np.ndarray:
-    """A continuous Euler curve ``(F, n, k)`` (degrees) moved onto the branch and turns nearest ``anchor`` ``(n, k)``.
-
-    For three-axis orders each joint's whole curve may switch to the other Euler
-    solution (``a0 + 180, 180 - a1, a2 + 180``, or ``-a1`` for proper orders), which
-    is continuous too; then every angle moves by whole turns. Both choices are made
-    on the first frame, so the curve stays continuous and starts next to ``anchor``.
-    """
-    a = angles
-    if len(order) == 3:
-        alt = a + 180.0
-        alt[..., 1] = -a[..., 1] if order[0] == order[2] else 180.0 - a[..., 1]
-
-        def distance(x: np.ndarray) -> np.ndarray:
-            return np.abs((x[0] - anchor + 180.0) % 360.0 - 180.0).sum(axis=-1)
-
-        a = np.where((distance(alt) + 1e-9 < distance(a))[None, :, None], alt, a)
-    return a + 360.0 * np.round((anchor - a[0]) / 360.0)
+    return like.with_local(quats, translations, reference=anchor).replace(frame_time=frame_time)
 
 
 def frame_positions(motion: Motion, times: np.ndarray) -> np.ndarray:
