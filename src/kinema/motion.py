@@ -14,11 +14,9 @@ Biovision description) it is added to the OFFSET.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
+from ._blocks import by_blocks, map_blocks, spans
 from .kinematics import WorldPose, end_site_pose, forward_kinematics_soa
 from .rotations import (
     euler_from_matrix,
@@ -31,10 +29,6 @@ from .rotations import (
 from .skeleton import Skeleton, guess_up_axis
 
 OFFSET_RULES = ("replace", "add")
-
-# Frames per block in world(): small enough to stay in cache, large enough that
-# the per-joint loop costs nothing; blocks run on all cores (NumPy releases the GIL).
-_BLOCK = 2048
 
 
 class Motion:
@@ -168,7 +162,7 @@ class Motion:
         q = np.zeros((self.num_frames, skel.num_joints, 4))
         q[..., 0] = 1.0
         for order, joints, cols in skel.rotation_groups:
-            q[:, joints] = quat_from_euler(self.values[:, cols], order, degrees=True)
+            q[:, joints] = by_blocks(lambda v, o=order: quat_from_euler(v, o, degrees=True), self.values[:, cols])
         q[:1] *= np.where(q[:1, :, :1] < 0, -1.0, 1.0)  # start with w >= 0, then stay continuous
         return quat_unroll(q, axis=0)
 
@@ -189,23 +183,16 @@ class Motion:
         rotations = np.empty((frames, joints, 3, 3))
         positions = np.empty((frames, joints, 3))
 
-        def block(start: int) -> None:
-            rows = self.values[start : start + _BLOCK]
-            stop = start + len(rows)
+        def block(start: int, stop: int) -> None:
+            rows = self.values[start:stop]
             world_rot, world_pos = forward_kinematics_soa(
                 skel.parents, self._local_rotations_soa(rows), self._local_translations_soa(rows)
             )
             rotations[start:stop] = world_rot.transpose(3, 0, 1, 2)
             positions[start:stop] = world_pos.transpose(2, 0, 1)
 
-        starts = range(0, frames, _BLOCK)
-        workers = min(len(starts), os.cpu_count() or 1)
-        if workers > 1:
-            with ThreadPoolExecutor(workers) as pool:
-                list(pool.map(block, starts))
-        else:
-            for start in starts:
-                block(start)
+        for _ in map_blocks(block, frames):
+            pass
         end_positions, end_rotations = end_site_pose(rotations, positions, skel.end_parents, skel.end_offsets)
         return WorldPose(positions, rotations, end_positions, end_rotations, skel.end_parents)
 
@@ -255,12 +242,18 @@ class Motion:
             reference = self.values[0]
         if rotations is not None:
             rotations = np.asarray(rotations, dtype=np.float64)
-            if rotations.ndim == 3:  # quaternions
-                rotations = matrix_from_quat(rotations)
             for order, joints, cols in skel.rotation_groups:
-                angles = euler_from_matrix(rotations[:, joints], order, degrees=True)
-                ref = None if reference is None else np.asarray(reference)[cols]
-                values[:, cols] = euler_unroll(angles, order, degrees=True, axis=0, reference=ref)
+                # each block is made continuous on its own (in parallel), then moved onto
+                # the branch and turns that continue the block before it
+                blocks = list(map_blocks(lambda a, b, o=order, j=joints: _euler_curve(rotations[a:b, j], o), frames))
+                ref = None if reference is None else np.asarray(reference, dtype=np.float64)[cols]
+                for angles, (start, stop) in zip(blocks, spans(frames)):
+                    values[start:stop, cols] = (
+                        angles
+                        if ref is None
+                        else euler_unroll(angles, order, degrees=True, reference=ref, unroll=False)
+                    )
+                    ref = values[stop - 1, cols]
         if translations is not None:
             translations = np.asarray(translations, dtype=np.float64)
             joints, axes, cols = skel.position_channels
@@ -287,3 +280,10 @@ class Motion:
             translations = np.broadcast_to(skeleton.offsets, rotations.shape[:-2] + (3,))
         empty = cls(skeleton, np.zeros((len(rotations), skeleton.num_channels)), frame_time, offset_rule=offset_rule)
         return empty.with_local(rotations, translations)
+
+
+def _euler_curve(rotations: np.ndarray, order: str) -> np.ndarray:
+    """Continuous Euler angles in degrees from matrices ``(..., 3, 3)`` or quaternions ``(..., 4)``."""
+    if rotations.shape[-1] == 4:
+        rotations = matrix_from_quat(rotations)
+    return euler_unroll(euler_from_matrix(rotations, order, degrees=True), order, degrees=True, axis=0)

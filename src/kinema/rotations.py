@@ -289,7 +289,8 @@ def quat_unroll(quat: np.ndarray, axis: int = 0) -> np.ndarray:
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+    """Angles moved by whole turns into ``[-pi, pi]``."""
+    return angle - (2 * np.pi) * np.rint(angle * (0.5 / np.pi))
 
 
 def euler_unroll(
@@ -299,6 +300,7 @@ def euler_unroll(
     degrees: bool = False,
     axis: int = 0,
     reference: np.ndarray | None = None,
+    unroll: bool = True,
 ) -> np.ndarray:
     """Make an Euler-angle sequence continuous along ``axis`` (time) without changing the rotations.
 
@@ -307,10 +309,11 @@ def euler_unroll(
     curves have no 360- or 180-degree jumps. One- and two-axis orders only unwrap.
     With ``reference`` (angles shaped like one time step) the whole curve is then
     moved to the branch and turns nearest it, so an unchanged rotation keeps the
-    numbers it was written with.
+    numbers it was written with. ``unroll=False`` only does that move, for a curve
+    that is continuous already.
     """
     order = _check_order(order)
-    a = np.moveaxis(np.asarray(angles, dtype=np.float64), axis, 0)
+    a = np.moveaxis(np.array(angles, dtype=np.float64), axis, 0)  # a copy: the caller keeps its angles
     if degrees:
         a = np.radians(a)
     proper = order[0] == order[-1]
@@ -323,13 +326,14 @@ def euler_unroll(
     def distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
         return np.sum(np.abs(_wrap(p - q)), axis=-1)
 
-    if a.shape[0] >= 2 and len(order) == 3:
+    if unroll and a.shape[0] >= 2 and len(order) == 3:
         alt = other_branch(a)
         switch = distance(a[1:], alt[:-1]) + 1e-9 < distance(a[1:], a[:-1])
         use_alt = np.concatenate([np.zeros((1,) + switch.shape[1:], bool), np.cumsum(switch, axis=0) % 2 == 1])
         a = np.where(use_alt[..., None], alt, a)
-    if a.shape[0] >= 2:
-        a = np.unwrap(a, axis=0)
+    if unroll and a.shape[0] >= 2:  # remove whole-turn jumps between neighbours
+        turns = np.rint(np.diff(a, axis=0) * (0.5 / np.pi))
+        a[1:] -= (2 * np.pi) * np.cumsum(turns, axis=0)
     if reference is not None and a.shape[0]:
         ref = np.asarray(reference, dtype=np.float64)
         ref = np.radians(ref) if degrees else ref

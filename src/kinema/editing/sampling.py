@@ -9,31 +9,15 @@ nothing writes (to rounding) the same numbers it read.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
+from .._blocks import by_blocks
 from ..motion import Motion
 from ..rotations import (
     slerp,
 )
 
 TRANSLATION_METHODS = ("linear", "cubic")
-_BLOCK = 4096  # frames per block for work spread over the cores (NumPy releases the GIL)
-
-
-def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray) -> np.ndarray:
-    """``fn(*arrays)`` for a per-frame function, computed in blocks of frames on all cores."""
-    n = len(arrays[0])
-    starts = range(0, n, _BLOCK)
-    workers = min(len(starts), os.cpu_count() or 1)
-    if workers < 2:
-        return fn(*arrays)
-    with ThreadPoolExecutor(workers) as pool:
-        parts = list(pool.map(lambda s: fn(*(a[s : s + _BLOCK] for a in arrays)), starts))
-    return np.concatenate(parts)
 
 
 def decode(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
