@@ -85,14 +85,18 @@ class WorldPose:
 
     Arrays have the leading axes of the motion they came from (frames first):
     ``positions (..., J, 3)``, ``rotations (..., J, 3, 3)``,
-    ``end_positions (..., E, 3)``, ``end_rotations (..., E, 3, 3)``.
+    ``end_positions (..., E, 3)``, and ``end_rotations (..., E, 3, 3)`` (an End Site
+    turns with its joint).
     """
 
     positions: np.ndarray
     rotations: np.ndarray
     end_positions: np.ndarray
-    end_rotations: np.ndarray
     end_parents: np.ndarray
+
+    @property
+    def end_rotations(self) -> np.ndarray:
+        return self.rotations[..., self.end_parents, :, :]
 
     def point(self, joint: int | np.ndarray, local_point: np.ndarray) -> np.ndarray:
         """World position of a point given in ``joint``'s local frame, for every frame."""

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._blocks import by_blocks, map_blocks, spans
-from .kinematics import WorldPose, end_site_pose, forward_kinematics_soa
+from .kinematics import WorldPose, forward_kinematics_soa
 from .rotations import (
     euler_from_matrix,
     euler_matrix_entries,
@@ -182,6 +182,8 @@ class Motion:
         frames, joints = self.num_frames, skel.num_joints
         rotations = np.empty((frames, joints, 3, 3))
         positions = np.empty((frames, joints, 3))
+        end_positions = np.empty((frames, len(skel.end_parents), 3))
+        ends, end_offsets = skel.end_parents, skel.end_offsets[:, None, :, None]
 
         def block(start: int, stop: int) -> None:
             rows = self.values[start:stop]
@@ -190,11 +192,13 @@ class Motion:
             )
             rotations[start:stop] = world_rot.transpose(3, 0, 1, 2)
             positions[start:stop] = world_pos.transpose(2, 0, 1)
+            if len(ends):  # an End Site is a point fixed in its joint's frame
+                tips = np.sum(world_rot[ends] * end_offsets, axis=2) + world_pos[ends]
+                end_positions[start:stop] = tips.transpose(2, 0, 1)
 
         for _ in map_blocks(block, frames):
             pass
-        end_positions, end_rotations = end_site_pose(rotations, positions, skel.end_parents, skel.end_offsets)
-        return WorldPose(positions, rotations, end_positions, end_rotations, skel.end_parents)
+        return WorldPose(positions, rotations, end_positions, skel.end_parents)
 
     def guess_up_axis(self) -> str:
         """The signed axis that points up (``"+Y"``, ``"+Z"``, ...), guessed from the first frame."""

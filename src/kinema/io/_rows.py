@@ -43,8 +43,7 @@ def _loadtxt(data: bytes, start: int = 0) -> np.ndarray | None:
 
 def parse_rows(data: bytes, start: int, channels: int) -> np.ndarray | None:
     """All rows of ``data[start:]`` as a ``(rows, channels)`` array, or None when irregular."""
-    crs = data.count(b"\r", start)
-    if crs and crs != data.count(b"\r\n", start):
+    if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
         # lone CRs end lines too; NumPy only knows LF and CRLF (same-length replace)
         data, start = data[start:].replace(b"\r", b"\n"), 0
     if len(data) - start >= PARALLEL_MIN_BYTES and _workers() > 1 and sys.platform.startswith("linux"):
@@ -60,9 +59,13 @@ def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarra
     mid = data.find(b"\n", start + (len(data) - start) // 2) + 1
     if mid <= start:
         return _loadtxt(data, start)
-    first_lines = data.count(b"\n", start, mid)
-    out = np.empty((first_lines + data.count(b"\n", mid) + 1, channels))  # at most one row per line
+    import fcntl  # POSIX only, like fork
+
     read_fd, write_fd = os.pipe()
+    try:  # a larger pipe means fewer trips through the kernel (Linux only; best effort)
+        fcntl.fcntl(write_fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+    except OSError:
+        pass
     with warnings.catch_warnings():
         # Python 3.12+ warns about fork() in a process with threads; the child only
         # parses numbers and writes to a pipe, touching no lock another thread may hold.
@@ -73,7 +76,7 @@ def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarra
         try:
             os.close(read_fd)
             rows = _loadtxt(data[start:mid])
-            ok = rows is not None and rows.shape[1:] == (channels,) and len(rows) <= first_lines
+            ok = rows is not None and rows.shape[1:] == (channels,)
             _write_all(write_fd, _HEADER.pack(0 if ok else 1, len(rows) if ok else 0))
             if ok:
                 _write_all(write_fd, memoryview(np.ascontiguousarray(rows)).cast("B"))
@@ -84,33 +87,40 @@ def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarra
     reaped = False
     try:
         second = _loadtxt(data, mid)
-        with os.fdopen(read_fd, "rb") as pipe:
-            header = pipe.read(_HEADER.size)
-            if len(header) < _HEADER.size:
-                return None
-            status, n_first = _HEADER.unpack(header)
-            if status != 0:
-                return None
-            target = memoryview(out[:n_first]).cast("B")
-            got = 0
-            while got < len(target):
-                n = pipe.readinto(target[got:])
-                if not n:
-                    return None
-                got += n
+        header = _read_exactly(read_fd, bytearray(_HEADER.size))
+        if header is None:
+            return None
+        status, n_first = _HEADER.unpack(header)
+        if status != 0 or second is None or (second.size and second.shape[1] != channels):
+            return None
+        second = second.reshape(-1, channels)
+        out = np.empty((n_first + len(second), channels))
+        if _read_exactly(read_fd, memoryview(out[:n_first]).cast("B")) is None:
+            return None
+        out[n_first:] = second
         os.waitpid(pid, 0)
         reaped = True
-        if second is None or (second.size and second.shape[1] != channels):
-            return None
-        out[n_first : n_first + len(second)] = second.reshape(-1, channels)
-        return out[: n_first + len(second)]
+        return out
     finally:
+        os.close(read_fd)
         if not reaped:
             try:
                 os.kill(pid, 9)
                 os.waitpid(pid, 0)
             except (ProcessLookupError, ChildProcessError):
                 pass
+
+
+def _read_exactly(fd: int, buffer: bytearray | memoryview) -> bytearray | memoryview | None:
+    """Fill ``buffer`` from ``fd``; None if the other end closed first."""
+    view = memoryview(buffer).cast("B")
+    got = 0
+    while got < len(view):
+        n = os.readv(fd, [view[got:]])
+        if n == 0:
+            return None
+        got += n
+    return buffer
 
 
 def _write_all(fd: int, buffer: bytes | memoryview) -> None:
