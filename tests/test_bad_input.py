@@ -308,3 +308,46 @@ MOTION"""
     kinema.write_bvh(m, text)
     again = parse(text.getvalue().encode())
     assert list(again.skeleton.roots) == [0, 2] and np.array_equal(again.values, m.values)
+
+
+@pytest.fixture(scope="module")
+def big_file(tmp_path_factory, corpus):
+    """A real clip repeated to 6 MB: large enough to be read straight from the file, on two cores."""
+    data = corpus_file("cmu_06_13.bvh").read_bytes()
+    head, rows = data.split(b"Frame Time: .0083333", 1)
+    lines = rows.splitlines()[1:]
+    body = b"\n".join(lines * 2) + b"\n"
+    path = tmp_path_factory.mktemp("big") / "big.bvh"
+    path.write_bytes(head.replace(b"4906", str(2 * len(lines)).encode()) + b"Frame Time: .0083333\n" + body)
+    return path, len(head.split(b"\n")) + 1, 2 * len(lines)
+
+
+def test_large_file_matches_the_in_memory_parse(big_file):
+    path, _, rows = big_file
+    assert path.stat().st_size > 6_000_000
+    from_file = kinema.read_bvh(path)
+    in_memory = kinema.parse_bvh(path.read_bytes())
+    assert from_file.num_frames == rows
+    assert np.array_equal(from_file.values, in_memory.values)
+
+
+@pytest.mark.parametrize("where", [0.1, 0.5, 0.9])
+def test_large_file_with_a_bad_value_names_its_line(big_file, tmp_path, where):
+    path, first_row_line, rows = big_file
+    lines = path.read_bytes().split(b"\n")
+    k = first_row_line - 1 + int(rows * where)
+    fields = lines[k].split(b" ")
+    fields[7] = b"1.2.3"
+    lines[k] = b" ".join(fields)
+    bad = tmp_path / "bad.bvh"
+    bad.write_bytes(b"\n".join(lines))
+    with pytest.raises(BVHError) as info:
+        kinema.read_bvh(bad)
+    assert info.value.line == k + 1 and "found '1.2.3'" in str(info.value)
+
+
+def test_large_file_with_cr_line_endings(big_file, tmp_path):
+    path, _, rows = big_file
+    cr = tmp_path / "cr.bvh"
+    cr.write_bytes(path.read_bytes().replace(b"\r\n", b"\n").replace(b"\n", b"\r"))
+    assert np.array_equal(kinema.read_bvh(cr).values, kinema.read_bvh(path).values)

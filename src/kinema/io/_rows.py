@@ -29,10 +29,37 @@ def _workers() -> int:
     return min(2, os.cpu_count() or 1)
 
 
-def _loadtxt(data: bytes, start: int = 0) -> np.ndarray | None:
-    """Rows of ``data[start:]`` without copying it, or None if NumPy refuses them."""
-    stream = io.BytesIO(data)  # shares the bytes object; no copy
-    stream.seek(start)
+class RowSource:
+    """Where the rows are: the bytes of a file, or the file itself (never read whole)."""
+
+    def __init__(self, where: bytes | str | os.PathLike) -> None:
+        self.where = where
+
+    @property
+    def size(self) -> int:
+        return len(self.where) if isinstance(self.where, bytes) else os.path.getsize(self.where)
+
+    def open_at(self, pos: int) -> io.BufferedIOBase:
+        stream = io.BytesIO(self.where) if isinstance(self.where, bytes) else open(self.where, "rb")  # noqa: SIM115
+        stream.seek(pos)
+        return stream
+
+    def read(self, start: int, stop: int | None = None) -> bytes:
+        if isinstance(self.where, bytes):
+            return self.where[start:stop]
+        with self.open_at(start) as f:
+            return f.read() if stop is None else f.read(stop - start)
+
+    def find_line_start(self, pos: int) -> int:
+        """The start of the first line that begins at or after ``pos`` (0 if none)."""
+        with self.open_at(pos) as f:
+            window = f.read(1 << 16)
+        nl = window.find(b"\n")
+        return pos + nl + 1 if nl >= 0 else 0
+
+
+def _loadtxt(stream: io.BufferedIOBase) -> np.ndarray | None:
+    """Rows of a stream from where it stands, or None if NumPy refuses them."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
@@ -41,24 +68,29 @@ def _loadtxt(data: bytes, start: int = 0) -> np.ndarray | None:
         return None
 
 
-def parse_rows(data: bytes, start: int, channels: int) -> np.ndarray | None:
-    """All rows of ``data[start:]`` as a ``(rows, channels)`` array, or None when irregular."""
-    if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
-        # lone CRs end lines too; NumPy only knows LF and CRLF (same-length replace)
-        data, start = data[start:].replace(b"\r", b"\n"), 0
-    if len(data) - start >= PARALLEL_MIN_BYTES and _workers() > 1 and sys.platform.startswith("linux"):
-        rows = _parse_in_two_processes(data, start, channels)
+def parse_rows(source: RowSource, start: int, channels: int) -> np.ndarray | None:
+    """All rows from byte ``start`` on as a ``(rows, channels)`` array, or None when irregular."""
+    if isinstance(source.where, bytes):
+        data = source.where
+        if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
+            # lone CRs end lines too; NumPy only knows LF and CRLF (same-length replace)
+            source, start = RowSource(data[start:].replace(b"\r", b"\n")), 0
+    # (from a file, a lone CR makes NumPy refuse the rows and the exact parser takes over)
+    if source.size - start >= PARALLEL_MIN_BYTES and _workers() > 1 and sys.platform.startswith("linux"):
+        rows = _parse_in_two_processes(source, start, channels)
     else:
-        rows = _loadtxt(data, start)
+        with source.open_at(start) as stream:
+            rows = _loadtxt(stream)
     if rows is None or (rows.size and rows.shape[1] != channels):
         return None
     return rows.reshape(-1, channels)
 
 
-def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarray | None:
-    mid = data.find(b"\n", start + (len(data) - start) // 2) + 1
+def _parse_in_two_processes(source: RowSource, start: int, channels: int) -> np.ndarray | None:
+    mid = source.find_line_start(start + (source.size - start) // 2)
     if mid <= start:
-        return _loadtxt(data, start)
+        with source.open_at(start) as stream:
+            return _loadtxt(stream)
     import fcntl  # POSIX only, like fork
 
     read_fd, write_fd = os.pipe()
@@ -75,7 +107,7 @@ def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarra
         status = 1
         try:
             os.close(read_fd)
-            rows = _loadtxt(data[start:mid])
+            rows = _loadtxt(io.BytesIO(source.read(start, mid)))
             ok = rows is not None and rows.shape[1:] == (channels,)
             _write_all(write_fd, _HEADER.pack(0 if ok else 1, len(rows) if ok else 0))
             if ok:
@@ -86,7 +118,8 @@ def _parse_in_two_processes(data: bytes, start: int, channels: int) -> np.ndarra
     os.close(write_fd)
     reaped = False
     try:
-        second = _loadtxt(data, mid)
+        with source.open_at(mid) as stream:
+            second = _loadtxt(stream)
         header = _read_exactly(read_fd, bytearray(_HEADER.size))
         if header is None:
             return None

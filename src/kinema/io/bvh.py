@@ -23,7 +23,7 @@ import numpy as np
 
 from ..motion import OFFSET_RULES, Motion
 from ..skeleton import CHANNEL_NAMES, Skeleton
-from ._rows import parse_rows
+from ._rows import RowSource, parse_rows
 from ._text import format_block
 
 PathLike = str | os.PathLike
@@ -402,11 +402,16 @@ def _column_of_nth(text: bytes, n: int) -> int:
 
 def parse_bvh(data: bytes, *, source: str = "<bytes>", offsets: str = "replace", strict: bool = False) -> Motion:
     """Parse the bytes of a BVH file (see :func:`read_bvh`)."""
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    return _parse(data, RowSource(data), source, offsets, strict)
+
+
+def _parse(data: bytes, rows: RowSource, source: str, offsets: str, strict: bool) -> Motion:
+    """Parse a BVH file whose header (at least) is in ``data``; its rows come from ``rows``."""
     if offsets not in OFFSET_RULES:
         raise ValueError(f"offsets must be one of {OFFSET_RULES}, got {offsets!r}")
     reader = _Reader(source, strict)
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
     motion_match = _MOTION.search(data)
     header_end = motion_match.start() if motion_match else len(data)
     if motion_match and data[header_end : header_end + 1] in (b"\r", b"\n"):
@@ -443,9 +448,9 @@ def parse_bvh(data: bytes, *, source: str = "<bytes>", offsets: str = "replace",
     if channels == 0:
         values = np.zeros((frames, 0))
     else:
-        values = parse_rows(data, data_pos, channels)
+        values = parse_rows(rows, data_pos, channels)
         if values is None:
-            values = _parse_rows_exact(data[data_pos:], channels, data_line, reader)
+            values = _parse_rows_exact(rows.read(data_pos), channels, data_line, reader)
     if len(values) != frames:
         reader.warn(
             frames_line,
@@ -466,8 +471,33 @@ def read_bvh(path: PathLike, *, offsets: str = "replace", strict: bool = False) 
     :class:`BVHWarning`.
     """
     with open(path, "rb") as f:
-        data = f.read()
-    return parse_bvh(data, source=os.fspath(path), offsets=offsets, strict=strict)
+        head = f.read(1 << 20)
+        while not _header_complete(head):
+            more = f.read(len(head))
+            if not more:
+                break
+            head += more
+        whole = not f.read(1)
+    if whole or head.startswith(b"\xef\xbb\xbf"):  # small files: all in memory
+        with open(path, "rb") as f:
+            return parse_bvh(f.read(), source=os.fspath(path), offsets=offsets, strict=strict)
+    # large files: the rows are parsed straight from the file, never held as text
+    return _parse(head, RowSource(path), os.fspath(path), offsets, strict)
+
+
+def _header_complete(head: bytes) -> bool:
+    """Does ``head`` hold the whole header, through the line after ``Frame Time:``?"""
+    m = _MOTION.search(head)
+    if m is None:
+        return False
+    pos, found = m.end(), 0
+    while found < 3:  # the rest of the MOTION line, then the Frames and Frame Time lines
+        line, end, nxt = _next_line(head, pos)
+        if end == len(head):
+            return False
+        found += 1 if (found == 0 or line.strip()) else 0
+        pos = nxt
+    return True
 
 
 # -- writing ------------------------------------------------------------------
