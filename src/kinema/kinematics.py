@@ -59,7 +59,7 @@ def forward_kinematics_soa(
         else:
             parent = world_rot[p]
             # (R_p @ R_j)[r, c] = sum_k R_p[r, k] R_j[k, c], each entry a run of frames
-            np.sum(parent[:, :, None, :] * rotations[j][None, :, :, :], axis=1, out=world_rot[j])
+            np.einsum("rkn,kcn->rcn", parent, rotations[j], out=world_rot[j])
             np.sum(parent * translations[j][None, :, :], axis=1, out=world_pos[j])
             world_pos[j] += world_pos[p]
     return world_rot, world_pos

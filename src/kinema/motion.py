@@ -124,10 +124,14 @@ class Motion:
     # is fastest in. The public views transpose them to frames-first.
     def _local_rotations_soa(self, values: np.ndarray) -> np.ndarray:
         skel = self.skeleton
-        rotations = np.zeros((skel.num_joints, 3, 3, values.shape[0]))
-        rotations[:, 0, 0] = rotations[:, 1, 1] = rotations[:, 2, 2] = 1.0
+        rotations = np.empty((skel.num_joints, 3, 3, values.shape[0]))
+        still = skel.joints_without_rotation
+        if len(still):
+            rotations[still] = np.eye(3)[:, :, None]
+        by_channel = values.T  # (channels, frames): each channel one contiguous run after the gather below
         for order, joints, cols in skel.rotation_groups:
-            angles = np.radians(values[:, cols].transpose(2, 1, 0))  # (axis, joint, frame)
+            angles = by_channel[cols.T]  # (axis, joint, frame)
+            angles *= np.pi / 180.0
             entries = euler_matrix_entries(angles, order)
             for r in range(3):
                 for c in range(3):

@@ -147,6 +147,11 @@ class Skeleton:
         )
 
     @cached_property
+    def joints_without_rotation(self) -> np.ndarray:
+        """Joints with no rotation channel (their rotation is always the identity)."""
+        return np.flatnonzero([not order for order in self.rotation_orders])
+
+    @cached_property
     def end_effectors(self) -> np.ndarray:
         """Joints that carry an End Site or have no children."""
         has_child = np.zeros(len(self), bool)
