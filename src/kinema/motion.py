@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._blocks import by_blocks, map_blocks, spans
+from ._blocks import map_blocks, spans
 from .kinematics import WorldPose, forward_kinematics_soa
 from .rotations import (
     euler_from_matrix,
@@ -163,10 +163,15 @@ class Motion:
     def local_quaternions(self) -> np.ndarray:
         """Each joint's local rotation as unit quaternions ``(frames, J, 4)``, continuous in time."""
         skel = self.skeleton
-        q = np.zeros((self.num_frames, skel.num_joints, 4))
-        q[..., 0] = 1.0
-        for order, joints, cols in skel.rotation_groups:
-            q[:, joints] = by_blocks(lambda v, o=order: quat_from_euler(v, o, degrees=True), self.values[:, cols])
+        q = np.empty((self.num_frames, skel.num_joints, 4))
+        q[:, skel.joints_without_rotation] = (1.0, 0.0, 0.0, 0.0)
+
+        def block(start: int, stop: int) -> None:
+            for order, joints, cols in skel.rotation_groups:
+                q[start:stop, joints] = quat_from_euler(self.values[start:stop, cols], order, degrees=True)
+
+        for _ in map_blocks(block, self.num_frames):
+            pass
         q[:1] *= np.where(q[:1, :, :1] < 0, -1.0, 1.0)  # start with w >= 0, then stay continuous
         return quat_unroll(q, axis=0)
 
