@@ -52,6 +52,8 @@ def test_info_json(corpus):
     assert [d["file"] for d in data] == ["makehuman_walk1.bvh", "games105_walk60.bvh"]
     assert data[0]["up_axis"] == "+Z" and data[1]["units"] == "metres"
     assert data[1]["joints"] == 20 and data[1]["frames"] == 182 and len(data[1]["joint_names"]) == 20
+    lying = json.loads(run("info", corpus_file("lafan1_bvhtools_test.bvh"), "--json").stdout)
+    assert lying["units"] == "centimetres" and lying["height"] > 150 > 10 > lying["rest_height"]
     single = json.loads(run("info", files[0], "--json").stdout)
     assert single["file"] == "makehuman_walk1.bvh"
 

@@ -147,6 +147,10 @@ def test_up_axis_and_units_guesses(corpus):
     assert guess_units(m.rest_height()) == ("metres", 1.0)
     assert guess_units(kinema.read_bvh(corpus_file("ipi_default_ipi_rig.bvh")).rest_height())[0] == "centimetres"
     assert guess_units(1500.0)[0] == "millimetres"
+    # the root stays on the ground while the hips walk away: measure from the hips
+    assert kinema.read_bvh(corpus_file("bandai2_walk_elderly_004.bvh")).guess_up_axis() == "+Y"
+    lying = kinema.read_bvh(corpus_file("lafan1_bvhtools_test.bvh"))  # its rest pose lies down
+    assert lying.rest_height() < 10 < 150 < lying.height()
 
 
 def test_skeleton_validation():

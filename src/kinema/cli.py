@@ -57,7 +57,7 @@ def describe(motion: Motion, path: str) -> dict:
     skel = motion.skeleton
     up = motion.guess_up_axis()
     height = motion.rest_height(up)
-    unit, metres = guess_units(height)
+    unit, metres = guess_units(max(height, motion.height(up)))  # a rest pose may lie down
     orders = Counter(o for o in skel.rotation_orders if o)
     return {
         "file": os.path.basename(path),
@@ -71,6 +71,7 @@ def describe(motion: Motion, path: str) -> dict:
         "duration": motion.duration,
         "end_sites": [{"joint": skel.names[p], "name": n} for p, n in zip(skel.end_parents.tolist(), skel.end_names)],
         "rest_height": height,
+        "height": motion.height(up),
         "up_axis": up,
         "units": unit,
         "metres_per_unit": metres,
@@ -89,7 +90,7 @@ def _print_info(info: dict) -> None:
     print(f"Rotation orders: {orders}")
     print(f"Duration: {info['duration']:.3f} s ({info['frame_time']:g} s per frame)")
     print(f"End Sites: {len(info['end_sites'])}" + (f" on {ends}" if ends else ""))
-    print(f"Rest-pose height: {info['rest_height']:.4g}")
+    print(f"Rest-pose height: {info['rest_height']:.4g} (first frame: {info['height']:.4g})")
     print(f"Up axis (guess): {info['up_axis']}")
     print(f"Units (guess): {info['units']} ({info['metres_per_unit']:.4g} m per unit)")
 

@@ -217,6 +217,19 @@ class Motion:
             positions = self[0].world().positions[0]
         return guess_up_axis(positions, self.skeleton.names)
 
+    def height(self, up: str | None = None) -> float:
+        """Extent of the first frame (joints and End Sites) along the up axis, in file units.
+
+        The size of the figure as it moves; :meth:`rest_height` can be much smaller for
+        files whose rest pose lies down (LAFAN1, Bandai-Namco).
+        """
+        if self.num_frames == 0:
+            return self.rest_height(up)
+        up = up or self.guess_up_axis()
+        pose = self[0].world()
+        points = np.concatenate([pose.positions[0], pose.end_positions[0]])
+        return float(np.ptp(points[:, "XYZ".index(up[-1])]))
+
     def rest_height(self, up: str | None = None) -> float:
         """Extent of the rest pose (joints and End Sites) along the up axis, in file units."""
         up = up or self.guess_up_axis()

@@ -185,15 +185,18 @@ _UNIT_GUESSES = (
 def guess_up_axis(positions: np.ndarray, names: tuple[str, ...] | list[str]) -> str:
     """Guess which signed axis points up (``"+Y"``, ``"-Z"``, ...) from one posture ``(J, 3)``.
 
-    Uses the direction from the root to the head (or the first neck, spine or chest
-    joint) when the names say which that is, else the axis of greatest extent.
+    Uses the direction from the hips (the first joint named like hips or pelvis, else
+    the root) to the head (or the first neck, spine or chest joint) when the names say
+    which those are, else the axis of greatest extent. Measuring from the hips, not the
+    root, matters for rigs whose root stays on the ground while the hips travel.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     lowered = [n.lower() for n in names]
+    base = next((j for j, n in enumerate(lowered) if "hip" in n or "pelvis" in n), 0)
     for word in _HEAD_WORDS:
-        hits = [j for j, n in enumerate(lowered) if word in n]
+        hits = [j for j, n in enumerate(lowered) if word in n and j != base]
         if hits:
-            direction = positions[hits[0]] - positions[0]
+            direction = positions[hits[0]] - positions[base]
             if np.linalg.norm(direction) > 0:
                 axis = int(np.argmax(np.abs(direction)))
                 return ("+" if direction[axis] >= 0 else "-") + _AXES[axis]
