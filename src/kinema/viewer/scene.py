@@ -58,19 +58,6 @@ def up_matrix(up: str) -> np.ndarray:
     return _UP[up]
 
 
-def _upright(positions: np.ndarray, names: tuple[str, ...]) -> str:
-    """The core's guess, measured from the hips (or pelvis) when the file has them, else from the root.
-
-    Some rigs (Bandai-Namco) have a root on the ground far from the hips, which tilts a
-    root-to-head direction toward the horizontal.
-    """
-    lowered = [n.lower() for n in names]
-    base = next((j for j, n in enumerate(lowered) if "hip" in n or "pelvis" in n), 0)
-    moved = np.array(positions, dtype=np.float64)
-    moved[0] = positions[base]
-    return guess_up_axis(moved, names)
-
-
 def guess_upright(motion: Motion) -> str:
     """The up axis to show a motion upright: the rest pose's guess when it is +Y or +Z.
 
@@ -78,10 +65,10 @@ def guess_upright(motion: Motion) -> str:
     their frames; for those the first frame's guess is used when it is +Y or +Z, else +Y.
     """
     skel = motion.skeleton
-    rest = _upright(skel.rest_positions()[0], skel.names)
+    rest = guess_up_axis(skel.rest_positions()[0], skel.names)
     if rest in ("+Y", "+Z") or motion.num_frames == 0:
         return rest if rest in ("+Y", "+Z") else "+Y"
-    first = _upright(motion[0].world().positions[0], skel.names)
+    first = motion.guess_up_axis()
     return first if first in ("+Y", "+Z") else "+Y"
 
 
@@ -91,12 +78,7 @@ def figure_height(motion: Motion, up: str) -> float:
     The first frame counts for files whose rest pose lies down; the rest pose for files
     that start sitting or lying.
     """
-    axis = "XYZ".index(up[-1])
-    heights = [motion.rest_height(up)]
-    if motion.num_frames:
-        pose = motion[0].world()
-        heights.append(float(np.ptp(np.concatenate([pose.positions[0], pose.end_positions[0]])[:, axis])))
-    return max(heights)
+    return max(motion.rest_height(up), motion.height(up))
 
 
 class Figure:
