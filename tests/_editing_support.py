@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import kinema
-from kinema.editing.root import guess_up
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
 
@@ -42,7 +41,7 @@ def clip(name: str, frames: int | None = None) -> kinema.Motion:
 def height(m: kinema.Motion) -> float:
     """The rest pose's height along the up axis (its largest extent for rigs lying flat, such as 4-joint toys)."""
     joints, ends = m.skeleton.rest_positions()
-    return max(m.rest_height(guess_up(m)), float(np.ptp(np.concatenate([joints, ends]), axis=0).max()))
+    return max(m.rest_height(m.guess_up_axis()), float(np.ptp(np.concatenate([joints, ends]), axis=0).max()))
 
 
 def world_error(a: kinema.Motion, b: kinema.Motion) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..motion import Motion
 from ..rotations import quat_mul, quat_rotate
-from ..skeleton import Skeleton, guess_up_axis
+from ..skeleton import Skeleton
 from .sampling import decode, encode, require_frames
 
 
@@ -54,19 +54,9 @@ def body_transform(motion: Motion, quats: np.ndarray, trans: np.ndarray) -> tupl
     return q, p
 
 
-def guess_up(motion: Motion) -> str:
-    """The up axis guessed from the first posture, measured from the body joint (not a static root)."""
-    if motion.num_frames == 0:
-        return motion.guess_up_axis()
-    positions = motion[0].world().positions[0]
-    body = body_joint(motion)
-    order = [body] + [j for j in range(len(positions)) if j != body]
-    return guess_up_axis(positions[order], [motion.skeleton.names[j] for j in order])
-
-
 def up_vector(motion: Motion, up: str | None = None) -> np.ndarray:
     """The unit up vector ``(3,)`` of a signed axis name such as ``"+Y"`` (guessed when omitted)."""
-    up = up or guess_up(motion)
+    up = up or motion.guess_up_axis()
     v = np.zeros(3)
     v["XYZ".index(up[-1].upper())] = -1.0 if up.startswith("-") else 1.0
     return v

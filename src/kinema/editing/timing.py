@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..motion import Motion
-from .root import body_joint, guess_up
+from .root import body_joint
 from .sampling import joint_order, require_frames, sample
 
 
@@ -119,7 +119,7 @@ def pose_features(motion: Motion, *, up: str | None = None) -> np.ndarray:
     The root's position on the ground plane is removed (not its height), so a clip
     matches a copy of itself walked elsewhere; lengths are divided by the rest height.
     """
-    up = up or guess_up(motion)
+    up = up or motion.guess_up_axis()
     axis = "XYZ".index(up[-1])
     pos = motion.world().positions.copy()
     body = body_joint(motion)
@@ -220,7 +220,7 @@ def dtw_align(a: Motion, b: Motion, *, translation: str = "linear", features: st
     _check_size(a.num_frames, b.num_frames)
     if features not in ("positions", "positions+velocities"):
         raise ValueError("features must be 'positions' or 'positions+velocities'")
-    up = guess_up(a)
+    up = a.guess_up_axis()
     fa = pose_features(a, up=up)
     fb = pose_features(b, up=up).reshape(b.num_frames, -1, 3)[:, perm].reshape(b.num_frames, -1)
     if features == "positions+velocities":

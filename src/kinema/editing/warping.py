@@ -22,7 +22,6 @@ import numpy as np
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import axis_angle_from_quat, matrix_from_quat, quat_from_axis_angle, quat_inv, quat_mul
-from .root import guess_up
 from .sampling import decode, decode_as, encode
 
 
@@ -220,7 +219,7 @@ def _warp(
         rows = np.searchsorted(key_frames, [f for f, _, _ in targets])
         joints = np.array([j for _, j, _ in targets])
         goal = np.array([p for _, _, p in targets])
-        height = motion.rest_height(guess_up(motion)) or 1.0
+        height = motion.rest_height(motion.guess_up_axis()) or 1.0
         # at the key frames every displacement is linear in the free values: d_j = fixed_j + G_j x_j
         base_q, base_t = displace(key_frames, solution)
         moving = []
