@@ -351,3 +351,13 @@ def test_large_file_with_cr_line_endings(big_file, tmp_path):
     cr = tmp_path / "cr.bvh"
     cr.write_bytes(path.read_bytes().replace(b"\r\n", b"\n").replace(b"\n", b"\r"))
     assert np.array_equal(kinema.read_bvh(cr).values, kinema.read_bvh(path).values)
+
+
+def test_byte_order_mark_is_skipped(tmp_path, big_file):
+    small = tmp_path / "bom.bvh"
+    small.write_bytes(b"\xef\xbb\xbf" + SMALL)
+    np.testing.assert_array_equal(kinema.read_bvh(small).values, parse(SMALL).values)
+    path, _, _ = big_file
+    large = tmp_path / "bom-large.bvh"
+    large.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert np.array_equal(kinema.read_bvh(large).values, kinema.read_bvh(path).values)

@@ -477,10 +477,11 @@ def read_bvh(path: PathLike, *, offsets: str = "replace", strict: bool = False) 
             if not more:
                 break
             head += more
-        whole = not f.read(1)
-    if whole or head.startswith(b"\xef\xbb\xbf"):  # small files: all in memory
-        with open(path, "rb") as f:
-            return parse_bvh(f.read(), source=os.fspath(path), offsets=offsets, strict=strict)
+        rest = f.read(1)
+        if rest and head.startswith(b"\xef\xbb\xbf"):  # a BOM shifts every offset: read it all
+            head, rest = head + rest + f.read(), b""
+    if not rest:  # the whole file is in memory already
+        return parse_bvh(head, source=os.fspath(path), offsets=offsets, strict=strict)
     # large files: the rows are parsed straight from the file, never held as text
     return _parse(head, RowSource(path), os.fspath(path), offsets, strict)
 
