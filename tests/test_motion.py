@@ -252,3 +252,8 @@ Frame Time: 0.5
     kinema.write_bvh(m, buffer)
     again = kinema.parse_bvh(buffer.getvalue().encode())
     assert list(again.skeleton.end_parents) == [1, 0] and again.skeleton.end_names == ("", "tail")
+
+
+def test_end_effectors_are_the_joints_with_end_sites(walk):
+    names = [walk.skeleton.names[j] for j in walk.skeleton.end_effectors]
+    assert names == ["LeftToeBase", "RightToeBase", "Head", "LeftHandIndex1", "LThumb", "RightHandIndex1", "RThumb"]
