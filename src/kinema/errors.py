@@ -36,6 +36,13 @@ class JointError(KinemaError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class RoleError(KinemaError, KeyError):
+    """A body role the skeleton has no joint for, or a name that is no role (with the closest one)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
 class EditError(KinemaError, ValueError):
     """An edit that cannot be done as asked: no frames, skeletons that differ, a bad parameter."""
 

@@ -10,106 +10,30 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial.distance import cdist
 
+from .body.ground import Y_UP, Z_UP, UpAxis
+from .body.roles import SIDES, Roles, find_roles
 from .kinematics import WorldPose
 from .motion import Motion
 from .skeleton import Skeleton
 
-_AXES = "XYZ"
+__all__ = ["Y_UP", "Z_UP", "Units", "UpAxis", "figure_height", "guess_units", "guess_up_axis", "up_axis"]
 
 
-@dataclass(frozen=True)
-class UpAxis:
-    """A signed coordinate axis: ``axis`` 0, 1, 2 for X, Y, Z and ``sign`` +1 or -1."""
-
-    axis: int
-    sign: int = 1
-
-    def __post_init__(self) -> None:
-        if self.axis not in (0, 1, 2) or self.sign not in (1, -1):
-            raise ValueError(f"an up axis is axis 0, 1 or 2 with sign +1 or -1, got {self.axis}, {self.sign}")
-
-    @classmethod
-    def parse(cls, text: str | UpAxis) -> UpAxis:
-        """``"y"``, ``"+Y"``, ``"-z"``, ``"Z"`` ... as an :class:`UpAxis` (an UpAxis passes through)."""
-        if isinstance(text, UpAxis):
-            return text
-        s = str(text).strip().upper()
-        sign = -1 if s[:1] == "-" else 1
-        letter = s[1:] if s[:1] in "+-" else s
-        if len(letter) != 1 or letter not in _AXES:
-            raise ValueError(f"an up axis is x, y or z, optionally signed (+z, -y), got {text!r}")
-        return cls(_AXES.index(letter), sign)
-
-    @property
-    def name(self) -> str:
-        """``"+Y"``, ``"-Z"``, ..."""
-        return ("+" if self.sign > 0 else "-") + _AXES[self.axis]
-
-    def __str__(self) -> str:
-        return self.name
-
-    @property
-    def vector(self) -> np.ndarray:
-        """The unit vector ``(3,)``."""
-        v = np.zeros(3)
-        v[self.axis] = self.sign
-        return v
-
-    def rotation_to(self, other: UpAxis | str) -> np.ndarray:
-        """The smallest rotation ``(3, 3)`` that turns this axis into ``other`` (a half turn about
-        the first axis perpendicular to both when they are opposite)."""
-        a, b = self.vector, UpAxis.parse(other).vector
-        if np.allclose(a, b):
-            return np.eye(3)
-        if np.allclose(a, -b):
-            perpendicular = np.eye(3)[0 if self.axis != 0 else 2]
-            return 2.0 * np.outer(perpendicular, perpendicular) - np.eye(3)
-        k = np.cross(a, b)  # unit, as a and b are perpendicular unit axes
-        kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        return np.eye(3) + kx + kx @ kx
-
-
-Y_UP = UpAxis(1, 1)
-Z_UP = UpAxis(2, 1)
-
-_HEAD_WORDS = ("head", "neck", "spine", "chest")  # the first of these the names hold marks the top
-_FOOT_WORDS = ("foot", "toe", "ankle")
-_SAMPLES = 16  # frames looked at when the rest pose does not stand
+_SAMPLES = 16  # frames looked at for where the figure stands
 _CONTACT = 0.05  # End Sites this close (a fraction of the figure's size) to its lowest plane touch it
+_UPRIGHT = 0.5  # cosine: a posture stands when its torso and its legs line up within 60 degrees
+_FLOOR = 0.04  # a point this close (a fraction of the figure's size) to the floor touches it
+_PATCH = 0.06  # touching points this close together on the floor are one patch (a foot, a hand)
 
 
-def _named(skeleton: Skeleton) -> tuple[int | None, np.ndarray]:
-    """The head (the shallowest joint named like the first of head, neck, spine, chest that the
-    names hold; None if none) and the feet (every joint named foot, toe or ankle)."""
-    lowered = [n.lower() for n in skeleton.names]
-    depths = skeleton.depths
-    head = None
-    for word in _HEAD_WORDS:
-        hits = [j for j, n in enumerate(lowered) if word in n]
-        if hits:
-            head = min(hits, key=lambda j: depths[j])
-            break
-    feet = np.array([j for j, n in enumerate(lowered) if any(w in n for w in _FOOT_WORDS)], dtype=np.int64)
-    return head, feet
-
-
-def _hips(parents: np.ndarray, joints: np.ndarray) -> int:
-    """The joint where the head's and the feet's chains meet: their deepest common ancestor
-    (the hips of a biped, whatever it is called; a root left on the ground is above it)."""
-    chains = []
-    for j in joints:
-        chain = []
-        while j >= 0:
-            chain.append(int(j))
-            j = parents[j]
-        chains.append(chain[::-1])  # root first
-    common = -1
-    for links in zip(*chains):
-        if len(set(links)) > 1:
-            break
-        common = links[0]
-    return common
+def _ends(roles: Roles) -> tuple[int | None, list[int]]:
+    """The figure's top (its head, else neck, chest, spine) and its feet (feet and toes) by role."""
+    top = next((roles[r] for r in ("head", "neck", "chest", "spine") if r in roles), None)
+    feet = [roles[f"{s}_{r}"] for s in SIDES for r in ("foot", "toe") if f"{s}_{r}" in roles]
+    return top, feet
 
 
 def _axis_of(direction: np.ndarray) -> UpAxis:
@@ -155,50 +79,144 @@ def _sample_points(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     return pose.positions, pose.end_positions
 
 
+def _floor_patches(points: np.ndarray, up: UpAxis) -> float:
+    """How many separate patches of the figure touch the floor, on average over postures
+    ``(K, N, 3)``, if ``up`` is up: the floor is where the lowest point of most postures is (their
+    10th percentile), a point within 4% of the figure's size of it touches it, and touching points
+    within 6% of each other on the floor make one patch (a foot, a hand, a back)."""
+    heights = points[..., up.axis] * up.sign
+    size = float(np.median(np.ptp(points, axis=1).max(axis=1))) or 1.0
+    floor = np.percentile(heights.min(axis=1), 10)
+    ground = [a for a in range(3) if a != up.axis]
+    counts = []
+    for posture, h in zip(points, heights):
+        near = posture[h <= floor + _FLOOR * size][:, ground]
+        if len(near):
+            linked = cdist(near, near) <= _PATCH * size
+            counts.append(connected_components(linked, directed=False)[0])
+        else:
+            counts.append(0)
+    return float(np.mean(counts))
+
+
 def guess_up_axis(motion: Motion) -> UpAxis:
     """The signed axis that points up in ``motion``'s world: from the figure's feet to its head.
 
-    The first of these that applies:
+    The figure's top (head, else neck, chest, spine) and feet (feet and toes) are its body roles
+    (:func:`kinema.body.find_roles`: by name, else by the hierarchy). The first of these that applies:
 
-    1. A biped: the names tell the head (head, else neck, spine, chest) and the feet (foot, toe,
-       ankle), the hips are where their chains meet, and a posture stands: every foot on the
-       other side of the hips from the head. Up is the feet-to-head direction of the rest pose
-       if it stands, else the mean one of the frames that stand among up to 16 spread over the
-       clip. The rest pose comes first as the pose a file is authored in: clips that lie, kneel,
-       tumble or start bent over have a standing rest pose; LAFAN1's and Bandai-Namco's rest
-       poses lay every bone along +X, and their frames stand.
-    2. Ground contact: three End Sites or more touch the rest pose's lowest plane along one axis
-       (a creature on its legs): that plane's normal.
-    3. The names tell one end (a pair of legs, a spine and neck): from the feet to the root, or
-       from the root to the head, in the rest pose.
+    1. A posture *stands* when every foot is on the other side of the hips from the top and the
+       torso (hips to top) lines up with the legs (feet to hips) within 60 degrees: a person
+       upright, sitting or kneeling, never an animal on four legs nor a body bent double. Up is the
+       feet-to-top direction of the rest pose if it stands, else the mean one of the frames that
+       stand among up to 16 spread over the clip, when at least half of them do (LAFAN1's and
+       Bandai-Namco's rest poses lay every bone along +X, their frames stand). Where the rest pose
+       and the frames stand on different axes, the motion decides: the axis on whose floor more
+       separate patches of the figure rest over the frames (a figure that lies on its back, as
+       opencollar's, touches its floor with its head, back, arms and heels; one that walks upright
+       touches it with its feet, while on the other axis it would hang face down in the air,
+       swinging its legs through the floor).
+    2. Ground contact: the axis on whose floor the figure stands on its limbs over the frames, the
+       tips of limbs that hang down to it touching it clearly more often than any other axis's floor
+       (an animal on four legs walking); else the axis whose lowest plane three End Sites or more
+       of the rest pose touch, more than any other axis's (a crab, a rest pose without frames).
+    3. The roles tell one end (a pair of legs, a spine and neck): from the feet to the root, or
+       from the root to the top, in the rest pose.
     4. The axis of the rest pose's greatest extent, from the root into the figure.
     """
     skeleton = motion.skeleton
     rest = skeleton.rest_world()
-    head, feet = _named(skeleton)
-    if head is not None and len(feet):
-        hips = _hips(skeleton.parents, np.concatenate([[head], feet]))
-
-        def standing(positions: np.ndarray) -> np.ndarray:
-            """Feet-to-head vectors of the postures ``(K, J, 3)`` that stand."""
-            top, soles, middle = positions[:, head], positions[:, feet], positions[:, hips]
-            stands = np.all(np.einsum("ki,kfi->kf", top - middle, soles - middle[:, None]) < 0, axis=1)
-            return (top - soles.mean(axis=1))[stands]
-
-        direction = standing(rest.positions[None])
-        if not len(direction):
-            direction = standing(_sample_points(motion)[0])
-        if len(direction):
-            length = np.linalg.norm(direction, axis=1, keepdims=True)
-            return _axis_of(np.sum(direction / np.where(length > 0, length, 1.0), axis=0))
-    contact = _ground_contact(rest)
+    roles = find_roles(skeleton)
+    top, feet = _ends(roles)
+    points = _sample_points(motion)
+    if top is not None and feet:
+        hips = roles.joints.get("hips", _common_ancestor(skeleton, [top, *feet]))
+        standing = _standing(rest.positions[None], top, feet, hips)
+        from_frames = _standing(points[0], top, feet, hips)
+        if 2 * len(from_frames) < len(points[0]):
+            from_frames = from_frames[:0]  # most frames do not stand: the motion says nothing here
+        candidates = [_axis_of(_mean_direction(d)) for d in (standing, from_frames) if len(d)]
+        if len(candidates) == 2 and candidates[0] != candidates[1] and motion.num_frames:
+            all_points = np.concatenate(points, axis=1)
+            rest_patches, frame_patches = (_floor_patches(all_points, c) for c in candidates)
+            return candidates[1] if frame_patches > rest_patches else candidates[0]
+        if candidates:
+            return candidates[0]
+    contact = _contact_from(motion, np.concatenate(points, axis=1)) if motion.num_frames else None
+    contact = contact or _ground_contact(rest)
     if contact is not None:
         return contact
-    if head is not None:
-        return _axis_of(rest.positions[head] - rest.positions[0])
-    if len(feet):
+    if top is not None:
+        return _axis_of(rest.positions[top] - rest.positions[0])
+    if feet:
         return _axis_of(rest.positions[0] - rest.positions[feet].mean(axis=0))
     return _extent(rest)
+
+
+def _standing(positions: np.ndarray, top: int, feet: list[int], hips: int) -> np.ndarray:
+    """Feet-to-top vectors of the postures ``(K, J, 3)`` that stand (see :func:`guess_up_axis`)."""
+    head, soles, middle = positions[:, top], positions[:, feet], positions[:, hips]
+    apart = np.all(np.einsum("ki,kfi->kf", head - middle, soles - middle[:, None]) < 0, axis=1)
+    torso, legs = head - middle, middle - soles.mean(axis=1)
+    norms = np.linalg.norm(torso, axis=1) * np.linalg.norm(legs, axis=1)
+    upright = np.einsum("ki,ki->k", torso, legs) > _UPRIGHT * np.where(norms > 0, norms, np.inf)
+    return (head - soles.mean(axis=1))[apart & upright]
+
+
+def _mean_direction(vectors: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.sum(vectors / np.where(length > 0, length, 1.0), axis=0)
+
+
+def _common_ancestor(skeleton: Skeleton, joints: list[int]) -> int:
+    """The deepest joint above (or at) every one of ``joints``."""
+    chains = [skeleton.chain(j) for j in joints]
+    common = chains[0][0]
+    for links in zip(*chains):
+        if len(set(links)) > 1:
+            break
+        common = links[0]
+    return common
+
+
+def _limb_tips(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """The tips of the figure's limbs as indices into :meth:`WorldPose.points` (End Sites, and
+    leaf joints without one), and for each the joint its limb hangs from: the nearest joint
+    above it where the hierarchy branches (or the root)."""
+    n = len(skeleton)
+    has_site = np.zeros(n, bool)
+    has_site[skeleton.end_parents] = True
+    leaves = [j for j in range(n) if not skeleton.child_lists[j] and not has_site[j]]
+    tips = [*leaves, *(n + np.arange(len(skeleton.end_parents)))]
+    owners = [*leaves, *skeleton.end_parents.tolist()]
+    bases = []
+    for j in owners:
+        above = skeleton.ancestors(j)
+        bases.append(next((a for a in above if len(skeleton.child_lists[a]) >= 2), above[-1] if above else j))
+    return np.array(tips, dtype=np.int64), np.array(bases, dtype=np.int64)
+
+
+def _contact_from(motion: Motion, postures: np.ndarray) -> UpAxis | None:
+    """The axis on whose floor the figure stands on its limbs: on average over the postures
+    ``(K, J + E, 3)``, one and a half limb tips or more touch the floor (within 4% of the figure's
+    size of where most postures' lowest tip is) while their limb hangs down to it from a fifth of
+    the figure's size above, at least twice as many as on any other axis; or None."""
+    tips, bases = _limb_tips(motion.skeleton)
+    if len(tips) < 2:
+        return None
+    size = float(np.median(np.ptp(postures, axis=1).max(axis=1))) or 1.0
+    counts = []
+    for axis in range(3):
+        for sign in (1, -1):
+            h = postures[..., axis] * sign
+            floor = np.percentile(h[:, tips].min(axis=1), 10)
+            down = (h[:, tips] <= floor + _FLOOR * size) & (h[:, bases] - h[:, tips] >= 0.2 * size)
+            counts.append(float(down.sum(axis=1).mean()))
+    order = np.argsort(counts)[::-1]
+    best, second = counts[order[0]], counts[order[1]]
+    if best >= 1.5 and best >= 2 * second:
+        return UpAxis(int(order[0]) // 2, 1 if order[0] % 2 == 0 else -1)
+    return None
 
 
 def up_axis(motion: Motion, up: UpAxis | str | None = None) -> UpAxis:

@@ -94,7 +94,6 @@ class Motion:
             offset_rule=self.offset_rule if offset_rule is None else offset_rule,
         )
 
-
     # -- time ---------------------------------------------------------------
     @property
     def num_frames(self) -> int:

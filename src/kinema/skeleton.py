@@ -110,6 +110,37 @@ class Skeleton:
                 kids[p].append(j)
         return tuple(tuple(k) for k in kids)
 
+    def ancestors(self, joint: int) -> tuple[int, ...]:
+        """The joints above ``joint``: its parent first, up to its root (empty for a root)."""
+        out = []
+        j = int(self.parents[joint])
+        while j >= 0:
+            out.append(j)
+            j = int(self.parents[j])
+        return tuple(out)
+
+    def chain(self, joint: int, top: int | None = None) -> list[int]:
+        """The joints from ``top`` (default: ``joint``'s root) down to ``joint``, both included.
+
+        ``top`` must be ``joint`` or one of its ancestors."""
+        above = self.ancestors(joint)
+        if top is None:
+            return [*above[::-1], joint]
+        if top == joint:
+            return [joint]
+        if top not in above:
+            raise ValueError(f"joint {self.names[top]!r} is not above {self.names[joint]!r}")
+        return [*above[: above.index(top) + 1][::-1], joint]
+
+    def subtree(self, joint: int) -> np.ndarray:
+        """``joint`` and every joint below it, in index order."""
+        inside = np.zeros(len(self), bool)
+        inside[joint] = True
+        for j in range(joint + 1, len(self)):
+            p = self.parents[j]
+            inside[j] = p >= 0 and inside[p]
+        return np.flatnonzero(inside)
+
     def children(self, joint: int) -> np.ndarray:
         """Indices of the joints whose parent is ``joint``."""
         return np.flatnonzero(self.parents == joint)
@@ -187,5 +218,3 @@ class Skeleton:
             end_parents=self.end_parents,
             end_offsets=self.end_offsets,
         )
-
-

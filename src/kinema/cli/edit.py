@@ -192,8 +192,14 @@ def _footlock(args: argparse.Namespace) -> Motion:
     feet = [f.strip() for f in args.feet.split(",") if f.strip()] if args.feet else None
     ground = None if args.no_ground else ("auto" if args.ground is None else args.ground)
     result = foot_lock(
-        load(args.file, args), feet=feet, blend=args.blend, ground=ground, height=args.height, speed=args.speed,
-        up=args.up, metres_per_unit=args.metres_per_unit,
+        load(args.file, args),
+        feet=feet,
+        blend=args.blend,
+        ground=ground,
+        height=args.height,
+        speed=args.speed,
+        up=args.up,
+        metres_per_unit=args.metres_per_unit,
     )
     if args.report:
         write_report(args.report, {"file": args.file, "output": args.output, **result.report()})
@@ -409,7 +415,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     _output(p)
 
-
     p = _command(
         ops,
         "footlock",
@@ -422,11 +427,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--feet", default=None, metavar="A,B", help="the ankle joints (default: found by name)")
     p.add_argument("--report", default=None, metavar="r.json", help="write contacts and drift before/after as JSON")
     p.add_argument("--blend", type=positive, default=0.2, metavar="SECONDS", help="fade in/out around contacts (0.2)")
-    p.add_argument("--height", type=positive, default=0.05, metavar="M",
-                   help="contact: metres above the joint's planted level (0.05)")
+    p.add_argument(
+        "--height",
+        type=positive,
+        default=0.05,
+        metavar="M",
+        help="contact: metres above the joint's planted level (0.05)",
+    )
     p.add_argument("--speed", type=positive, default=0.4, metavar="M/S", help="contact: slower than this (0.4 m/s)")
-    p.add_argument("--metres-per-unit", type=positive, default=None, metavar="M",
-                   help="length of one file unit in metres (default: guessed from the figure's height)")
+    p.add_argument(
+        "--metres-per-unit",
+        type=positive,
+        default=None,
+        metavar="M",
+        help="length of one file unit in metres (default: guessed from the figure's height)",
+    )
     p.add_argument(
         "--ground",
         type=float,

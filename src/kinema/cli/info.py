@@ -1,4 +1,5 @@
-"""``kinema info`` and ``kinema export``: what a BVH file holds, and its joints in world space."""
+"""``kinema info``, ``kinema roles`` and ``kinema export``: what a BVH file holds, which joint plays which
+part of the body, and its joints in world space."""
 
 from __future__ import annotations
 
@@ -10,12 +11,22 @@ from collections import Counter
 from collections.abc import Callable
 
 from .. import sample_path
+from ..body.roles import find_roles
 from ..errors import KinemaError
 from ..figure import figure_height, guess_units, guess_up_axis
 from ..io.bvh import write_bvh
 from ..io.export import write_csv, write_npz
 from ..motion import Motion
-from .options import CommandError, add_precision_option, add_read_options, check_output, load, writing
+from .options import (
+    CommandError,
+    add_precision_option,
+    add_read_options,
+    add_roles_option,
+    check_output,
+    given_roles,
+    load,
+    writing,
+)
 
 
 def describe(motion: Motion, path: str) -> dict:
@@ -78,6 +89,41 @@ def cmd_info(args: argparse.Namespace) -> int:
     return status
 
 
+_PLANS = {
+    "humanoid": "legs, spine, arms and head in the hierarchy",
+    "trunk": "legs and a spine in the hierarchy, no pair of arms",
+    "legs": "a pair of legs in the hierarchy, no spine",
+    "names": "no pair of legs in the hierarchy: roles from the names alone",
+}
+
+
+def cmd_roles(args: argparse.Namespace) -> int:
+    reports, status = [], 0
+    for path in args.files or [sample_path()]:
+        try:
+            roles = find_roles(load(path, args), given_roles(args))
+        except (KinemaError, CommandError) as exc:
+            print(exc, file=sys.stderr)
+            status = 2
+            continue
+        reports.append({"file": os.path.basename(path), **roles.summary()})
+    if args.json:
+        print(json.dumps(reports if len(args.files) > 1 else (reports[0] if reports else None), indent=2))
+        return status
+    for k, report in enumerate(reports):
+        print(("\n" if k else "") + f"File: {report['file']}")
+        print(f"Body plan: {report['plan']} ({_PLANS[report['plan']]})")
+        width = max([len(r) for r in report["roles"]] + [4])
+        joint_width = max([len(f["joint"]) for f in report["roles"].values()] + [5])
+        for role, found in report["roles"].items():
+            print(f"  {role:<{width}}  {found['joint']:<{joint_width}}  {found['how']}")
+        if report["missing"]:
+            print("Not found: " + ", ".join(report["missing"]))
+        for note in report["notes"]:
+            print(f"Note: {note}")
+    return status
+
+
 _EXPORTERS: dict[str, Callable[..., None]] = {".npz": write_npz, ".csv": write_csv}
 
 
@@ -97,7 +143,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``info`` and ``export`` to the ``kinema`` command's subparsers."""
+    """Add ``info``, ``roles`` and ``export`` to the ``kinema`` command's subparsers."""
     p = sub.add_parser(
         "info",
         help="summarize BVH files",
@@ -108,6 +154,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the same as JSON")
     add_read_options(p)
     p.set_defaults(run=cmd_info)
+
+    p = sub.add_parser(
+        "roles",
+        help="which joint is the hips, the head, each hand and foot",
+        description="The body roles of BVH files (the bundled sample when none is given): hips, spine, "
+        "chest, neck, head, and each side's shoulder, upper arm, forearm, hand, thigh, shin, foot and toe, "
+        "with how each was found (name, topology, given).",
+        epilog="example: kinema roles walk.bvh --json; kinema roles rig.bvh --role left_foot=lAnkle",
+    )
+    p.add_argument("files", nargs="*", metavar="FILE")
+    p.add_argument("--json", action="store_true", help="print the same as JSON")
+    add_roles_option(p)
+    add_read_options(p)
+    p.set_defaults(run=cmd_roles)
 
     p = sub.add_parser(
         "export",

@@ -73,6 +73,32 @@ def add_up_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def role_pair(text: str) -> tuple[str, str | None]:
+    """``ROLE=JOINT`` (``ROLE=`` for none): one body role given by the user."""
+    role, sep, joint = text.partition("=")
+    if not sep or not role.strip():
+        raise argparse.ArgumentTypeError(f"expected ROLE=JOINT (ROLE= for none), got {text!r}")
+    return role.strip(), joint.strip() or None
+
+
+def add_roles_option(parser: argparse.ArgumentParser) -> None:
+    """``--role ROLE=JOINT`` (repeatable), for every command that finds body roles."""
+    parser.add_argument(
+        "--role",
+        type=role_pair,
+        action="append",
+        default=[],
+        metavar="ROLE=JOINT",
+        help="the joint of a body role, where the automatic one is wrong (left_foot=lAnkle; "
+        "left_toe= for none); repeat for more",
+    )
+
+
+def given_roles(args: argparse.Namespace) -> dict[str, str | None]:
+    """The ``--role`` options as the ``given`` of :func:`kinema.body.find_roles`."""
+    return dict(getattr(args, "role", None) or [])
+
+
 def floats(text: str, n: int | None = None) -> np.ndarray:
     """Comma-separated numbers (exactly ``n`` of them when given)."""
     try:

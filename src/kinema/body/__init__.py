@@ -1,0 +1,45 @@
+"""One vocabulary for bodies: roles (which joint is the hips, the head, the left foot) and the ground
+frame (up, the ground plane, facing, heading, velocities).
+
+Part of kinema's core: it knows nothing of files or screens. Every package that needs "the feet",
+"where the character faces" or "how fast a joint moves" asks here (:mod:`.roles`, :mod:`.ground`,
+and :mod:`.names` for what joint names say).
+"""
+
+from .ground import (
+    Y_UP,
+    Z_UP,
+    UpAxis,
+    facing,
+    ground_axes,
+    heading,
+    heading_vectors,
+    headings,
+    on_ground,
+    up_vector,
+    velocities,
+    yaw_quat,
+)
+from .roles import ARM, LEG, ROLES, SIDES, TRUNK, Roles, find_roles
+
+__all__ = [
+    "ARM",
+    "LEG",
+    "ROLES",
+    "SIDES",
+    "TRUNK",
+    "Y_UP",
+    "Z_UP",
+    "Roles",
+    "UpAxis",
+    "facing",
+    "find_roles",
+    "ground_axes",
+    "heading",
+    "heading_vectors",
+    "headings",
+    "on_ground",
+    "up_vector",
+    "velocities",
+    "yaw_quat",
+]
