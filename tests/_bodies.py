@@ -385,13 +385,18 @@ def skeleton(names: dict[str, str], *, end_sites: bool = True) -> tuple[kinema.S
     ] * (len(order) - 1)
     has_child = set(parents)
     ends = [i for i in range(len(order)) if i not in has_child] if end_sites else []
+    # a leaf's End Site reaches where the first joint left out below it would be (the skull's top)
+    tips = []
+    for i in ends:
+        below = [k for k in _KEYS if _parent_key(k) == order[i] and k not in names]
+        tips.append(_offset(below[0]) if below else np.array([0.0, 0.05, 0.0]))
     skel = kinema.Skeleton(
         tuple(names[k] for k in order),
         np.array(parents),
         np.array(offsets),
         tuple(channels),
         end_parents=np.array(ends, dtype=np.int64),
-        end_offsets=np.tile([[0.0, 0.05, 0.0]], (len(ends), 1)) if ends else np.zeros((0, 3)),
+        end_offsets=np.array(tips) if ends else np.zeros((0, 3)),
     )
     return skel, expected_roles(names)
 

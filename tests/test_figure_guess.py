@@ -18,6 +18,7 @@ import pytest
 import kinema
 from kinema.figure import UpAxis, figure_height, guess_units, guess_up_axis
 
+from . import _bodies as bodies
 from .conftest import BVH_CORPUS, DATA, bvh_files, mocap_file
 
 TABLE = DATA / "corpus_axes.tsv"
@@ -115,3 +116,38 @@ def test_unit_guess_gives_a_creature_its_size(name):
     units = guess_units(_motion(name), ROWS[name]["up"])
     ratio = units.metres_per_unit / float(ROWS[name]["metres_per_unit"])
     assert 1 / CREATURE_FACTOR <= ratio <= CREATURE_FACTOR, f"{name}: guessed {units}, the table says {ROWS[name]}"
+
+
+# Files of the two shapes that broke the guess on unseen data (issue 14), made here: every world point
+# of a clip turned by a known rotation, so the true up axis is known by construction.
+
+
+@pytest.mark.parametrize("names", ["animal", "named", "plain"])
+@pytest.mark.parametrize("up", ["y", "z"])
+def test_a_four_legged_animal_longer_than_tall_stands_on_its_legs(names, up):
+    """An elephant's build (tests/_bodies.py): the rest pose is longer than tall, the head far ahead of
+    the hind feet; named like a Truebones animal, with a biped's words (Head, Foot_L, Hand_L), or not
+    at all. Up is where its four legs stand, in the motion and in the rest pose alone."""
+    motion = bodies.quadruped(names, up=up)
+    rest = motion.skeleton.rest_world().points()
+    extent = np.ptp(rest, axis=0)
+    assert extent[2 if up == "y" else 1] > extent[1 if up == "y" else 2]  # longer than it is tall
+    assert str(guess_up_axis(motion)) == f"+{up.upper()}"
+    assert str(guess_up_axis(motion.rest_pose())) == f"+{up.upper()}"
+
+
+def _shipped() -> list[str]:
+    return sorted(p.name for p in DATA.glob("*.bvh")) + ["sample"]
+
+
+@pytest.mark.parametrize("name", _shipped())
+def test_a_rest_pose_turned_upright_on_z_by_the_root_in_every_frame_is_z_up(name):
+    """The rest pose stands on +Y, but the root's rotation turns the figure upright on +Z in every
+    frame (and its path onto the Z-up floor): the frames say where the figure stands."""
+    motion = kinema.read_bvh(kinema.sample_path() if name == "sample" else DATA / name)
+    turned = bodies.turned(motion, bodies.Y_TO_Z)
+    world = turned.world().positions
+    assert np.allclose(world, motion.world().positions @ bodies.Y_TO_Z.T)  # the figure, turned
+    assert str(guess_up_axis(turned.rest_pose())) == "+Y"
+    assert str(guess_up_axis(turned)) == "+Z"
+    assert str(guess_up_axis(bodies.world_turned(motion, bodies.Y_TO_Z))) == "+Z"

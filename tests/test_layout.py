@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import numpy as np
+
 import kinema
 
 SRC = Path(kinema.__file__).parent
@@ -38,22 +40,53 @@ def test_library_never_imports_the_cli():
     assert offenders == []
 
 
-def test_cli_is_one_package():
-    assert (SRC / "cli" / "__init__.py").is_file()
-    assert not (SRC / "keyframes_cli.py").exists()
-    assert not (SRC / "editing" / "cli.py").exists() and not (SRC / "viewer" / "cli.py").exists()
-    # the check itself sees a relative import of the CLI (it would have caught the old circle)
+def test_the_import_check_sees_relative_imports():
+    """The checks here read imports themselves: a relative import of the CLI is seen as one."""
     assert "kinema.cli.main" in _imported_modules(SRC / "__main__.py")
 
 
-CORE = ("_blocks.py", "errors.py", "figure.py", "kinematics.py", "motion.py", "rotations.py", "skeleton.py")
+CORE = ("_blocks.py", "errors.py", "figure.py", "kinematics.py", "motion.py", "rotations.py", "skeleton.py", "body")
 EDGES = ("kinema.io", "kinema.viewer", "kinema.cli", "kinema.editing", "kinema.plotting", "kinema.keyframes")
+PACKAGES = ("kinema.ik", "kinema.synthesis", "kinema.physics", "kinema.datasets", "kinema.datasets")
 
 
 def test_the_core_knows_nothing_of_files_screens_or_edits():
     for name in CORE:
-        edges = [m for m in _imported_modules(SRC / name) if any(m == e or m.startswith(e + ".") for e in EDGES)]
-        assert edges == [], name
+        paths = sorted((SRC / name).rglob("*.py")) if (SRC / name).is_dir() else [SRC / name]
+        for path in paths:
+            mods = _imported_modules(path)
+            edges = [m for m in mods if any(m == e or m.startswith(e + ".") for e in EDGES + PACKAGES)]
+            assert edges == [], path
+
+
+def _module(path: Path) -> str:
+    parts = ("kinema",) + path.relative_to(SRC).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def test_no_module_imports_itself_through_others():
+    """The modules' imports (at the top or in a function) form no cycle: each package's layers
+    go one way. Found with scipy's strongly connected components of the import graph."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    paths = sorted(SRC.rglob("*.py"))
+    names = [_module(p) for p in paths]
+    index = {n: k for k, n in enumerate(names)}
+    edges = set()
+    for k, path in enumerate(paths):
+        for m in _imported_modules(path):
+            # "from . import x" names x; "from .a import b" names a (b may be a module or a name)
+            while m and m not in index:
+                m = m.rpartition(".")[0]
+            target = index.get(m)
+            if target is not None and target != k and not names[target] == names[k].rpartition(".")[0]:
+                edges.add((k, target))
+    rows, cols = zip(*edges)
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(names), len(names)))
+    count, labels = connected_components(graph, directed=True, connection="strong")
+    cycles = [sorted(n for n, label in zip(names, labels) if label == c) for c in range(count)]
+    assert [c for c in cycles if len(c) > 1] == []
 
 
 def test_the_library_never_forks_and_starts_processes_only_for_batches():

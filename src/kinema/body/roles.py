@@ -305,6 +305,13 @@ class _Finder:
             if at is not None:
                 self.set(f"{side}_{role}", path[at], how if scores[at, k] > 0 else "topology")
 
+    def outgoing(self, path: Sequence[int], i: int) -> float:
+        """The length of the link below ``path[i]``: to the next joint, or to its longest End Site."""
+        if i + 1 < len(path):
+            return float(self.link[path[i + 1]])
+        sites = self.skeleton.end_offsets[self.skeleton.end_parents == path[i]]
+        return float(np.linalg.norm(sites, axis=1).max()) if len(sites) else 0.0
+
     def tip_mask(self, path: Sequence[int]) -> list[bool]:
         """Joints of a path that are only a tip: a leaf with no End Site and no rotation."""
         skel = self.skeleton
@@ -341,8 +348,8 @@ class _Finder:
         placed = _ordered(scores)
         neck, head = (usable[p] if p is not None else None for p in placed)
         how_head = "name" if head is not None else "topology"
-        if head is None:
-            head = usable[-1]  # the last joint of the chain carries the head (a lone "neck" too)
+        if head is None:  # the joint with the longest link below it: the skull (a lone "neck" too)
+            head = max(usable, key=lambda i: (self.outgoing(path, i), i))
         if neck is None and len(usable) >= 2 and usable[0] < head:
             neck = usable[0]
         self.set("head", path[head], how_head)
