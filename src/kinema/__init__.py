@@ -1,6 +1,7 @@
 """kinema: skeletal character animation in Python.
 
-The core (skeleton, motion, rotations, kinematics) knows nothing about files or
+The core (skeleton, motion, rotations, kinematics, and :mod:`kinema.body`'s body roles and ground
+frame) knows nothing about files or
 screens; formats live in :mod:`kinema.io`, the command line in :mod:`kinema.cli`.
 Operations on motions are packages of their own: :mod:`kinema.editing`, :mod:`kinema.ik`,
 and, imported on first use (``kinema.synthesis`` works without an import line),
@@ -13,8 +14,9 @@ Every error kinema raises for bad input or a caller's mistake is a :class:`Kinem
 import importlib as _importlib
 from importlib.resources import files as _files
 
-from . import editing, ik, rotations
+from . import body, editing, ik, rotations
 from ._blocks import get_threads, set_threads
+from .body import Roles, find_roles
 from .errors import (
     BVHError,
     DatasetError,
@@ -25,6 +27,7 @@ from .errors import (
     KinemaError,
     PhysicsError,
     RenderError,
+    RoleError,
     SynthesisError,
 )
 from .figure import Units, UpAxis, figure_height, guess_units, guess_up_axis
@@ -66,14 +69,18 @@ __all__ = [
     "Motion",
     "PhysicsError",
     "RenderError",
+    "RoleError",
+    "Roles",
     "Skeleton",
     "SynthesisError",
     "Units",
     "UpAxis",
     "WorldPose",
+    "body",
     "datasets",
     "editing",
     "figure_height",
+    "find_roles",
     "forward_kinematics",
     "get_threads",
     "guess_units",
