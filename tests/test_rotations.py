@@ -215,3 +215,31 @@ def test_extrinsic_unroll_keeps_the_rotations():
 def test_mixed_case_orders_are_refused():
     with pytest.raises(ValueError, match="intrinsic.*extrinsic"):
         rot.matrix_from_euler([1, 2, 3], "Xyz")
+
+
+def test_angular_velocity_in_either_frame_against_scipy():
+    """World: q1 = exp(w dt) q0; body: q1 = q0 exp(w dt), composed by scipy's Rotation."""
+    rng = np.random.default_rng(3)
+    q0 = Rotation.random(50, random_state=4)
+    w = rng.normal(size=(50, 3))
+    dt = 0.1
+    world = Rotation.from_rotvec(w * dt) * q0
+    body = q0 * Rotation.from_rotvec(w * dt)
+    wxyz = lambda r: np.roll(r.as_quat(), 1, axis=-1)  # noqa: E731
+    assert np.allclose(rot.angular_velocity(wxyz(q0), wxyz(world), dt), w, atol=1e-9)
+    assert np.allclose(rot.angular_velocity(wxyz(q0), wxyz(body), dt, body=True), w, atol=1e-9)
+
+
+@pytest.mark.parametrize("body", [False, True], ids=["world", "body"])
+@pytest.mark.parametrize("angle", [1e-7, 1e-4, 0.5, 2.5])
+def test_rotation_vector_rate_is_the_derivative_of_the_rotation_vector(body, angle):
+    """Finite differences of scipy's rotation vectors as the rotation turns at ``w``."""
+    rng = np.random.default_rng(5)
+    axis = rng.normal(size=(20, 3))
+    x = axis / np.linalg.norm(axis, axis=1, keepdims=True) * angle
+    w = rng.normal(size=(20, 3))
+    h = 1e-6
+    turn = Rotation.from_rotvec(w * h)
+    moved = (Rotation.from_rotvec(x) * turn) if body else (turn * Rotation.from_rotvec(x))
+    numeric = (moved.as_rotvec() - x) / h
+    assert np.allclose(rot.rotation_vector_rate(x, w, body=body), numeric, atol=1e-5)

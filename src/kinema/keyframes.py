@@ -67,6 +67,7 @@ from .rotations import (
     quat_from_matrix,
     quat_inv,
     quat_mul,
+    rotation_vector_rate,
     slerp,
 )
 from .skeleton import Skeleton
@@ -144,21 +145,6 @@ def _auto_tangents(slopes: np.ndarray, h: np.ndarray) -> np.ndarray:
     return tangents
 
 
-def _rotvec_rate_matrix(rotvecs: np.ndarray) -> np.ndarray:
-    """Matrices ``(N, 3, 3)`` mapping a body angular velocity to the rate of the rotation vector ``r`` at ``r``.
-
-    The inverse right Jacobian of SO(3): ``I + [r]/2 + (1 - (t/2) cot(t/2)) / t^2 [r]^2`` with ``t = |r|``.
-    """
-    theta = np.linalg.norm(rotvecs, axis=-1)
-    small = theta < 1e-4
-    safe = np.where(small, 1.0, theta)
-    k = np.where(small, 1 / 12 + theta**2 / 720, (1 - 0.5 * safe / np.tan(0.5 * safe)) / safe**2)
-    x, y, z = rotvecs[:, 0], rotvecs[:, 1], rotvecs[:, 2]
-    zero = np.zeros_like(x)
-    skew = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2)
-    return np.eye(3) + 0.5 * skew + k[:, None, None] * (skew @ skew)
-
-
 def _evaluate_track(keys: Mapping[float, _Key], times: np.ndarray, rotation: bool) -> np.ndarray:
     """Values of one track at ``times``: quaternions ``(T, 4)`` or translations ``(T, 3)``."""
     key_times = np.array(sorted(keys), dtype=np.float64)
@@ -188,7 +174,7 @@ def _evaluate_track(keys: Mapping[float, _Key], times: np.ndarray, rotation: boo
         hk = h[k][:, None]
         start, end = tangents[k] * hk, tangents[k + 1] * hk
         if rotation:  # the end tangent as a rate of change of the rotation vector
-            end = np.einsum("nij,nj->ni", _rotvec_rate_matrix(chords[k]), end)
+            end = rotation_vector_rate(chords[k], end, body=True)
         h10, h01, h11 = (b[:, None] for b in _hermite(w))
         curve = h10 * start + h01 * chords[k] + h11 * end  # from 0 at this key to the chord at the next
         out[smooth] = quat_mul(values[k], quat_from_axis_angle(curve)) if rotation else values[k] + curve

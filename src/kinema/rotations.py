@@ -14,9 +14,13 @@ Conventions, stated once for the whole package:
 * The 6D representation (Zhou et al. 2019) is the first two columns of the
   matrix, ``(..., 6)`` as ``[c0x, c0y, c0z, c1x, c1y, c1z]``.
 
-Simple closed-form maps (Euler to matrix, quaternion algebra, slerp) are written
-in NumPy so they broadcast and stay fast; the numerically delicate inverse maps
-(matrix to quaternion, matrix to Euler) go through ``scipy.spatial.transform``.
+* Angular velocity is a rotation vector per second in the **world** (the parent's) frame,
+  ``q1 = exp(w dt) q0``, unless a function takes ``body=True``: then in the rotation's own
+  frame, ``q1 = q0 exp(w dt)`` (:func:`angular_velocity`, :func:`rotation_vector_rate`).
+
+Everything is written in NumPy so that it broadcasts and stays fast; matrix to Euler angles
+uses closed forms with the gimbal-locked case handled (tested against scipy); matrix to
+quaternion goes through ``scipy.spatial.transform`` (Shepperd's method).
 """
 
 from __future__ import annotations
@@ -275,6 +279,29 @@ def matrix_from_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
 def axis_angle_from_matrix(matrix: np.ndarray) -> np.ndarray:
     """Rotation vectors ``(..., 3)`` from rotation matrices ``(..., 3, 3)``."""
     return axis_angle_from_quat(quat_from_matrix(matrix))
+
+
+def angular_velocity(q0: np.ndarray, q1: np.ndarray, dt: float, *, body: bool = False) -> np.ndarray:
+    """The angular velocity ``(..., 3)`` that turns ``q0`` into ``q1`` in ``dt`` seconds: in the
+    world frame (``q1 = exp(w dt) q0``), or in ``q0``'s own frame with ``body=True``
+    (``q1 = q0 exp(w dt)``)."""
+    delta = quat_mul(quat_inv(q0), q1) if body else quat_mul(q1, quat_inv(q0))
+    return axis_angle_from_quat(delta) / dt
+
+
+def rotation_vector_rate(x: np.ndarray, w: np.ndarray, *, body: bool = False) -> np.ndarray:
+    """How fast a rotation vector ``x (..., 3)`` changes while its rotation turns at angular
+    velocity ``w``: ``J_l(x)^-1 w`` for a world ``w`` (``d exp(x)/dt = [w] exp(x)``), and
+    ``J_r(x)^-1 w = J_l(-x)^-1 w`` for a body one, with ``J_l``, ``J_r`` the left and right
+    Jacobians of SO(3): ``J_l(x)^-1 = I - [x]/2 + (1 - (t/2) cot(t/2)) / t^2 [x]^2``, ``t = |x|``."""
+    x = -np.asarray(x, dtype=np.float64) if body else np.asarray(x, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64)
+    t = np.linalg.norm(x, axis=-1, keepdims=True)
+    small = t < 1e-3
+    safe = np.where(small, 1.0, t)
+    k = np.where(small, 1 / 12 + t**2 / 720, (1 - 0.5 * safe / np.tan(0.5 * safe)) / safe**2)
+    kw = np.cross(x, w)
+    return w - 0.5 * kw + k * np.cross(x, kw)
 
 
 def sixd_from_matrix(matrix: np.ndarray) -> np.ndarray:
