@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import kinema
-from kinema.physics import build_character, load_model, mjcf, qpos_from_motion
+from kinema.physics import build_character, build_model, mjcf, qpos_from_motion
 from kinema.physics.dynamics import plausibility
 from kinema.physics.simulate import Push, track
 
@@ -69,7 +69,7 @@ def export(motion: kinema.Motion):  # noqa: ANN201
     """What ``kinema physics export`` does, plus MuJoCo compiling the model."""
     character = build_character(motion)
     mjcf(character)
-    load_model(character)
+    build_model(character)
     return character
 
 
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
     if LONG.exists():
         motion = read(LONG)
         character = build_character(motion)
-        model = load_model(character)
+        model = build_model(character)
         cpu = time.process_time()
         seconds, result = best(lambda: plausibility(character, motion, model=model), a.repeat)
         cpu = (time.process_time() - cpu) / a.repeat
@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> None:
         motion = read(path)
         clip = motion[: int(a.seconds * motion.fps)]
         character = build_character(motion)
-        model = load_model(character)
+        model = build_model(character)
         rows = []
         for assist in ("root", "none"):
             run = track(character, clip, assist=assist, model=model)

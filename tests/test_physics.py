@@ -17,11 +17,13 @@ import kinema
 from kinema.errors import BVHError, PhysicsError
 from kinema.physics import (
     build_character,
-    load_model,
+    build_model,
     mjcf,
     motion_from_qpos,
     qpos_from_motion,
+    read_qpos,
     urdf,
+    write_mjcf,
     write_qpos,
 )
 from kinema.physics.anthropometry import DE_LEVA_1996, classify
@@ -46,42 +48,55 @@ def _sample(motion, count=6):
     return motion[np.unique(np.linspace(0, motion.num_frames - 1, min(count, motion.num_frames)).round().astype(int))]
 
 
-def _worst_error(character, motion) -> float:
-    """Largest distance (m) between MuJoCo's bodies and sites, set from qpos, and kinema's FK."""
-    model = load_model(character)
+def _mujoco_points(model, character, qpos) -> np.ndarray:
+    """MuJoCo's kinematics of each ``qpos`` row: its bodies named after the joints, then its End Site
+    sites, ``(frames, J + E, 3)`` in metres."""
     data = mujoco.MjData(model)
     bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in character.skeleton.names]
     sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in character.site_names]
     assert min(bodies + sites + [0]) >= 0, "a body or site is not named after its joint"
-    qpos = qpos_from_motion(character, motion)
-    pose = motion.world()
-    to_world = character.rotation.T * character.metres_per_unit
-    worst = 0.0
-    for k in range(motion.num_frames):
-        data.qpos[:] = qpos[k]
+    out = np.empty((len(qpos), len(bodies) + len(sites), 3))
+    for k, q in enumerate(qpos):
+        data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
-        worst = max(worst, np.abs(data.xpos[bodies] - pose.positions[k] @ to_world).max())
-        if sites:
-            worst = max(worst, np.abs(data.site_xpos[sites] - pose.end_positions[k] @ to_world).max())
-    return worst
+        out[k] = np.concatenate([data.xpos[bodies], data.site_xpos[sites]])
+    return out
+
+
+def _kinema_points(character, motion) -> np.ndarray:
+    """The core's FK of ``motion``, joints then End Sites, in MuJoCo's world (metres, Z up)."""
+    pose = motion.world()
+    return (
+        np.concatenate([pose.positions, pose.end_positions], axis=1) @ character.rotation.T * character.metres_per_unit
+    )
+
+
+def _worst_error(character, motion) -> float:
+    """Largest distance (m) between MuJoCo's bodies and sites, set from qpos, and kinema's FK."""
+    model = build_model(character)
+    mujocos = _mujoco_points(model, character, qpos_from_motion(character, motion))
+    return float(np.abs(mujocos - _kinema_points(character, motion)).max())
 
 
 @pytest.mark.parametrize("path", bvh_files(), ids=lambda p: p.name)
 def test_qpos_puts_every_body_at_kinemas_fk(path):
-    """Exactness: qpos from the clip, MuJoCo's kinematics, every body and End Site at the core's FK (1e-4 m)."""
+    """Exactness: qpos from the clip, MuJoCo's kinematics, every body and End Site at the core's FK (1e-4 m);
+    and back: the motion of a qpos puts every joint where MuJoCo's kinematics of that qpos does."""
     try:
         motion = _read(path)
     except BVHError:
         pytest.skip(f"{path.name} is unreadable on purpose")
     character = build_character(motion)
     sample = _sample(motion)
-    assert _worst_error(character, sample) < TOLERANCE
-    model = load_model(character)
+    model = build_model(character)
+    qpos = qpos_from_motion(character, sample)
+    mujocos = _mujoco_points(model, character, qpos)
+    assert np.abs(mujocos - _kinema_points(character, sample)).max() < TOLERANCE
     for dof, adr in zip(character.dofs, character.dof_qpos):  # MuJoCo numbers the state as we do
         assert model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, dof.name)] == adr
-    back = motion_from_qpos(character, qpos_from_motion(character, sample), sample.frame_time, reference=sample)
+    back = motion_from_qpos(character, qpos, sample.frame_time, reference=sample)
     assert back.skeleton == motion.skeleton
-    assert np.abs(back.world().positions - sample.world().positions).max() * character.metres_per_unit < TOLERANCE
+    assert np.abs(_kinema_points(character, back) - mujocos).max() < TOLERANCE
 
 
 @pytest.mark.parametrize("name", ["makehuman_walk1.bvh", "makehuman_tpose.bvh", "lafan1resolved_Geno_bind.bvh"])
@@ -144,7 +159,7 @@ def test_one_and_two_channel_joints_are_exact():
 def test_masses_sum_to_the_total_and_follow_de_leva(total, table):
     motion = _read(corpus_file("lafan1_bvhtools_test.bvh"))
     character = build_character(motion, total_mass=total, table=table)
-    model = load_model(character)
+    model = build_model(character)
     assert model.body_mass.sum() == pytest.approx(total, rel=1e-12)
     assert mujoco.mj_getTotalmass(model) == pytest.approx(total, rel=1e-12)
     rows = DE_LEVA_1996[table]
@@ -210,14 +225,37 @@ def test_urdf_loads_in_mujocos_urdf_loader(tmp_path):
         assert np.abs(data.xpos[bodies] - data.xpos[bodies[0]] - rel).max() < TOLERANCE
 
 
-def test_qpos_file(tmp_path):
+def test_qpos_file_puts_mujocos_bodies_at_kinemas_fk(tmp_path):
+    """The qpos file, read back and set frame by frame on the exported MJCF as MuJoCo compiles it from the
+    file, puts every body at the core's FK of the clip; its joint names are MuJoCo's, in qpos order."""
     motion = _read(kinema.sample_path())
     character = build_character(motion)
-    qpos = write_qpos(character, motion, tmp_path / "q.npz")
-    saved = np.load(tmp_path / "q.npz")
-    assert saved["qpos"].shape == (motion.num_frames, character.nq) and np.array_equal(saved["qpos"], qpos)
-    assert saved["fps"] == pytest.approx(motion.fps) and saved["metres_per_unit"] == character.metres_per_unit
-    assert len(saved["joint_names"]) == 1 + len(character.dofs)
+    write_mjcf(character, tmp_path / "walk.xml")
+    write_qpos(character, motion, tmp_path / "q.npz")
+    clip = read_qpos(tmp_path / "q.npz")
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "walk.xml"))
+    assert clip.qpos.shape == (motion.num_frames, model.nq) and clip.fps == pytest.approx(
+        1 / 0.0083333
+    )  # its Frame Time
+    frames = np.arange(0, motion.num_frames, 25)
+    mujocos = _mujoco_points(model, character, clip.qpos[frames])
+    assert np.abs(mujocos - _kinema_points(character, motion[frames])).max() < TOLERANCE
+    by_address = np.argsort(model.jnt_qposadr)
+    assert clip.joint_names == tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in by_address)
+    assert clip.up == "+Y" and np.load(tmp_path / "q.npz")["qpos"].shape == clip.qpos.shape  # numpy reads it too
+
+
+def test_a_file_that_is_not_a_qpos_file_is_one_line(tmp_path):
+    text, other = tmp_path / "q.npz", tmp_path / "other.npz"
+    text.write_text("qpos\n")
+    np.savez(other, qpos=np.zeros((2, 7)))
+    for path, message in ((text, "not an .npz archive"), (other, "no 'fps'")):
+        with pytest.raises(PhysicsError, match=message) as error:
+            read_qpos(path)
+        assert str(path) in str(error.value) and "\n" not in str(error.value)
+    np.savez(other, qpos=np.zeros(3), fps=30.0, metres_per_unit=1.0, up="Y", joint_names=["root"])
+    with pytest.raises(PhysicsError, match="shape"):
+        read_qpos(other)
 
 
 def test_import_kinema_does_not_import_mujoco():
@@ -228,7 +266,7 @@ def test_import_kinema_does_not_import_mujoco():
 def test_without_mujoco_the_error_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(PhysicsError, match="pip install"):
-        load_model(build_character(_read(kinema.sample_path())))
+        build_model(build_character(_read(kinema.sample_path())))
 
 
 def test_a_skeleton_mujoco_rejects_is_one_line():
@@ -240,7 +278,7 @@ def test_a_skeleton_mujoco_rejects_is_one_line():
     )
     character = build_character(kinema.Motion(skel, np.zeros((2, 5)), 1 / 30), up="y", metres_per_unit=1.0)
     with pytest.raises(PhysicsError, match="repeated name 'world'") as error:
-        load_model(character)
+        build_model(character)
     assert "\n" not in str(error.value)
 
 

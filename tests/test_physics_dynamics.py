@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import kinema
-from kinema.physics import build_character, load_model, qpos_from_motion
+from kinema.physics import build_character, build_model, qpos_from_motion
 from kinema.physics.dynamics import finite_differences, plausibility
 
 from .conftest import mocap_file
@@ -48,7 +48,7 @@ def idle():
 def test_standing_still_needs_the_weight_and_the_ground_gives_it(idle):
     still = _held(idle, 0)
     character = build_character(idle)
-    result = plausibility(character, still, model=load_model(character))
+    result = plausibility(character, still, model=build_model(character))
     assert np.allclose(result.needed_force, [0.0, 0.0, character.weight], rtol=0, atol=1e-6 * character.weight)
     assert result.contact.all()
     assert result.residual_force_bw.max() < 1e-9 and result.residual_torque_bw.max() < 1e-6
@@ -61,7 +61,7 @@ def test_standing_still_needs_the_weight_and_the_ground_gives_it(idle):
 def test_standing_in_the_air_is_all_residual(idle):
     character = build_character(idle)
     floating = _moved(_held(idle, 0), 1.0)
-    result = plausibility(character, floating, model=load_model(character))
+    result = plausibility(character, floating, model=build_model(character))
     assert not result.contact.any()
     assert np.allclose(result.residual_force_bw, 1.0, atol=1e-9)
     assert np.allclose(result.residual_torque, result.needed_torque)
@@ -72,7 +72,7 @@ def test_free_fall_needs_nothing(idle):
     character = build_character(idle)
     t = np.arange(40) / idle.fps
     falling = _moved(_held(idle, 0), 10.0 - 0.5 * 9.81 * t**2)
-    result = plausibility(character, falling, model=load_model(character), cutoff=None)
+    result = plausibility(character, falling, model=build_model(character), cutoff=None)
     assert not result.contact.any()
     assert result.residual_force_bw[1:-1].max() < 1e-6
     assert result.residual_torque_bw[1:-1].max() < 1e-6
@@ -81,7 +81,7 @@ def test_free_fall_needs_nothing(idle):
 def test_teleported_root_shows_the_spike():
     walk = _read(kinema.sample_path())  # CMU 12_01, 120 frames/s
     character = build_character(walk)
-    model = load_model(character)
+    model = build_model(character)
     frame = 300
     jump = np.zeros(walk.num_frames)
     jump[frame] = 0.3  # the root moved 30 cm up by hand, for one frame
@@ -104,7 +104,7 @@ def test_teleported_root_shows_the_spike():
 def test_finite_differences_match_mujocos_differentiate_pos():
     walk = _read(kinema.sample_path())[100:140]
     character = build_character(walk)
-    model = load_model(character)
+    model = build_model(character)
     qpos = qpos_from_motion(character, walk)
     vel, acc = finite_differences(character, qpos, walk.frame_time)
     half = np.empty((len(qpos) - 1, model.nv))
@@ -116,8 +116,9 @@ def test_finite_differences_match_mujocos_differentiate_pos():
 
 def test_report_summary_names_every_moving_joint(idle):
     character = build_character(idle)
-    summary = plausibility(character, idle, model=load_model(character)).summary()
-    hinged = {idle.skeleton.names[d.joint] for d in character.dofs if d.kind == "hinge"}
+    summary = plausibility(character, idle, model=build_model(character)).summary()
+    skel = idle.skeleton  # every joint but the root with a rotation channel in the file
+    hinged = {n for n, p, ch in zip(skel.names, skel.parents, skel.channels) if p >= 0 and any("rot" in c for c in ch)}
     assert set(summary["joint_torque_peak_nm"]) == hinged
     assert all(v >= 0 for v in summary["joint_torque_peak_nm"].values())
     assert summary["frames"] == idle.num_frames and summary["contact_frames"] == idle.num_frames

@@ -12,7 +12,7 @@ import pytest
 import kinema
 from kinema.cli import main
 from kinema.errors import PhysicsError
-from kinema.physics import build_character, load_model
+from kinema.physics import build_character, build_model
 from kinema.physics.simulate import Push, track
 
 from .conftest import corpus_file, mocap_file
@@ -30,15 +30,37 @@ def _read(path):
 def idle():
     motion = _read(mocap_file("games105_idle.bvh"))
     character = build_character(motion)
-    return motion, character, load_model(character)
+    return motion, character, build_model(character)
+
+
+def _mujoco_joint_error(character, model, qpos, motion) -> np.ndarray:
+    """Per frame and joint, metres between MuJoCo's bodies at the simulated ``qpos`` and the core's FK of the
+    clip's frames (its own rate): the tracking error measured without the code under test."""
+    data = mujoco.MjData(model)
+    bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in character.skeleton.names]
+    want = motion.world().positions[: len(qpos)] @ character.rotation.T * character.metres_per_unit
+    out = np.empty((len(qpos), len(bodies)))
+    for k, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        out[k] = np.linalg.norm(data.xpos[bodies] - want[k], axis=1)
+    return out
+
+
+def held_past_end(motion, frames: int):
+    """``motion`` for ``frames`` frames, its last frame held past its end (as the reference is)."""
+    return motion[np.minimum(np.arange(frames), motion.num_frames - 1)]
 
 
 def test_walk_tracked_with_the_root_assisted():
     walk = _read(kinema.sample_path())  # CMU 12_01: a walk
     character = build_character(walk)
-    result = track(character, walk, assist="root", seconds=3.0)
+    model = build_model(character)
+    result = track(character, walk, assist="root", seconds=3.0, model=model)
     summary = result.summary()
-    assert summary["mean_joint_error_cm"] < 5.0  # the issue's goal
+    error = _mujoco_joint_error(character, model, result.qpos, walk)
+    assert error.mean() < 0.05  # metres: the issue's goal
+    assert summary["mean_joint_error_cm"] == pytest.approx(error.mean() * 100, abs=1e-6)  # the report says so
     assert not result.fell
     assert summary["assist_force_n"]["peak"] > summary["assist_force_n"]["mean"] > 0
     assert result.motion.skeleton == walk.skeleton and result.motion.fps == pytest.approx(walk.fps)
@@ -49,8 +71,10 @@ def test_walk_tracked_with_the_root_assisted():
 
 def test_tracking_a_second_walk_on_another_rig():
     walk = _read(mocap_file("games105_walkF.bvh"))
-    result = track(build_character(walk), walk, assist="root")
-    assert result.summary()["mean_joint_error_cm"] < 5.0 and not result.fell
+    character = build_character(walk)
+    model = build_model(character)
+    result = track(character, walk, assist="root", model=model)
+    assert _mujoco_joint_error(character, model, result.qpos, walk).mean() < 0.05 and not result.fell
 
 
 def test_unassisted_standing_lasts_ten_seconds(idle):
@@ -58,7 +82,7 @@ def test_unassisted_standing_lasts_ten_seconds(idle):
     result = track(character, motion, assist="none", seconds=10.0, model=model)
     assert not result.fell and result.fall_time is None
     assert result.seconds == pytest.approx(10.0)
-    assert result.summary()["mean_joint_error_cm"] < 3.0
+    assert _mujoco_joint_error(character, model, result.qpos, held_past_end(motion, len(result.qpos))).mean() < 0.03
     assert np.all(result.assist_force == 0)  # no hand of god
 
 
@@ -72,7 +96,9 @@ def test_a_small_push_is_recovered_from(idle):
     assert np.degrees(result.root_angle_error[last]).max() < 10
     root = result.qpos[last, :3]
     assert np.linalg.norm(root[-1] - root[0]) < 0.02
-    assert result.joint_error[last].mean() < 0.06
+    assert (
+        _mujoco_joint_error(character, model, result.qpos, held_past_end(motion, len(result.qpos)))[last].mean() < 0.06
+    )
 
 
 def test_a_large_push_is_reported_as_a_fall(idle):
@@ -89,6 +115,21 @@ def test_simulation_is_deterministic(idle):
     a = track(character, motion, assist="none", seconds=0.5, model=model)
     b = track(character, motion, assist="none", seconds=0.5, model=model)
     assert np.array_equal(a.qpos, b.qpos)
+
+
+def test_an_unstable_simulation_is_a_physics_error_and_mujocos_handler_is_left_alone(idle, tmp_path, monkeypatch):
+    """A push of 10^8 N makes MuJoCo's accelerations blow up (it resets its state): the call says when and
+    where instead of returning the reset. MuJoCo's warning goes to its own handler, which kinema leaves as
+    it was: by default a line in MUJOCO_LOG.TXT in the current directory (here a temporary one)."""
+    motion, character, model = idle
+    monkeypatch.chdir(tmp_path)
+    handler = mujoco.get_mju_user_warning()
+    with pytest.raises(PhysicsError, match=r"unstable between 0\.500 and 0\.517 s: .* acceleration at joint") as error:
+        track(character, motion, assist="none", seconds=1.0, pushes=[Push(0.5, np.array([1e8, 0, 0]))], model=model)
+    assert "\n" not in str(error.value)
+    assert mujoco.get_mju_user_warning() is handler
+    if handler is None:
+        assert "The simulation is unstable" in (tmp_path / "MUJOCO_LOG.TXT").read_text()
 
 
 def test_bad_arguments_are_physics_errors(idle):
@@ -124,6 +165,16 @@ def test_cli_export_check_track(tmp_path, capsys):
     assert out.skeleton == kinema.read_bvh(walk).skeleton and out.num_frames == 120
     data = json.loads(r.read_text())
     assert data["assist"] == "root" and data["mean_joint_error_cm"] < 5 and "real_time_ratio" in data
+
+
+def test_cli_unstable_simulation_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo's own warning log lands here
+    idle, sim = str(mocap_file("games105_idle.bvh")), tmp_path / "sim.bvh"
+    argv = ["physics", "track", idle, "-o", str(sim), "--assist", "none", "--seconds", "1", "--push", "0.5:1e8,0,0"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "the simulation became unstable between 0.500 and 0.517 s" in err and len(err.splitlines()) == 1
+    assert not sim.exists()
 
 
 @pytest.mark.parametrize(

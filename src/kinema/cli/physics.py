@@ -1,7 +1,8 @@
 """``kinema physics export|check|track``: BVH skeletons as simulated characters (the ``physics`` extra).
 
 ``export`` writes MJCF or URDF text (and ``--motion`` the clip's qpos) without MuJoCo; ``check``
-and ``track`` run MuJoCo, imported when they start, so a missing extra is one line.
+and ``track`` run MuJoCo, which :mod:`kinema.physics` imports when they start, so a missing
+extra is one line.
 """
 
 from __future__ import annotations
@@ -10,12 +11,23 @@ import argparse
 import json
 import os
 import sys
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ..io.bvh import write_bvh
 from ..motion import Motion
+from ..physics import (
+    Character,
+    Push,
+    build_character,
+    build_model,
+    plausibility,
+    track,
+    write_mjcf,
+    write_qpos,
+    write_urdf,
+)
 from .options import (
     CommandError,
     add_precision_option,
@@ -29,10 +41,6 @@ from .options import (
     writing,
 )
 from .progress import Progress
-
-if TYPE_CHECKING:  # the physics package loads when a command runs (MuJoCo only in check and track)
-    from ..physics import Character
-    from ..physics.simulate import Push
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
@@ -65,8 +73,6 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
 
 
 def _character(motion: Motion, args: argparse.Namespace, **extra: Any) -> Character:
-    from ..physics import build_character
-
     return build_character(
         motion,
         up=args.up,
@@ -82,25 +88,21 @@ def _character(motion: Motion, args: argparse.Namespace, **extra: Any) -> Charac
 
 def _prepared(args: argparse.Namespace, frames: int, work: str) -> tuple[Motion, Character, Any]:
     """The clip, its character and the compiled model, for a command that needs ``frames`` frames."""
-    from ..physics import load_model
-
     motion = load(args.file, args)
     if motion.num_frames < frames:
         raise CommandError(f"{args.file}: {work} needs {frames} frames or more, the file has {motion.num_frames}")
     character = _character(motion, args)
-    return motion, character, load_model(character)
+    return motion, character, build_model(character)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from ..physics import export
-
     outputs = [args.output] + ([args.motion] if args.motion else [])
     for path in outputs:
         check_output(path)
     motion = load(args.file, args)
     character = _character(motion, args, limits=args.limits)
     with writing(args.output):
-        (export.write_urdf if args.urdf else export.write_mjcf)(character, args.output)
+        (write_urdf if args.urdf else write_mjcf)(character, args.output)
     kind = "URDF" if args.urdf else "MJCF"
     print(
         f"wrote {args.output} ({kind}: {character.skeleton.num_joints} bodies, {len(character.dofs)} hinge and slide "
@@ -110,7 +112,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     )
     if args.motion:
         with writing(args.motion):
-            qpos = export.write_qpos(character, motion, args.motion)
+            qpos = write_qpos(character, motion, args.motion)
         print(f"wrote {args.motion} (qpos {qpos.shape[0]} x {qpos.shape[1]} at {motion.fps:g} fps)", file=sys.stderr)
     return 0
 
@@ -153,8 +155,6 @@ def _print_check(summary: dict, path: str) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from ..physics.dynamics import plausibility
-
     if args.report:
         check_output(args.report)
     motion, character, model = _prepared(args, 3, "inverse dynamics")
@@ -171,8 +171,6 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def _pushes(texts: list[str] | None) -> list[Push]:
-    from ..physics.simulate import Push
-
     out = []
     for text in texts or []:
         when, _, force = text.partition(":")
@@ -190,8 +188,6 @@ def _pushes(texts: list[str] | None) -> list[Push]:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from ..physics.simulate import track
-
     if os.path.splitext(args.output)[1].lower() != ".bvh":
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
     pushes = _pushes(args.push)

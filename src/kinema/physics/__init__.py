@@ -1,32 +1,44 @@
 """Physics-based characters: BVH skeletons as MuJoCo models, plausibility by inverse dynamics, tracking.
 
 * :mod:`.character`: :func:`build_character`, the bodies, joints, masses (de Leva 1996),
-  geometry and gains of a BVH skeleton (no MuJoCo needed);
-* :mod:`.export`: MJCF and URDF text, ``qpos`` files, :func:`load_model` (MuJoCo);
+  geometry and gains of a BVH skeleton (no MuJoCo needed); :mod:`.dof`: its hinges and slides;
+* :mod:`.export`: MJCF and URDF text, ``qpos`` files (:func:`write_qpos`, :func:`read_qpos`),
+  :func:`build_model` (MuJoCo);
 * :mod:`.qpos`: motions as MuJoCo coordinates and back;
-* :mod:`.dynamics`: :func:`plausibility`, inverse dynamics of a clip;
-* :mod:`.simulate`: :func:`track`, stable-PD tracking, the root's "hand of god", balance.
+* :mod:`.dynamics`: :func:`plausibility`, inverse dynamics of a clip (:class:`Plausibility`);
+* :mod:`.simulate`: :func:`track`, stable-PD tracking, the root's "hand of god", balance,
+  :class:`Push` (:class:`Tracking`).
 
 MuJoCo (the ``physics`` extra, ``pip install 'kinema[physics]'``) is imported only by the
 functions that run it; without it they raise :class:`~kinema.errors.PhysicsError`.
 """
 
 from ..errors import PhysicsError
-from .character import Character, Dof, Geom, build_character
-from .export import load_model, mjcf, urdf, write_mjcf, write_qpos, write_urdf
+from .character import Character, Geom, build_character
+from .dof import Dof
+from .dynamics import Plausibility, plausibility
+from .export import QposClip, build_model, mjcf, read_qpos, urdf, write_mjcf, write_qpos, write_urdf
 from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
+from .simulate import Push, Tracking, track
 
 __all__ = [
     "Character",
     "Dof",
     "Geom",
     "PhysicsError",
+    "Plausibility",
+    "Push",
+    "QposClip",
+    "Tracking",
     "build_character",
-    "load_model",
+    "build_model",
     "local_from_qpos",
     "mjcf",
     "motion_from_qpos",
+    "plausibility",
     "qpos_from_motion",
+    "read_qpos",
+    "track",
     "urdf",
     "write_mjcf",
     "write_qpos",

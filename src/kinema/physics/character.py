@@ -48,16 +48,18 @@ Conventions:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import PhysicsError
 from ..figure import Z_UP, UpAxis, figure_height, guess_units, up_axis
 from ..motion import Motion
-from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
+from ..skeleton import Skeleton
 from .anthropometry import DE_LEVA_1996, classify, segment_masses
+from .dof import Dof, body_order, qpos_from_motion_dofs, skeleton_dofs
 
 GRAVITY = 9.81
 # capsule radius of each segment's bones, as a fraction of the figure's height
@@ -75,17 +77,6 @@ SINGLE_BONE = ("upper_arm", "forearm", "thigh", "shank")  # segments a rig carri
 LEGS = ("thigh", "shank", "foot")
 _SAMPLES = 64  # frames looked at to place the geometry
 _MIN_BONE = 0.01  # of the height: the least bone length a body's mass share counts
-
-
-@dataclass(frozen=True)
-class Dof:
-    """One degree of freedom besides the roots' free joints: a MuJoCo hinge or slide joint."""
-
-    name: str  # "{joint}_{channel}", e.g. "LeftArm_Zrotation"
-    joint: int  # the BVH joint (and body) it moves
-    kind: str  # "hinge" or "slide"
-    axis: int  # 0, 1, 2: X, Y, Z of the joint's frame (a slide: of its parent's frame)
-    column: int  # its channel's column in the motion's values
 
 
 @dataclass(frozen=True)
@@ -133,7 +124,6 @@ class Character:
     torque_limit: np.ndarray
     armature: np.ndarray
     ranges: np.ndarray | None  # (dofs, 2) joint limits, or None
-    site_names: tuple[str, ...]  # one per End Site
     body_inertia: float = 0.0  # the whole body's inertia about its root in the rest pose (trace / 3), kg m^2
     ground: float = 0.0  # height of the ground plane (metres, along +Z)
     frequency: float = 10.0
@@ -141,7 +131,26 @@ class Character:
     timestep: float = 1 / 600
     friction: float = 1.0
     name: str = "character"
-    body_order: tuple[int, ...] = field(default=())
+
+    @cached_property
+    def body_order(self) -> tuple[int, ...]:
+        """The joints in the order MuJoCo numbers their bodies (depth-first)."""
+        return body_order(self.skeleton)
+
+    @cached_property
+    def site_names(self) -> tuple[str, ...]:
+        """One name per End Site: its own, else ``{joint}_end``, made unique."""
+        names: list[str] = []
+        used: set[str] = set()
+        for p, n in zip(self.skeleton.end_parents.tolist(), self.skeleton.end_names):
+            base = n or f"{self.skeleton.names[p]}_end"
+            name, k = base, 1
+            while name in used:
+                k += 1
+                name = f"{base}{k}"
+            used.add(name)
+            names.append(name)
+        return tuple(names)
 
     # -- layout of MuJoCo's state vectors ------------------------------------------------
     @cached_property
@@ -182,16 +191,13 @@ class Character:
 
     @property
     def dof_qpos(self) -> np.ndarray:
+        """qpos address of each dof, in ``dofs`` order."""
         return self._layout[2]
 
     @property
     def dof_qvel(self) -> np.ndarray:
+        """qvel address of each dof, in ``dofs`` order: the actuated degrees of freedom."""
         return self._layout[3]
-
-    @cached_property
-    def actuated(self) -> np.ndarray:
-        """qvel addresses of the actuated degrees of freedom (every dof but the roots'), in ``dofs`` order."""
-        return self.dof_qvel
 
     @cached_property
     def dofs_of(self) -> dict[int, list[int]]:
@@ -224,55 +230,12 @@ class Character:
         return [d.name for d in self.dofs]
 
 
-def _dfs_order(skeleton: Skeleton) -> tuple[int, ...]:
-    """Joints depth-first from each root, children in index order: the order MuJoCo numbers nested bodies."""
-    order: list[int] = []
-    stack = [int(r) for r in skeleton.roots[::-1]]
-    kids = skeleton.child_lists
-    while stack:
-        j = stack.pop()
-        order.append(j)
-        stack.extend(reversed(kids[j]))
-    return tuple(order)
-
-
-def _dofs(skeleton: Skeleton) -> tuple[Dof, ...]:
-    out: list[Dof] = []
-    starts = skeleton.channel_starts
-    for j in _dfs_order(skeleton):
-        if skeleton.parents[j] < 0:
-            continue  # a free joint
-        chans = skeleton.channels[j]
-        name = skeleton.names[j]
-        for k, c in enumerate(chans):
-            if c in POSITION_CHANNELS:
-                out.append(Dof(f"{name}_{c}", j, "slide", POSITION_CHANNELS.index(c), int(starts[j] + k)))
-        for k, c in enumerate(chans):
-            if c in ROTATION_CHANNELS:
-                out.append(Dof(f"{name}_{c}", j, "hinge", ROTATION_CHANNELS.index(c), int(starts[j] + k)))
-    return tuple(out)
-
-
 def _sample(motion: Motion) -> Motion:
     """Up to ``_SAMPLES`` frames spread over the clip (the rest pose for a motion without frames)."""
     if motion.num_frames == 0:
         return motion.rest_pose()
     frames = np.unique(np.linspace(0, motion.num_frames - 1, min(_SAMPLES, motion.num_frames)).round().astype(int))
     return motion[frames]
-
-
-def _site_names(skeleton: Skeleton) -> tuple[str, ...]:
-    names: list[str] = []
-    used: set[str] = set()
-    for p, n in zip(skeleton.end_parents.tolist(), skeleton.end_names):
-        base = n or f"{skeleton.names[p]}_end"
-        name, k = base, 1
-        while name in used:
-            k += 1
-            name = f"{base}{k}"
-        used.add(name)
-        names.append(name)
-    return tuple(names)
 
 
 def _bone_inertia(m: float, v: np.ndarray, com_fraction: float, k_perp: float, k_long: float, r: float):
@@ -431,6 +394,35 @@ def _sole_geoms(
     return out
 
 
+class _Frame(NamedTuple):
+    """The file's axes and unit in MuJoCo's world."""
+
+    up: UpAxis
+    metres_per_unit: float
+    rotation: np.ndarray  # (3, 3): the file's up axis onto +Z
+    height: float  # metres
+
+
+class _Bodies(NamedTuple):
+    """Each body's segment, mass, centre of mass, inertia and translation from its parent."""
+
+    segments: tuple[str, ...]
+    masses: np.ndarray
+    coms: np.ndarray
+    inertias: np.ndarray
+    bones: np.ndarray
+
+
+class _Gains(NamedTuple):
+    """The stable PD's gains and each dof's armature, from the inertia each joint carries."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    torque_limit: np.ndarray
+    armature: np.ndarray
+    body_inertia: float
+
+
 def build_character(
     motion: Motion,
     *,
@@ -457,6 +449,38 @@ def build_character(
     each hinge and slide the range the clip uses plus 10 degrees (or 10% of the figure's
     height) on either side.
     """
+    _check_parameters(motion.skeleton, table, total_mass, frequency, timestep, damping_ratio)
+    skeleton = motion.skeleton
+    frame = _frame(motion, up, metres_per_unit)
+    sample = _sample(motion)
+    bodies = _bodies(skeleton, sample, frame, total_mass, table)
+    floor = float(ground) * frame.metres_per_unit
+    dofs = skeleton_dofs(skeleton)
+    gains = _gains(skeleton, dofs, bodies, frame.height, total_mass, frequency, damping_ratio, torque_limit)
+    return Character(
+        skeleton,
+        motion.offset_rule,
+        **frame._asdict(),
+        **bodies._asdict(),
+        geoms=_geoms(skeleton, sample, frame, bodies, floor),
+        dofs=dofs,
+        **gains._asdict(),
+        ranges=_ranges(motion, dofs, frame.metres_per_unit, frame.height) if limits else None,
+        total_mass=float(total_mass),
+        table=table,
+        ground=floor,
+        frequency=float(frequency),
+        damping_ratio=float(damping_ratio),
+        timestep=float(timestep),
+        friction=float(friction),
+        name=name,
+    )
+
+
+def _check_parameters(
+    skeleton: Skeleton, table: str, total_mass: float, frequency: float, timestep: float, damping_ratio: float
+) -> None:
+    """A :class:`~kinema.errors.PhysicsError` for a parameter :func:`build_character` cannot use."""
     if table not in DE_LEVA_1996:
         raise PhysicsError(f"unknown anthropometric table {table!r}: expected one of {sorted(DE_LEVA_1996)}")
     for label, value in (("total mass", total_mass), ("frequency", frequency), ("timestep", timestep)):
@@ -464,98 +488,100 @@ def build_character(
             raise PhysicsError(f"{label} must be a positive number, got {value!r}")
     if not (np.isfinite(damping_ratio) and damping_ratio >= 0):
         raise PhysicsError(f"damping ratio must be zero or positive, got {damping_ratio!r}")
-    skeleton = motion.skeleton
     if skeleton.num_joints == 0:
         raise PhysicsError("the skeleton has no joints")
+
+
+def _frame(motion: Motion, up: UpAxis | str | None, metres_per_unit: float | None) -> _Frame:
+    """The file's up axis and unit (given or guessed), the rotation onto +Z, the figure's height in metres."""
     axis = up_axis(motion, up)
     scale = float(metres_per_unit) if metres_per_unit is not None else guess_units(motion, axis).metres_per_unit
     if not (np.isfinite(scale) and scale > 0):
         raise PhysicsError(f"metres per unit must be a positive number, got {metres_per_unit!r}")
-    rotation = axis.rotation_to(Z_UP)
     height = figure_height(motion, axis) * scale
     if not height > 0:
-        height = max(float(np.ptp(skeleton.rest_world().points(), axis=0).max()) * scale, 1e-3)
+        height = max(float(np.ptp(motion.skeleton.rest_world().points(), axis=0).max()) * scale, 1e-3)
+    return _Frame(axis, scale, axis.rotation_to(Z_UP), height)
 
-    sample = _sample(motion)
-    bones = np.median(sample.local_translations(), axis=0) * scale
-    ends = skeleton.end_offsets * scale
+
+def _bodies(skeleton: Skeleton, sample: Motion, frame: _Frame, total_mass: float, table: str) -> _Bodies:
+    """Segments by name, de Leva's masses split by bone length, centres of mass and inertias."""
+    bones = np.median(sample.local_translations(), axis=0) * frame.metres_per_unit
+    ends = skeleton.end_offsets * frame.metres_per_unit
     segments = classify(skeleton)
     carried = _carried(skeleton)
     lengths = np.array(
         [sum(np.linalg.norm(v) for v in _bone_vectors(skeleton, bones, ends, carried, j)) for j in range(len(skeleton))]
     )
-    masses = segment_masses(segments, np.maximum(lengths, _MIN_BONE * height), total_mass, table)
-    radii = np.array([RADII[s] * height for s in segments])
+    masses = segment_masses(segments, np.maximum(lengths, _MIN_BONE * frame.height), total_mass, table)
+    radii = _radii(segments, frame.height)
     coms, inertias = _mass_properties(skeleton, segments, bones, ends, masses, radii, table, carried)
+    return _Bodies(segments, masses, coms, inertias, bones)
 
-    floor = float(ground) * scale
-    soles = _sole_geoms(skeleton, segments, sample, rotation, scale, height, floor)
-    soled = {g.joint for g in soles}
+
+def _radii(segments: tuple[str, ...], height: float) -> np.ndarray:
+    """Each body's capsule radius (metres)."""
+    return np.array([RADII[s] * height for s in segments])
+
+
+def _geoms(skeleton: Skeleton, sample: Motion, frame: _Frame, bodies: _Bodies, floor: float) -> tuple[Geom, ...]:
+    """A capsule per bone (a ball for a joint without one), then the soles (see the module's description)."""
+    segments, height = bodies.segments, frame.height
+    soles = _sole_geoms(skeleton, segments, sample, frame.rotation, frame.metres_per_unit, height, floor)
+    ends = skeleton.end_offsets * frame.metres_per_unit
+    carried = _carried(skeleton)
+    radii = _radii(segments, height)
     geoms: list[Geom] = []
     for j in range(len(skeleton)):
-        vectors = [v for v in _bone_vectors(skeleton, bones, ends, carried, j) if np.linalg.norm(v) > 1e-6 * height]
-        touches = not (segments[j] == "foot" and soled)  # with soles, no foot capsule touches the ground
         if skeleton.parents[j] < 0 and any(carried[c] for c in skeleton.child_lists[j]):
             continue  # a root that only carries the figure has no shape
+        vectors = [
+            v for v in _bone_vectors(skeleton, bodies.bones, ends, carried, j) if np.linalg.norm(v) > 1e-6 * height
+        ]
+        touches = not (segments[j] == "foot" and soles)  # with soles, no foot capsule touches the ground
         if not vectors:
             geoms.append(Geom(j, "sphere", np.zeros(3), radius=radii[j], contact=touches))
         for v in vectors:
             geoms.append(Geom(j, "capsule", np.zeros(3), end=v, radius=radii[j], contact=touches))
-    geoms.extend(soles)
+    return tuple(geoms + soles)
 
-    dofs = _dofs(skeleton)
-    sub_mass, sub_inertia = _subtree_inertia(skeleton, bones, masses, coms, inertias)
-    # a leg carries the body in stance: its joints get at least the body's inertia at a tenth of its height
-    legs = total_mass * (0.1 * height) ** 2
+
+def _gains(
+    skeleton: Skeleton,
+    dofs: tuple[Dof, ...],
+    bodies: _Bodies,
+    height: float,
+    total_mass: float,
+    frequency: float,
+    damping_ratio: float,
+    torque_limit: float,
+) -> _Gains:
+    """Stable-PD gains ``kp = I w^2``, ``kd = 2 zeta I w`` per dof (``w = 2 pi frequency``), the motors'
+    limits (``kp`` times ``torque_limit`` radians) and armatures, from the inertia ``I`` each joint carries
+    (a leg's at least ``M (H / 10)^2``)."""
+    sub_mass, sub_inertia = _subtree_inertia(skeleton, bodies.bones, bodies.masses, bodies.coms, bodies.inertias)
+    legs = total_mass * (0.1 * height) ** 2  # a leg carries the body in stance
     carried = np.array(
         [
             sub_mass[d.joint]
             if d.kind == "slide"
-            else max(sub_inertia[d.joint], legs if segments[d.joint] in LEGS else 0.0)
+            else max(sub_inertia[d.joint], legs if bodies.segments[d.joint] in LEGS else 0.0)
             for d in dofs
         ]
     )
     omega = 2 * np.pi * frequency
     kp = carried * omega**2
-    kd = 2 * damping_ratio * carried * omega
-    ranges = _ranges(motion, dofs, scale, height) if limits else None
-    return Character(
-        skeleton=skeleton,
-        offset_rule=motion.offset_rule,
-        up=axis,
-        metres_per_unit=scale,
-        rotation=rotation,
-        height=height,
-        total_mass=float(total_mass),
-        table=table,
-        segments=segments,
-        masses=masses,
-        coms=coms,
-        inertias=inertias,
-        bones=bones,
-        geoms=tuple(geoms),
-        dofs=dofs,
-        kp=kp,
-        kd=kd,
-        torque_limit=kp * torque_limit,
-        armature=0.01 * carried,
-        ranges=ranges,
-        site_names=_site_names(skeleton),
-        body_inertia=float(sub_inertia[skeleton.roots[0]]),
-        ground=floor,
-        frequency=float(frequency),
-        damping_ratio=float(damping_ratio),
-        timestep=float(timestep),
-        friction=float(friction),
-        name=name,
-        body_order=_dfs_order(skeleton),
+    return _Gains(
+        kp,
+        2 * damping_ratio * carried * omega,
+        kp * torque_limit,
+        0.01 * carried,
+        float(sub_inertia[skeleton.roots[0]]),
     )
 
 
 def _ranges(motion: Motion, dofs: tuple[Dof, ...], scale: float, height: float) -> np.ndarray:
     """Each dof's range over the clip (in qpos units) widened by 10 degrees or 10% of the height."""
-    from .qpos import qpos_from_motion_dofs
-
     q = qpos_from_motion_dofs(motion, dofs, scale)
     margin = np.array([np.radians(10.0) if d.kind == "hinge" else 0.1 * height for d in dofs])
     if len(q) == 0:

@@ -35,17 +35,21 @@ at a time); everything else is whole arrays.
 
 from __future__ import annotations
 
+import copy
+import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..errors import IKError
+from ..ik.metrics import foot_points, height_weighted_skate, skating_ratio
 from ..kinematics import WorldPose, forward_kinematics
 from ..motion import Motion
 from ..rotations import axis_angle_from_quat, matrix_from_quat, quat_inv, quat_mul
-from ..skeleton import Skeleton
-from .character import GRAVITY, Character
-from .export import load_model, require_mujoco
+from .character import Character
+from .dof import ancestry
+from .export import build_model, require_mujoco
 from .qpos import local_from_qpos, qpos_from_motion
 
 _DIRECTIONS = 32  # of the support function that measures the distance to the support region
@@ -77,7 +81,7 @@ def finite_differences(
         quat = qpos[:, q + 3 : q + 7]
         half[:, v + 3 : v + 6] = axis_angle_from_quat(quat_mul(quat_inv(quat[:-1]), quat[1:])) / dt
     if cutoff is not None:
-        from scipy.ndimage import gaussian_filter1d
+        from scipy.ndimage import gaussian_filter1d  # here: scipy.ndimage is slow to import
 
         half = gaussian_filter1d(half, HALF_POWER / cutoff / dt, axis=0, mode="nearest")
     vel[1:-1] = 0.5 * (half[1:] + half[:-1])
@@ -256,9 +260,6 @@ def _support_distance(points: np.ndarray, mask: np.ndarray, target: np.ndarray) 
 def foot_skating(character: Character, motion: Motion, pose: WorldPose) -> dict | None:
     """Foot skating of the clip by :mod:`kinema.ik.metrics` (toe joints by name, the character's
     up axis, unit and ground), or None when no feet are found by name."""
-    from ..errors import IKError
-    from ..ik.metrics import foot_points, height_weighted_skate, skating_ratio
-
     if motion.num_frames < 2:
         return None
     try:
@@ -276,6 +277,18 @@ def foot_skating(character: Character, motion: Motion, pose: WorldPose) -> dict 
     }
 
 
+class _Wrench(NamedTuple):
+    """Per frame: the external force and torque the motion needs, what the ground gives and the rest."""
+
+    needed_force: np.ndarray
+    needed_torque: np.ndarray
+    residual_force: np.ndarray
+    residual_torque: np.ndarray
+    ground_force: np.ndarray
+    centre_of_pressure: np.ndarray
+    contact: np.ndarray
+
+
 def plausibility(
     character: Character,
     motion: Motion,
@@ -289,141 +302,42 @@ def plausibility(
     """Inverse dynamics of ``motion`` played by ``character`` (see the module's description).
 
     ``cutoff`` (Hz) low-passes the velocities (:func:`finite_differences`; None: raw differences).
-    ``model`` is the character's compiled MuJoCo model (:func:`~kinema.physics.load_model`),
+    ``model`` is the character's compiled MuJoCo model (:func:`~kinema.physics.build_model`),
     built here when omitted; it is not changed (a copy runs without contacts or armature).
     ``qpos`` replaces the clip's own coordinates (:func:`~kinema.physics.qpos_from_motion`),
     e.g. a clip moved by the caller; ``motion`` then gives the frame time only.
     """
-    import time
-
-    mujoco = require_mujoco()
-    base = load_model(character) if model is None else model
+    c = character
+    base = build_model(c) if model is None else model
     start = time.perf_counter()
     inverse = _inverse_model(base)
-    c, skel = character, character.skeleton
-    frames, dt = motion.num_frames, motion.frame_time
     given = qpos is not None
     qpos = qpos_from_motion(c, motion) if qpos is None else np.asarray(qpos, dtype=np.float64)
-    frames = len(qpos)
-    vel, acc = finite_differences(c, qpos, dt, cutoff)
-
-    data = mujoco.MjData(inverse)
-    qfrc = np.empty((frames, c.nv))
-    axes = np.empty((frames, inverse.njnt, 3))
-    anchors = np.empty((frames, inverse.njnt, 3))
-    run = mujoco.mj_inverse
-    q_in, v_in, a_in = data.qpos, data.qvel, data.qacc
-    q_out, axis_out, anchor_out = data.qfrc_inverse, data.xaxis, data.xanchor
-    for f in range(frames):  # one MuJoCo call per state
-        q_in[:] = qpos[f]
-        v_in[:] = vel[f]
-        a_in[:] = acc[f]
-        run(inverse, data)
-        qfrc[f] = q_out
-        axes[f] = axis_out
-        anchors[f] = anchor_out
-
+    qfrc, axes, anchors = _inverse_dynamics(inverse, qpos, *finite_differences(c, qpos, motion.frame_time, cutoff))
     # world poses of the bodies, from the core's FK (equal to MuJoCo's: see the exactness tests)
-    pose = forward_kinematics(skel.parents, *local_from_qpos(c, qpos)) if given else motion.world()
+    pose = forward_kinematics(c.skeleton.parents, *local_from_qpos(c, qpos)) if given else motion.world()
     points = contact_points(c)
-    used = np.unique(points.joints)
-    rot = c.rotation @ pose.rotations[:, used]  # (F, U, 3, 3)
-    pos = pose.positions[:, used] @ c.rotation.T * c.metres_per_unit
-    slot = np.searchsorted(used, points.joints)
-
-    root = int(skel.roots[0])
-    rv, rq = c.root_qvel[root], c.root_qpos[root]
-    r_root = matrix_from_quat(qpos[:, rq + 3 : rq + 7])
-    needed_force = qfrc[:, rv : rv + 3].copy()
-    needed_torque = np.einsum("fab,fb->fa", r_root, qfrc[:, rv + 3 : rv + 6])
-    origin = qpos[:, rq : rq + 3]  # the first root's tree is analysed (a skeleton's further roots are not)
-
-    world = np.matmul(rot[:, slot], points.local[:, :, None])[..., 0] + pos[:, slot]
-    world[..., 2] -= points.drop
+    world = _world_points(c, pose, points)
     heights = world[..., 2] - c.ground
-    touching = heights < contact_height
-    in_tree = _descends(skel, root)[points.joints]
-    touching &= in_tree[None, :]
-    contact = touching.any(axis=1)
-
-    # ground force: the needed force projected on the friction cone (zero without contact)
-    mu = c.friction
-    fz = needed_force[:, 2]
-    ft = needed_force[:, :2]
-    tn = np.linalg.norm(ft, axis=1)
-    inside = tn <= mu * fz
-    below = mu * tn <= -fz
-    scale_n = (fz + mu * tn) / (1 + mu * mu)
-    proj = np.where(
-        inside[:, None],
-        needed_force,
-        np.where(
-            below[:, None],
-            0.0,
-            np.concatenate([ft * (mu * scale_n / np.where(tn > 0, tn, 1.0))[:, None], scale_n[:, None]], axis=1),
-        ),
-    )
-    ground_force = np.where(contact[:, None], proj, 0.0)
-    pushing = ground_force[:, 2] > 1e-6 * c.weight
-
-    # centre of pressure that cancels the needed horizontal moment, moved into the support region
-    gz = c.ground
-    fz_safe = np.where(pushing, ground_force[:, 2], 1.0)
-    cop = np.empty((frames, 3))
-    cop[:, 0] = origin[:, 0] - (needed_torque[:, 1] - (gz - origin[:, 2]) * ground_force[:, 0]) / fz_safe
-    cop[:, 1] = origin[:, 1] + (needed_torque[:, 0] + (gz - origin[:, 2]) * ground_force[:, 1]) / fz_safe
-    cop[:, 2] = gz
-    cols = np.flatnonzero(touching.any(axis=0))
-    if len(cols) and pushing.any():
-        _, nearest = _support_distance(world[:, cols, :2], touching[:, cols], cop[:, :2])
-        cop[:, :2] = np.where(pushing[:, None], nearest, cop[:, :2])
-    cop[~pushing] = np.nan
-
-    lever = np.where(pushing[:, None], cop - origin, 0.0)
-    moment = np.cross(lever, ground_force)
-    free = np.where(pushing, needed_torque[:, 2] - moment[:, 2], 0.0)  # friction's moment about the vertical
-    residual_force = needed_force - ground_force
-    residual_torque = needed_torque - moment
-    residual_torque[:, 2] -= free
-
-    torques = qfrc.copy()
-    if pushing.any():
-        torques -= _contact_torques(
-            c,
-            inverse,
-            axes,
-            anchors,
-            world[:, cols],
-            touching[:, cols] & pushing[:, None],
-            points.joints[cols],
-            cop,
-            ground_force,
-            free,
-        )
-    torques[:, rv : rv + 3] = residual_force
-    torques[:, rv + 3 : rv + 6] = np.einsum("fba,fb->fa", r_root, residual_torque)
-    joint_torques = _per_joint(c, torques, "hinge")
-    joint_forces = _per_joint(c, torques, "slide")
-
-    foot_pts = heights[:, points.feet] if points.feet.any() else heights[:, points.drop >= 0]
-    lowest = foot_pts.min(axis=1) if foot_pts.shape[1] else np.full(frames, np.inf)
-    skating = foot_skating(c, motion, pose)
+    root = int(c.skeleton.roots[0])  # the first root's tree is analysed (a skeleton's further roots are not)
+    touching = (heights < contact_height) & ancestry(c.skeleton.parents)[points.joints, root]
+    r_root = matrix_from_quat(qpos[:, c.root_qpos[root] + 3 : c.root_qpos[root] + 7])
+    wrench, free, pushing = _ground_reaction(c, qpos, qfrc, r_root, world, touching)
+    pressing = touching & pushing[:, None]
+    generalized = qfrc - _contact_torques(c, inverse, axes, anchors, world, pressing, points.joints, wrench, free)
+    rv = c.root_qvel[root]
+    generalized[:, rv : rv + 3] = wrench.residual_force
+    generalized[:, rv + 3 : rv + 6] = np.einsum("fba,fb->fa", r_root, wrench.residual_torque)
     return Plausibility(
-        character=c,
-        fps=motion.fps,
-        needed_force=needed_force,
-        needed_torque=needed_torque,
-        residual_force=residual_force,
-        residual_torque=residual_torque,
-        ground_force=ground_force,
-        centre_of_pressure=cop,
-        contact=contact,
-        joint_torques=joint_torques,
-        joint_forces=joint_forces,
-        generalized=torques,
-        lowest_foot=lowest,
-        lowest_point=heights.min(axis=1) if heights.shape[1] else np.full(frames, np.inf),
-        skating=skating,
+        c,
+        motion.fps,
+        **wrench._asdict(),
+        joint_torques=_per_joint(c, generalized, "hinge"),
+        joint_forces=_per_joint(c, generalized, "slide"),
+        generalized=generalized,
+        lowest_foot=_lowest(heights[:, points.feet] if points.feet.any() else heights),
+        lowest_point=_lowest(heights),
+        skating=foot_skating(c, motion, pose),
         contact_height=contact_height,
         tolerance=tolerance,
         seconds=time.perf_counter() - start,
@@ -441,31 +355,107 @@ def _inverse_model(model: Any) -> Any:
 
 def copy_model(model: Any) -> Any:
     """A copy of a MuJoCo model that the caller may change."""
-    import copy
-
     return copy.deepcopy(model)
 
 
-def _descends(skeleton: Skeleton, root: int) -> np.ndarray:
-    """Joints in ``root``'s tree."""
-    out = np.zeros(len(skeleton), bool)
-    for j in range(len(skeleton)):
-        p = skeleton.parents[j]
-        out[j] = j == root or (p >= 0 and out[p])
-    return out
+def _inverse_dynamics(
+    model: Any, qpos: np.ndarray, vel: np.ndarray, acc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """MuJoCo's ``qfrc_inverse`` ``(F, nv)`` and the joints' world axes and anchors ``(F, njnt, 3)``
+    for each frame's state (one ``mj_inverse`` call per frame: MuJoCo works on one state at a time)."""
+    mujoco = require_mujoco()
+    frames = len(qpos)
+    data = mujoco.MjData(model)
+    qfrc = np.empty((frames, model.nv))
+    axes = np.empty((frames, model.njnt, 3))
+    anchors = np.empty((frames, model.njnt, 3))
+    run = mujoco.mj_inverse
+    q_in, v_in, a_in = data.qpos, data.qvel, data.qacc
+    q_out, axis_out, anchor_out = data.qfrc_inverse, data.xaxis, data.xanchor
+    for f in range(frames):
+        q_in[:] = qpos[f]
+        v_in[:] = vel[f]
+        a_in[:] = acc[f]
+        run(model, data)
+        qfrc[f] = q_out
+        axes[f] = axis_out
+        anchors[f] = anchor_out
+    return qfrc, axes, anchors
 
 
-def _ancestry(character: Character) -> np.ndarray:
-    """``(J, dofs)`` bool: dof k moves joint j's body (it belongs to j or one of its ancestors)."""
-    skel = character.skeleton
-    out = np.zeros((len(skel), len(character.dofs)), bool)
-    for k, d in enumerate(character.dofs):
-        out[d.joint, k] = True
-    for j in range(len(skel)):
-        p = skel.parents[j]
-        if p >= 0:
-            out[j] |= out[p]
-    return out
+def _world_points(c: Character, pose: WorldPose, points: ContactPoints) -> np.ndarray:
+    """The contact points ``(F, P, 3)`` in MuJoCo's world, each lowered to its surface's bottom."""
+    used = np.unique(points.joints)
+    rot = c.rotation @ pose.rotations[:, used]  # (F, U, 3, 3)
+    pos = pose.positions[:, used] @ c.rotation.T * c.metres_per_unit
+    slot = np.searchsorted(used, points.joints)
+    world = np.matmul(rot[:, slot], points.local[:, :, None])[..., 0] + pos[:, slot]
+    world[..., 2] -= points.drop
+    return world
+
+
+def _ground_reaction(
+    c: Character, qpos: np.ndarray, qfrc: np.ndarray, r_root: np.ndarray, world: np.ndarray, touching: np.ndarray
+) -> tuple[_Wrench, np.ndarray, np.ndarray]:
+    """The root's needed wrench, the ground's share and the residual (see the module's description);
+    per frame, the friction's moment about the vertical and whether the ground pushes at all."""
+    root = int(c.skeleton.roots[0])
+    rv, rq = c.root_qvel[root], c.root_qpos[root]
+    needed_force = qfrc[:, rv : rv + 3].copy()
+    needed_torque = np.einsum("fab,fb->fa", r_root, qfrc[:, rv + 3 : rv + 6])
+    origin = qpos[:, rq : rq + 3]
+    contact = touching.any(axis=1)
+    ground_force = np.where(contact[:, None], _friction_cone(needed_force, c.friction), 0.0)
+    pushing = ground_force[:, 2] > 1e-6 * c.weight
+    cop = _centre_of_pressure(c.ground, origin, needed_torque, ground_force, pushing, world, touching)
+    moment = np.cross(np.where(pushing[:, None], cop - origin, 0.0), ground_force)
+    free = np.where(pushing, needed_torque[:, 2] - moment[:, 2], 0.0)
+    residual_torque = needed_torque - moment
+    residual_torque[:, 2] -= free
+    residual_force = needed_force - ground_force
+    wrench = _Wrench(needed_force, needed_torque, residual_force, residual_torque, ground_force, cop, contact)
+    return wrench, free, pushing
+
+
+def _friction_cone(force: np.ndarray, mu: float) -> np.ndarray:
+    """Each force ``(F, 3)`` projected onto the friction cone ``|f_xy| <= mu f_z`` (zero below its apex)."""
+    fz, ft = force[:, 2], force[:, :2]
+    tn = np.linalg.norm(ft, axis=1)
+    scale_n = (fz + mu * tn) / (1 + mu * mu)
+    side = np.concatenate([ft * (mu * scale_n / np.where(tn > 0, tn, 1.0))[:, None], scale_n[:, None]], axis=1)
+    inside = (tn <= mu * fz)[:, None]
+    below = (mu * tn <= -fz)[:, None]
+    return np.where(inside, force, np.where(below, 0.0, side))
+
+
+def _centre_of_pressure(
+    ground: float,
+    origin: np.ndarray,
+    needed_torque: np.ndarray,
+    ground_force: np.ndarray,
+    pushing: np.ndarray,
+    world: np.ndarray,
+    touching: np.ndarray,
+) -> np.ndarray:
+    """The point ``(F, 3)`` on the ground where ``ground_force`` cancels the needed horizontal moment about
+    ``origin``, moved into the support region; NaN where the ground does not push."""
+    fz = np.where(pushing, ground_force[:, 2], 1.0)
+    below = ground - origin[:, 2]
+    cop = np.empty((len(origin), 3))
+    cop[:, 0] = origin[:, 0] - (needed_torque[:, 1] - below * ground_force[:, 0]) / fz
+    cop[:, 1] = origin[:, 1] + (needed_torque[:, 0] + below * ground_force[:, 1]) / fz
+    cop[:, 2] = ground
+    cols = np.flatnonzero(touching.any(axis=0))
+    if len(cols) and pushing.any():
+        _, nearest = _support_distance(world[:, cols, :2], touching[:, cols], cop[:, :2])
+        cop[:, :2] = np.where(pushing[:, None], nearest, cop[:, :2])
+    cop[~pushing] = np.nan
+    return cop
+
+
+def _lowest(heights: np.ndarray) -> np.ndarray:
+    """The lowest of each frame's point heights ``(F, P)``: ``(F,)``, infinite without points."""
+    return heights.min(axis=1) if heights.shape[1] else np.full(len(heights), np.inf)
 
 
 def _contact_torques(
@@ -474,19 +464,19 @@ def _contact_torques(
     axes: np.ndarray,
     anchors: np.ndarray,
     world: np.ndarray,
-    touching: np.ndarray,
+    pressing: np.ndarray,
     joints: np.ndarray,
-    cop: np.ndarray,
-    ground_force: np.ndarray,
+    wrench: _Wrench,
     free: np.ndarray,
 ) -> np.ndarray:
-    """The generalized forces ``(F, nv)`` the ground's force exerts on the dofs, for contact points
-    ``world (F, P, 3)`` on ``joints (P,)``, ``touching (F, P)`` (see the module's description)."""
+    """The generalized forces ``(F, nv)`` the ground's force exerts on the dofs, through contact points
+    ``world (F, P, 3)`` on ``joints (P,)``, those ``pressing (F, P)`` taking it (see the module's description)."""
     mujoco = require_mujoco()
-    frames = len(world)
-    out = np.zeros((frames, c.nv))
-    if not len(c.dofs):
+    out = np.zeros((len(world), c.nv))
+    cols = np.flatnonzero(pressing.any(axis=0))
+    if not len(c.dofs) or not len(cols):
         return out
+    world, touching, joints = world[:, cols], pressing[:, cols], joints[cols]
     bodies, slot = np.unique(joints, return_inverse=True)
     # each touching body's contact centroid and its share by inverse distance to the centre of pressure
     onehot = np.zeros((len(joints), len(bodies)))
@@ -496,19 +486,19 @@ def _contact_torques(
     centroid = ((weight[:, :, None] * world).transpose(0, 2, 1) @ onehot).transpose(0, 2, 1)
     centroid /= np.maximum(count, 1)[..., None]
     centroid[..., 2] = c.ground
-    cop_safe = np.nan_to_num(cop)
+    cop_safe = np.nan_to_num(wrench.centre_of_pressure)
     dist = np.linalg.norm(centroid - cop_safe[:, None], axis=2)
     share = np.where(count > 0, 1.0 / (dist + 0.01 * c.height), 0.0)
     share /= np.maximum(share.sum(axis=1, keepdims=True), 1e-300)
     shift = cop_safe - (share[:, None, :] @ centroid)[:, 0]
     at = centroid + shift[:, None]  # (F, B, 3): where each body's share pushes, keeping the centre of pressure
-    force = share[..., None] * ground_force[:, None]  # (F, B, 3)
+    force = share[..., None] * wrench.ground_force[:, None]  # (F, B, 3)
     moment = share * free[:, None]  # (F, B) about +Z
 
     jnt_of_dof = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, d.name) for d in c.dofs], np.int64)
     ax = axes[:, jnt_of_dof]  # (F, K, 3) world axes and anchors of the dofs
     an = anchors[:, jnt_of_dof]
-    moves = _ancestry(c)[bodies].astype(float)  # (B, K)
+    moves = ancestry(c.skeleton.parents)[np.ix_(bodies, [d.joint for d in c.dofs])].astype(float)  # (B, K)
     # over the bodies b that dof k moves: hinge a.(sum (x_b - o) x f_b) + a_z sum m_b; slide a.(sum f_b)
     sum_f = (force.transpose(0, 2, 1) @ moves).transpose(0, 2, 1)  # (F, K, 3)
     sum_xf = (np.cross(at, force).transpose(0, 2, 1) @ moves).transpose(0, 2, 1)
@@ -529,4 +519,4 @@ def _per_joint(c: Character, generalized: np.ndarray, kind: str) -> np.ndarray:
     return np.sqrt(out)
 
 
-__all__ = ["ContactPoints", "Plausibility", "contact_points", "finite_differences", "plausibility", "GRAVITY"]
+__all__ = ["ContactPoints", "Plausibility", "contact_points", "finite_differences", "plausibility"]

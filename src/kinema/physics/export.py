@@ -1,7 +1,8 @@
 """The character as MJCF (MuJoCo's XML) or URDF, and a clip as ``qpos`` per frame.
 
-:func:`mjcf` and :func:`urdf` are text, built without MuJoCo; :func:`load_model` compiles a
-character with MuJoCo (the ``physics`` extra). The MJCF has everything :mod:`.character`
+:func:`mjcf` and :func:`urdf` are text, built without MuJoCo; :func:`build_model` compiles a
+character with MuJoCo (the ``physics`` extra). :func:`write_qpos` writes a clip's ``qpos`` as an
+``.npz`` that :func:`read_qpos` (or ``numpy.load``) reads. The MJCF has everything :mod:`.character`
 describes, plus a ground plane (friction ``character.friction``), gravity -Z, the timestep,
 one motor per hinge and slide (gear 1, control range +-``torque_limit``; ``user`` holds its
 stable-PD gains ``kp kd``) and, with limits, joint ranges.
@@ -17,6 +18,8 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -27,6 +30,7 @@ from ..io._output import output_path
 from ..motion import Motion
 from ..rotations import euler_from_matrix, quat_from_matrix
 from .character import GRAVITY, Character, Geom
+from .qpos import qpos_from_motion
 
 if TYPE_CHECKING:
     import mujoco
@@ -271,8 +275,6 @@ def write_qpos(character: Character, motion: Motion, path: str | os.PathLike) ->
     """Write the clip as MuJoCo ``qpos`` per frame to an ``.npz``: ``qpos`` ``(frames, nq)``, ``fps``,
     ``metres_per_unit`` (the scale used), ``up`` (the file's up axis, turned onto +Z) and
     ``joint_names`` (MuJoCo's joints in qpos order). Returns the qpos."""
-    from .qpos import qpos_from_motion
-
     qpos = qpos_from_motion(character, motion)
     names = [character.skeleton.names[r] for r in character.root_qpos] + character.dof_names()
     write_arrays(
@@ -288,6 +290,46 @@ def write_qpos(character: Character, motion: Motion, path: str | os.PathLike) ->
     return qpos
 
 
+@dataclass(frozen=True)
+class QposClip:
+    """A clip as MuJoCo coordinates, as :func:`write_qpos` writes it."""
+
+    qpos: np.ndarray  # (frames, nq)
+    fps: float
+    metres_per_unit: float  # the scale the file's lengths were turned into metres by
+    up: str  # the file's up axis, turned onto +Z
+    joint_names: tuple[str, ...]  # MuJoCo's joints in qpos order (a free joint once, for its 7 numbers)
+
+
+def read_qpos(path: str | os.PathLike) -> QposClip:
+    """The clip :func:`write_qpos` wrote to ``path``; a file that is not one is a :class:`PhysicsError`."""
+    name = os.fspath(path)
+    keys = ("qpos", "fps", "metres_per_unit", "up", "joint_names")
+    try:
+        with np.load(name, allow_pickle=False) as data:
+            missing = [k for k in keys if k not in data.files]
+            members = {} if missing else {k: data[k] for k in keys}
+    except (ValueError, EOFError, zipfile.BadZipFile):
+        raise PhysicsError(f"{name}: not a qpos file (not an .npz archive)") from None
+    if missing:
+        raise PhysicsError(f"{name}: not a qpos file (no {', '.join(map(repr, missing))} in the archive)")
+    qpos = members["qpos"]
+    if qpos.ndim != 2 or qpos.dtype.kind != "f":
+        raise PhysicsError(f"{name}: qpos must be numbers of shape (frames, nq), got {qpos.dtype} {qpos.shape}")
+    for key in ("fps", "metres_per_unit"):
+        value = members[key]
+        if value.shape or value.dtype.kind != "f" or not (np.isfinite(value) and value > 0):
+            raise PhysicsError(f"{name}: {key} must be a positive number, got {value!r}")
+    names = members["joint_names"]
+    return QposClip(
+        qpos.astype(np.float64),
+        float(members["fps"]),
+        float(members["metres_per_unit"]),
+        str(members["up"]),
+        tuple(str(n) for n in names.reshape(-1)),
+    )
+
+
 def require_mujoco() -> Any:
     """The ``mujoco`` module, or a :class:`~kinema.errors.PhysicsError` saying how to install it."""
     try:
@@ -297,7 +339,7 @@ def require_mujoco() -> Any:
     return mujoco
 
 
-def load_model(character: Character) -> mujoco.MjModel:
+def build_model(character: Character) -> mujoco.MjModel:
     """The character compiled by MuJoCo; checks that MuJoCo numbers its state as the character does."""
     mujoco = require_mujoco()
     try:

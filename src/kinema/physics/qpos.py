@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import PhysicsError
 from ..motion import Motion
 from ..rotations import (
-    euler_unroll,
     matrix_from_euler,
     matrix_from_quat,
     quat_from_euler,
@@ -23,29 +23,8 @@ from ..rotations import (
     quat_mul,
     quat_unroll,
 )
-from .character import Character, Dof
-
-
-def qpos_from_motion_dofs(motion: Motion, dofs: tuple[Dof, ...], scale: float) -> np.ndarray:
-    """The hinge and slide coordinates ``(frames, len(dofs))`` of ``motion``."""
-    skel = motion.skeleton
-    out = np.empty((motion.num_frames, len(dofs)))
-    column = {d.column: k for k, d in enumerate(dofs)}
-    for order, _joints, cols in skel.rotation_groups:
-        hit = np.array([[c in column for c in row] for row in cols])
-        rows = np.flatnonzero(hit.all(axis=1))
-        if not len(rows):
-            continue  # the roots' rotations are in their free joints
-        angles = euler_unroll(motion.values[:, cols[rows]], order, degrees=True, axis=0)  # (F, n, k)
-        targets = np.array([[column[c] for c in cols[r]] for r in rows])
-        out[:, targets] = np.radians(angles)
-    slides = [(k, d) for k, d in enumerate(dofs) if d.kind == "slide"]
-    if slides:
-        joints = np.array([d.joint for _, d in slides])
-        axes = np.array([d.axis for _, d in slides])
-        translations = motion.local_translations()
-        out[:, [k for k, _ in slides]] = (translations[:, joints, axes] - skel.offsets[joints, axes]) * scale
-    return out
+from .character import Character
+from .dof import qpos_from_motion_dofs
 
 
 def _root_quaternions(motion: Motion, root: int) -> np.ndarray:
@@ -62,17 +41,13 @@ def _root_quaternions(motion: Motion, root: int) -> np.ndarray:
 def qpos_from_motion(character: Character, motion: Motion) -> np.ndarray:
     """MuJoCo's ``qpos`` ``(frames, nq)`` for every frame of ``motion`` (on the character's skeleton)."""
     if motion.skeleton != character.skeleton:
-        from ..errors import PhysicsError
-
         raise PhysicsError("the motion's skeleton is not the character's")
     qpos = np.empty((motion.num_frames, character.nq))
     qpos[:, character.dof_qpos] = qpos_from_motion_dofs(motion, character.dofs, character.metres_per_unit)
     rot, scale = character.rotation, character.metres_per_unit
     up_quat = quat_from_matrix(rot)
-    translations = None
+    translations = motion.local_translations()
     for root, adr in character.root_qpos.items():
-        if translations is None:
-            translations = motion.local_translations()
         qpos[:, adr : adr + 3] = translations[:, root] @ rot.T * scale
         quat = quat_mul(up_quat, _root_quaternions(motion, root))
         qpos[:, adr + 3 : adr + 7] = quat_unroll(quat, axis=0)

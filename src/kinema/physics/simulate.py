@@ -34,13 +34,19 @@ balance_frequency``), and a torque turning the root towards the reference's orie
 that frequency, the body's inertia), are realized through the legs whose feet touch the ground
 by the Jacobian transpose at each foot's contact point (``tau = -J^T (F, T) / n`` on the joints
 from the root to that foot), on top of the stable PD tracking and its feed-forward, at every
-physics step (``BALANCE_EVERY``). It keeps a standing character up and takes the pushes
+physics step. It keeps a standing character up and takes the pushes
 its feet can take (no stepping: a push beyond them is reported as a fall).
 
 A push (``Push(time, force)``, newtons in the file's axes) acts on the root body's centre of
 mass for ``PUSH_SECONDS``. The character **falls** when its centre of mass sinks below half
 the reference's height or its root tilts more than 60 degrees from the reference's orientation;
 the report says when (the first such output frame).
+
+**Instability.** When MuJoCo finds a NaN, infinite or huge position, velocity or acceleration it
+resets its state (the character would jump to the origin); :func:`track` then stops with a
+:class:`~kinema.errors.PhysicsError` saying when and at which joint. MuJoCo also reports it through
+its own warning handler, by default printed and appended to ``MUJOCO_LOG.TXT`` in the current
+directory; kinema leaves that handler alone (``mujoco.set_mju_user_warning`` is the caller's).
 
 The physics loop is sequential (each step needs the last); the reference, the errors and the
 output motion are computed for whole arrays.
@@ -51,7 +57,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -59,10 +65,10 @@ from ..errors import PhysicsError
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import matrix_from_quat, quat_inv, quat_mul, slerp
-from ..skeleton import Skeleton
 from .character import Character
+from .dof import ancestry
 from .dynamics import centre_of_mass, copy_model, finite_differences, plausibility
-from .export import load_model, require_mujoco
+from .export import build_model, require_mujoco
 from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
 
 PUSH_SECONDS = 0.1
@@ -70,7 +76,7 @@ ASSISTS = ("root", "none")
 _FALL_HEIGHT = 0.5  # of the reference's centre-of-mass height
 _FALL_TILT = np.radians(60.0)
 _CHUNK = 600  # physics steps whose reference is interpolated at once
-BALANCE_EVERY = 1  # physics steps per update of the balance torques
+_BAD_STATE = {"mjWARN_BADQPOS": "position", "mjWARN_BADQVEL": "velocity", "mjWARN_BADQACC": "acceleration"}
 
 
 @dataclass(frozen=True)
@@ -223,42 +229,80 @@ def track(
     god) or ``"none"`` (balance, for standing clips). Returns the simulated motion at the
     clip's frame rate with its errors. Deterministic: the same call gives the same result.
     """
-    mujoco = require_mujoco()
+    require_mujoco()
+    c = character
+    duration, pushes = _checked(c, motion, assist, seconds, pushes)
+    base = build_model(c) if model is None else model
+    sim, gains = _controlled_model(c, base, assist, assist_frequency)
+    ref = _Reference(c, motion, cutoff, base)
+    data = _start(c, sim, ref)
+    steps = int(round(duration / c.timestep))
+    frames = int(np.floor(duration * motion.fps + 1e-9))
+    out_steps = np.round(np.arange(frames) / motion.fps / c.timestep).astype(np.int64)
+    balance = _Balance(c, sim, data, balance_frequency) if assist == "none" else None
+    start = time.perf_counter()
+    recorded, assisted = _simulate(
+        c, sim, data, ref, gains, assist, balance, pushes, steps, out_steps, feedforward, progress
+    )
+    wall = time.perf_counter() - start
+    return Tracking(
+        c,
+        motion_from_qpos(c, recorded, motion.frame_time, reference=motion),
+        recorded,
+        **_errors(c, ref, recorded, motion.fps)._asdict(),
+        assist_force=np.linalg.norm(assisted[:, :3], axis=1),
+        assist_torque=np.linalg.norm(assisted[:, 3:], axis=1),
+        seconds=steps * c.timestep,
+        wall=wall,
+        steps=steps,
+        assist=assist,
+        pushes=pushes,
+    )
+
+
+def _checked(
+    c: Character, motion: Motion, assist: str, seconds: float | None, pushes: tuple[Push, ...] | list[Push]
+) -> tuple[float, tuple[Push, ...]]:
+    """The duration to simulate and the pushes, or a :class:`PhysicsError` for an argument :func:`track` cannot use."""
     if assist not in ASSISTS:
         raise PhysicsError(f"unknown assist {assist!r}: expected one of {', '.join(ASSISTS)}")
     if motion.num_frames == 0:
         raise PhysicsError("the motion has no frames to track")
-    if motion.skeleton != character.skeleton:
+    if motion.skeleton != c.skeleton:
         raise PhysicsError("the motion's skeleton is not the character's")
     duration = motion.num_frames * motion.frame_time if seconds is None else float(seconds)
     if not (np.isfinite(duration) and duration > 0):
         raise PhysicsError(f"seconds must be a positive number, got {seconds!r}")
-    pushes = tuple(pushes)
     for p in pushes:
         if not (np.isfinite(p.time) and p.time >= 0 and np.all(np.isfinite(p.force)) and len(p.force) == 3):
             raise PhysicsError(f"a push needs a time >= 0 and three finite force components, got {p}")
+    return duration, tuple(pushes)
 
-    c = character
-    base = load_model(c) if model is None else model
+
+def _controlled_model(
+    c: Character, base: Any, assist: str, assist_frequency: float | None
+) -> tuple[Any, tuple[np.ndarray, np.ndarray]]:
+    """A copy of the model to simulate, its joint damping the stable PD's ``kd`` (the implicit half), and
+    the gains ``(kp, kd)`` per qvel: the joints', and with ``assist="root"`` the roots' hand of god."""
     sim = copy_model(base)
-    dt = c.timestep
-    sim.opt.timestep = dt
-    omega = 2 * np.pi * c.frequency
+    sim.opt.timestep = c.timestep
     kp = np.zeros(c.nv)
     kd = np.zeros(c.nv)
-    kp[c.actuated] = c.kp
-    kd[c.actuated] = c.kd
-    root = int(c.skeleton.roots[0])
-    roots_v = [(j, a) for j, a in c.root_qvel.items()]
+    kp[c.dof_qvel] = c.kp
+    kd[c.dof_qvel] = c.kd
     if assist == "root":
-        rkp, rkd = _root_gains(c, omega if assist_frequency is None else 2 * np.pi * assist_frequency)
-        for _, a in roots_v:
+        frequency = c.frequency if assist_frequency is None else assist_frequency
+        rkp, rkd = _root_gains(c, 2 * np.pi * frequency)
+        for a in c.root_qvel.values():
             kp[a : a + 6] = rkp
             kd[a : a + 6] = rkd
-    sim.dof_damping[:] = kd  # the implicit half of stable PD
-    act_lo, act_hi = -c.torque_limit, c.torque_limit
+    sim.dof_damping[:] = kd
+    return sim, (kp, kd)
 
-    ref = _Reference(c, motion, cutoff, base)
+
+def _start(c: Character, sim: Any, ref: _Reference) -> Any:
+    """MuJoCo's data at the reference's first frame, raised onto the ground if it starts in it."""
+    mujoco = require_mujoco()
     data = mujoco.MjData(sim)
     q0, v0, _, _ = ref.at(np.array([0.0]))
     data.qpos[:] = q0[0]
@@ -269,31 +313,43 @@ def track(
         for a in c.root_qpos.values():
             data.qpos[a + 2] += c.ground - lowest
     mujoco.mj_forward(sim, data)
+    return data
 
-    fps = motion.fps
-    n_steps = int(round(duration / dt))
-    out_frames = int(np.floor(duration * fps + 1e-9))
-    out_steps = np.round(np.arange(out_frames) / fps / dt).astype(np.int64)
-    recorded = np.empty((out_frames, c.nq))
-    assist_f = np.zeros(out_frames)
-    assist_t = np.zeros(out_frames)
 
+def _simulate(
+    c: Character,
+    sim: Any,
+    data: Any,
+    ref: _Reference,
+    gains: tuple[np.ndarray, np.ndarray],
+    assist: str,
+    balance: _Balance | None,
+    pushes: tuple[Push, ...],
+    steps: int,
+    out_steps: np.ndarray,
+    feedforward: bool,
+    progress: Callable[[float], None] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run ``steps`` physics steps of stable PD (sequential: every step needs the last) and return the
+    ``qpos`` at ``out_steps`` and the root wrench ``(frames, 6)`` the hand of god applied the step before."""
+    mujoco = require_mujoco()
+    kp, kd = gains
+    dt, act = c.timestep, c.dof_qvel
+    root = int(c.skeleton.roots[0])
+    rv, rq = c.root_qvel[root], c.root_qpos[root]
+    hand = assist == "root"
+    recorded = np.empty((len(out_steps), c.nq))
+    assisted = np.zeros((len(out_steps), 6))
     root_body = int(_body_ids(sim, [c.skeleton.names[root]])[0])
     push_force = [(p.time, p.time + PUSH_SECONDS, c.rotation @ np.asarray(p.force, dtype=np.float64)) for p in pushes]
-    balance = _Balance(c, sim, data, root_body, balance_frequency) if assist == "none" else None
-    rv, rq = c.root_qvel[root], c.root_qpos[root]
-
-    qpred = np.empty(c.nq)
-    applied = np.zeros(6)
-    err = np.empty(c.nv)
-    act = c.actuated
-    k_out = 0
-    start = time.perf_counter()
-    qpos, qvel, ctrl, xfrc = data.qpos, data.qvel, data.ctrl, data.xfrc_applied
-    qfrc = data.qfrc_applied
+    qpred, err, applied = np.empty(c.nq), np.empty(c.nv), np.zeros(6)
+    lo, hi = -c.torque_limit, c.torque_limit
+    qpos, qvel, ctrl, xfrc, qfrc = data.qpos, data.qvel, data.ctrl, data.xfrc_applied, data.qfrc_applied
     integrate, difference, step = mujoco.mj_integratePos, mujoco.mj_differentiatePos, mujoco.mj_step
-    for s0 in range(0, n_steps, _CHUNK):  # sequential: every step needs the last
-        s1 = min(s0 + _CHUNK, n_steps)
+    bad = [data.warning[int(getattr(mujoco.mjtWarning, w))] for w in _BAD_STATE]  # MuJoCo's counts, live
+    k_out, checked = 0, 0.0
+    for s0 in range(0, steps, _CHUNK):
+        s1 = min(s0 + _CHUNK, steps)
         q_ref, v_ref, ff, com_ref = ref.at((np.arange(s0, s1) + 1) * dt)  # targets one step ahead (Tan et al.)
         rot_ref = matrix_from_quat(q_ref[:, rq + 3 : rq + 7]) if balance is not None else None
         now = np.arange(s0, s1) * dt
@@ -301,12 +357,13 @@ def track(
         for a, b, f in push_force:
             pushing[(now >= a) & (now < b)] += f
         for i, s in enumerate(range(s0, s1)):
-            while k_out < out_frames and out_steps[k_out] == s:
+            while k_out < len(out_steps) and out_steps[k_out] == s:
+                if any(b.number for b in bad):  # a bad state MuJoCo reset since the last frame
+                    _check_stable(sim, data, checked, s * dt)
+                checked = s * dt
                 recorded[k_out] = qpos
-                if assist == "root" and s:  # the last step's wrench: applied plus the implicit damping
-                    w = applied - kd[rv : rv + 6] * qvel[rv : rv + 6]
-                    assist_f[k_out] = np.linalg.norm(w[:3])
-                    assist_t[k_out] = np.linalg.norm(w[3:])
+                if hand and s:  # the last step's wrench: applied plus the implicit damping
+                    assisted[k_out] = applied - kd[rv : rv + 6] * qvel[rv : rv + 6]
                 k_out += 1
             qpred[:] = qpos
             integrate(sim, qpred, qvel, dt)
@@ -315,61 +372,70 @@ def track(
             if feedforward:
                 tau += ff[i]
             if balance is not None:
-                if s % BALANCE_EVERY == 0:
-                    extra = balance.torques(com_ref[i], rot_ref[i])
-                tau[act] += extra
-            ctrl[:] = np.clip(tau[act], act_lo, act_hi)
-            if assist == "root":
-                qfrc[rv : rv + 6] = tau[rv : rv + 6]
-                applied = tau[rv : rv + 6]
+                tau[act] += balance.torques(com_ref[i], rot_ref[i])
+            ctrl[:] = np.clip(tau[act], lo, hi)
+            if hand:
+                qfrc[rv : rv + 6] = applied = tau[rv : rv + 6]
             xfrc[root_body, :3] = pushing[i]
             step(sim, data)
         if progress is not None:
             progress(s1 * dt)
-    while k_out < out_frames:
-        recorded[k_out] = qpos
-        k_out += 1
-    wall = time.perf_counter() - start
+    _check_stable(sim, data, checked, steps * dt)
+    recorded[k_out:] = qpos
+    return recorded, assisted
 
-    # errors against the reference, for all output frames at once (the core's FK both ways)
-    times = np.arange(out_frames) / fps
+
+def _check_stable(model: Any, data: Any, since: float, until: float) -> None:
+    """A :class:`PhysicsError` if MuJoCo has found a bad state (and reset the simulation), which it did after
+    ``since`` seconds (the last check) and by ``until``."""
+    mujoco = require_mujoco()
+    for warning, what in _BAD_STATE.items():
+        stat = data.warning[int(getattr(mujoco.mjtWarning, warning))]
+        if stat.number:
+            joint = (
+                int(np.searchsorted(model.jnt_qposadr, stat.lastinfo, side="right")) - 1
+                if what == "position"
+                else int(model.dof_jntid[stat.lastinfo])
+            )
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            raise PhysicsError(
+                f"the simulation became unstable between {since:.3f} and {until:.3f} s: MuJoCo found a NaN, "
+                f"infinite or huge {what} at joint {name} and reset it"
+            )
+
+
+class _Errors(NamedTuple):
+    """The tracking's errors per output frame, and whether and when it fell."""
+
+    joint_error: np.ndarray
+    root_error: np.ndarray
+    root_angle_error: np.ndarray
+    fell: bool
+    fall_time: float | None
+
+
+def _errors(c: Character, ref: _Reference, recorded: np.ndarray, fps: float) -> _Errors:
+    """The simulation's errors against the clip, for all output frames at once (the core's FK both ways), and
+    the first frame it fell: its centre of mass below half the reference's height, or its root tilted 60 degrees."""
+    times = np.arange(len(recorded)) / fps
     q_want, _, _, _ = ref.at(times, clip=True)
-    skel = c.skeleton
-    sim_pose = forward_kinematics(skel.parents, *local_from_qpos(c, recorded))
-    ref_pose = forward_kinematics(skel.parents, *local_from_qpos(c, q_want))
-    scale = c.metres_per_unit
-    joint_error = np.linalg.norm(sim_pose.positions - ref_pose.positions, axis=2) * scale
-    ra = c.root_qpos[root]
+    parents = c.skeleton.parents
+    sim_pose = forward_kinematics(parents, *local_from_qpos(c, recorded))
+    ref_pose = forward_kinematics(parents, *local_from_qpos(c, q_want))
+    joint_error = np.linalg.norm(sim_pose.positions - ref_pose.positions, axis=2) * c.metres_per_unit
+    ra = c.root_qpos[int(c.skeleton.roots[0])]
     root_error = np.linalg.norm(recorded[:, ra : ra + 3] - q_want[:, ra : ra + 3], axis=1)
     q_rel = quat_mul(quat_inv(q_want[:, ra + 3 : ra + 7]), recorded[:, ra + 3 : ra + 7])
     root_angle = 2 * np.arccos(np.clip(np.abs(q_rel[:, 0]), 0, 1))
-    # falls: the centre of mass sinks below half the reference's height, or the root tilts 60 degrees
     heights = centre_of_mass(c, recorded)[:, 2] - c.ground
     want = centre_of_mass(c, q_want)[:, 2] - c.ground
     r_sim = matrix_from_quat(recorded[:, ra + 3 : ra + 7])
     r_ref = matrix_from_quat(q_want[:, ra + 3 : ra + 7])
-    up_in_body = np.einsum("fba,b->fa", r_ref, np.array([0.0, 0.0, 1.0]))
+    up_in_body = r_ref[:, 2, :]  # the world's +Z in the reference root's frame
     tilt = np.arccos(np.clip(np.einsum("fab,fb->fa", r_sim, up_in_body)[:, 2], -1, 1))
     down = (heights < _FALL_HEIGHT * want) | (tilt > _FALL_TILT)
     fall = int(np.argmax(down)) if down.any() else None
-    result = motion_from_qpos(c, recorded, motion.frame_time, reference=motion)
-    return Tracking(
-        character=c,
-        motion=result,
-        qpos=recorded,
-        joint_error=joint_error,
-        root_error=root_error,
-        root_angle_error=root_angle,
-        assist_force=assist_f,
-        assist_torque=assist_t,
-        fell=fall is not None,
-        fall_time=None if fall is None else float(times[fall]),
-        seconds=n_steps * dt,
-        wall=wall,
-        steps=n_steps,
-        assist=assist,
-        pushes=pushes,
-    )
+    return _Errors(joint_error, root_error, root_angle, fall is not None, None if fall is None else float(times[fall]))
 
 
 def _lowest_geom(model: Any, data: Any) -> float:
@@ -392,10 +458,11 @@ def _lowest_geom(model: Any, data: Any) -> float:
 class _Balance:
     """Virtual force at the centre of mass through the stance legs' Jacobian transpose (see the module)."""
 
-    def __init__(self, c: Character, model: Any, data: Any, root_body: int, frequency: float) -> None:
+    def __init__(self, c: Character, model: Any, data: Any, frequency: float) -> None:
         mujoco = require_mujoco()
         self.mujoco, self.c, self.model, self.data = mujoco, c, model, data
-        self.root_body = root_body
+        skel = c.skeleton
+        self.root_body = int(_body_ids(model, [skel.names[skel.roots[0]]])[0])
         mass = c.total_mass
         omega = 2 * np.pi * frequency
         self.kp, self.kd = mass * omega**2, 2 * mass * omega
@@ -404,16 +471,16 @@ class _Balance:
         self.jacp = np.zeros((3, model.nv))
         self.jacr = np.zeros((3, model.nv))
         self.jcom = np.zeros((3, model.nv))
-        skel = c.skeleton
+        carries = ancestry(skel.parents)  # [j, a]: a is j or above it
+        moved_by = np.array([d.joint for d in c.dofs], np.int64)
         self.feet = []  # per foot: its body and the dofs from the root to it
         self.owner = np.full(model.ngeom, -1, np.int64)  # the foot each geom belongs to, -1 for none
         for k, (ankle, _toe) in enumerate(c.feet):
-            members = [ankle] + [j for j in range(len(skel)) if _below(skel, j, ankle)]
-            bodies = _body_ids(model, [skel.names[j] for j in members])
+            bodies = _body_ids(model, [skel.names[j] for j in np.flatnonzero(carries[:, ankle])])
             self.owner[np.isin(model.geom_bodyid, bodies) & (model.geom_contype > 0)] = k
-            chain = [i for i, d in enumerate(c.dofs) if d.joint == ankle or _below(skel, ankle, d.joint)]
+            chain = np.flatnonzero(carries[ankle, moved_by]) if len(moved_by) else np.zeros(0, np.int64)
             body = int(_body_ids(model, [skel.names[ankle]])[0])
-            self.feet.append((body, np.array(chain, np.int64)))
+            self.feet.append((body, chain))
         self.dof_v = c.dof_qvel
 
     def torques(self, com_ref: np.ndarray, rot_ref: np.ndarray) -> np.ndarray:
@@ -449,13 +516,3 @@ class _Balance:
             cols = self.dof_v[chain]
             out[chain] -= share * (self.jacp[:, cols].T @ force + self.jacr[:, cols].T @ torque)
         return out
-
-
-def _below(skeleton: Skeleton, joint: int, ancestor: int) -> bool:
-    """``joint`` lies strictly below ``ancestor``."""
-    p = int(skeleton.parents[joint])
-    while p >= 0:
-        if p == ancestor:
-            return True
-        p = int(skeleton.parents[p])
-    return False
