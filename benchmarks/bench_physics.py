@@ -29,9 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import kinema
-from kinema.physics import build_character, build_model, mjcf, qpos_from_motion
-from kinema.physics.dynamics import plausibility
-from kinema.physics.simulate import Push, track
+from kinema.physics import Push, build_character, build_model, mjcf, plausibility, qpos_from_motion, track
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = Path(os.environ.get("KINEMA_BVH_CORPUS") or ROOT.parent / "shared" / "bvh-corpus")

@@ -6,9 +6,12 @@ MuJoCo is the ``physics`` extra (in ``test`` too, so CI runs these); without it 
 
 from __future__ import annotations
 
+import ast
+import re
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,6 +37,7 @@ from .conftest import bvh_files, corpus_file
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is not installed: pip install 'kinema[physics]'")
 
 TOLERANCE = 1e-4  # metres: the issue's exactness bound
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _read(path, **kwargs):
@@ -256,6 +260,29 @@ def test_a_file_that_is_not_a_qpos_file_is_one_line(tmp_path):
     np.savez(other, qpos=np.zeros(3), fps=30.0, metres_per_unit=1.0, up="Y", joint_names=["root"])
     with pytest.raises(PhysicsError, match="shape"):
         read_qpos(other)
+
+
+def test_the_package_exports_what_its_documentation_names_and_imports_without_a_cycle():
+    """kinema.physics' docstring and the README's Physics section name only what ``__all__`` exports; the
+    package's modules import each other without a cycle."""
+    import kinema.physics as physics
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## Physics") : readme.index("## Datasets")]
+    named = set(re.findall(r":(?:func|class):`(\w+)`", physics.__doc__))
+    for line in re.findall(r"from kinema\.physics import ([\w, ]+)", section):
+        named |= {n.strip() for n in line.split(",")}
+    assert named and named <= set(physics.__all__) and all(hasattr(physics, n) for n in physics.__all__)
+    imports = {}
+    for path in (ROOT / "src" / "kinema" / "physics").glob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        found = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1 and n.module}
+        imports[path.stem] = found - {"__init__"}
+
+    def reaches(start, goal, seen=()):
+        return any(m == goal or (m not in seen and reaches(m, goal, (*seen, m))) for m in imports.get(start, ()))
+
+    assert [m for m in imports if reaches(m, m)] == []
 
 
 def test_import_kinema_does_not_import_mujoco():

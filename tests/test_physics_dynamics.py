@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import kinema
-from kinema.physics import build_character, build_model, qpos_from_motion
-from kinema.physics.dynamics import finite_differences, plausibility
+from kinema.physics import build_character, build_model, plausibility, qpos_from_motion
+from kinema.physics.dynamics import finite_differences
 
 from .conftest import mocap_file
 

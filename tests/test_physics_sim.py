@@ -12,8 +12,7 @@ import pytest
 import kinema
 from kinema.cli import main
 from kinema.errors import PhysicsError
-from kinema.physics import build_character, build_model
-from kinema.physics.simulate import Push, track
+from kinema.physics import Push, build_character, build_model, track
 
 from .conftest import corpus_file, mocap_file
 

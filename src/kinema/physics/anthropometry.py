@@ -32,7 +32,6 @@ class Segment:
     longitudinal: float
 
 
-SEGMENTS = ("head", "trunk", "upper_arm", "forearm", "hand", "thigh", "shank", "foot")
 SIDES = {"head": 1, "trunk": 1}  # every other segment is there twice, left and right
 
 DE_LEVA_1996: dict[str, dict[str, Segment]] = {
