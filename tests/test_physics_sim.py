@@ -106,6 +106,8 @@ def test_a_large_push_is_reported_as_a_fall(idle):
         character, motion, assist="none", seconds=6.0, pushes=[Push(3.0, np.array([1200.0, 0.0, 0.0]))], model=model
     )
     assert result.fell and 3.0 < result.fall_time < 6.0
+    hips = character.root_qpos[0] + 2  # the root's height in MuJoCo's coordinates: on the floor at the end
+    assert result.qpos[-1, hips] < 0.5 * result.qpos[0, hips]
     assert result.summary()["fell"] and result.summary()["fall_time"] == result.fall_time
 
 
