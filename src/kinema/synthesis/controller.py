@@ -230,8 +230,13 @@ class Simulation:
 class Settings:
     """Motion matching's knobs (seconds unless said).
 
-    ``search_interval``: time between searches; ``transition_cost``: a jump must bring the features
-    this much nearer (normalised distance) than playing on; ``velocity_change`` (m/s) and
+    ``search_interval``: time between searches. ``ignore_surrounding``: a search never finds the rows
+    of the playing clip within this time of the playing row, behind or ahead (Holden's
+    ``ignore_surrounding``, 20 frames at 60 frames/s: a jump there is no transition but a stutter,
+    the same few frames over and over). ``transition_cost``: the bias toward playing on: a jump must
+    bring the features this much nearer (normalised Euclidean distance) than the playing row, which
+    competes while it has a future or its clip stands still from it to its end
+    (:attr:`.database.Database.at_rest`); ``velocity_change`` (m/s) and
     ``facing_change`` (degrees): an input that moves this much in one frame is a sharp change and
     searches at once. ``halflife``: inertialization; ``velocity_halflife``/``rotation_halflife``: the
     simulation point's springs. ``adjustment_halflife``: how fast the character is pulled toward the
@@ -249,7 +254,8 @@ class Settings:
     """
 
     search_interval: float = 0.1
-    transition_cost: float = 0.0
+    transition_cost: float = 0.25
+    ignore_surrounding: float = 1 / 3
     velocity_change: float = 0.2
     facing_change: float = 10.0
     halflife: float = 0.1
@@ -305,7 +311,7 @@ class MotionMatcher:
         self.velocity = np.zeros((db.skeleton.num_joints, 3))
         self.ground_velocity = db.step[self.row] / self.dt
         self.turn_rate = float(db.turn[self.row]) / self.dt
-        self._timer = 0.0
+        self._timer = s.search_interval  # the first search found this row: the next is an interval on
         self._last_input: tuple[np.ndarray, float] | None = None
         self.searched = False
         self.search_seconds = 0.0
@@ -354,17 +360,7 @@ class MotionMatcher:
         end = db.next_row[self.row] < 0
         self.searched = sharp or end or self._timer <= 0
         if self.searched:
-            began = time.perf_counter()
-            query = self._trajectory_query(vd, desired_heading, db.features[self.row])
-            best, cost = db.index.nearest(query)
-            self.search_seconds = time.perf_counter() - began
-            self.last_query = query
-            self._timer = s.search_interval
-            # playing on costs nothing: another clip must match better by the transition cost
-            here = float(np.linalg.norm(query - db.features[self.row]))
-            stay = not end and bool(db.valid[self.row]) and here <= cost + s.transition_cost
-            if best != self.row and not stay:
-                self.transition_to(best)
+            self._search(vd, desired_heading)
         self._timer -= dt
         row = self.row
         self.row = int(db.next_row[row])
@@ -391,6 +387,34 @@ class MotionMatcher:
         self.spin = angular_velocity(self.quats, quats, dt)
         self.velocity = (trans - self.trans) / dt
         self.quats, self.trans = quats, trans
+
+    def _search(self, desired_velocity: np.ndarray, desired_heading: float) -> None:
+        """Search the database and jump to the row found if it matches better than playing on by more
+        than the transition cost. The rows around the playing one in its clip are never found: a jump
+        there is no transition, only a stutter (see :class:`Settings`)."""
+        db, s = self.db, self.settings
+        began = time.perf_counter()
+        query = self._trajectory_query(desired_velocity, desired_heading, db.features[self.row])
+        best, cost = db.index.nearest(query, self.surrounding())
+        if best < 0:  # every row a search may find is around this one (one short clip)
+            best, cost = db.index.nearest(query)
+        self.search_seconds = time.perf_counter() - began
+        self.last_query = query
+        self._timer = s.search_interval
+        # playing on competes while the row has a future or stands still to its clip's end (the features
+        # of another row see its clip's end coming, and would stop a walk)
+        going = (db.valid[self.row] or db.at_rest[self.row]) and db.next_row[self.row] >= 0
+        here = float(np.linalg.norm(query - db.features[self.row])) if going else math.inf
+        if best != self.row and cost + s.transition_cost < here:
+            self.transition_to(best)
+
+    def surrounding(self) -> tuple[int, int]:
+        """The rows ``a`` to ``b - 1`` of the playing clip within ``ignore_surrounding`` seconds of the
+        playing row, the row itself included: what a search leaves out."""
+        db = self.db
+        k = int(db.clip_of[self.row])
+        w = int(round(self.settings.ignore_surrounding * db.fps))
+        return max(int(db.starts[k]), self.row - w), min(int(db.starts[k + 1]), self.row + w + 1)
 
     def world_positions(self, quats: np.ndarray | None = None, trans: np.ndarray | None = None) -> np.ndarray:
         """World joint positions ``(J, 3)`` of a pose in the character's ground frame (default: the one shown)."""

@@ -48,6 +48,8 @@ from .features import (
 
 FORMAT = "kinema-matching-database"
 VERSION = 1
+REST_DISTANCE = 0.05  # metres: a clip whose ground frame stays this near from a row on stands still there
+REST_TURN = np.radians(5.0)
 
 
 def skeleton_arrays(skeleton: Skeleton, prefix: str = "skeleton_") -> dict[str, np.ndarray]:
@@ -155,6 +157,21 @@ class Database:
         nxt = np.arange(1, self.num_rows + 1)
         nxt[self.starts[1:] - 1] = -1
         return nxt
+
+    @cached_property
+    def at_rest(self) -> np.ndarray:
+        """The rows ``(N,)`` from which their clip's ground frame stays within :data:`REST_DISTANCE` and
+        :data:`REST_TURN` of where it is to the clip's end: standing still to the end, the future their
+        features see is the one they have, with or without the last horizon ahead."""
+        out = np.zeros(self.num_rows, dtype=bool)
+        for a, b in zip(self.starts[:-1], self.starts[1:]):  # a loop over clips; each is whole-array
+            place, heading = self.place[a:b] * self.metres_per_unit, self.heading[a:b]
+            ahead = [np.maximum.accumulate(x[::-1])[::-1] for x in (place, heading)]
+            behind = [np.minimum.accumulate(x[::-1])[::-1] for x in (place, heading)]
+            reach = np.linalg.norm(np.maximum(ahead[0] - place, place - behind[0]), axis=1)
+            turn = np.maximum(ahead[1] - heading, heading - behind[1])
+            out[a:b] = (reach <= REST_DISTANCE) & (turn <= REST_TURN)
+        return out
 
     def where(self, row: int) -> tuple[str, int]:
         """The clip name and the frame in it (0-based, at the database's rate) of a row."""
