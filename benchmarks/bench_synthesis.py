@@ -92,12 +92,12 @@ def best(fn, repeat: int) -> tuple[float, object]:
 
 def databases(repeat: int) -> dict:
     import kinema
-    from kinema.synthesis import build
+    from kinema.synthesis import build_database
 
     mocap = [kinema.read_bvh(MOCAP / c) for c in CLIPS]
     lafan = kinema.read_bvh(LAFAN)[100:]
-    t_mocap, db_mocap = best(lambda: build(mocap, CLIPS, mirror=True), repeat)
-    t_lafan, db_lafan = best(lambda: build([lafan], [LAFAN.name], mirror=True), repeat)
+    t_mocap, db_mocap = best(lambda: build_database(mocap, CLIPS, mirror=True), repeat)
+    t_lafan, db_lafan = best(lambda: build_database([lafan], [LAFAN.name], mirror=True), repeat)
     print(
         f"database build: mocap-db {db_mocap.num_rows} rows in {t_mocap * 1e3:.0f} ms; "
         f"LaFAN1 {db_lafan.num_rows} rows in {t_lafan * 1e3:.0f} ms"
@@ -141,7 +141,7 @@ def search(db, repeat: int, queries: int = 2000) -> dict:
 
 
 def synthesis(dbs: dict, repeat: int) -> dict:
-    from kinema.synthesis import Control, ControlKey, report, synthesize
+    from kinema.synthesis import Control, ControlKey, synthesize
 
     def key(t: float, speed: float, facing: float) -> ControlKey:
         f = np.radians(facing)
@@ -154,7 +154,7 @@ def synthesis(dbs: dict, repeat: int) -> dict:
         keys += [(28, walk, 150), (34, 0, 150), (37, slow, 60), (43, walk, 60), (48, walk, -90), (54, 0, -90)]
         control = Control(60.0, tuple(key(*k) for k in keys))
         seconds, result = best(lambda db=db, control=control: synthesize(db, control), repeat)
-        s = report.evaluate(db, result.motion, control, frames=False)["summary"]
+        s = result.summary()
         rate = result.motion.num_frames / seconds
         out[name] = {"frames_per_s": rate, **{k: s[k] for k in ("velocity_error_m_per_s", "facing_error_deg")}}
         out[name] |= {"skating": s["skating_ratio"], "root_jump_m": s["root_jump_m"]["max"]}
@@ -182,13 +182,13 @@ def ensure_peer() -> str | None:
 
 def graphs(repeat: int, peers: bool) -> dict:
     import kinema
-    from kinema.synthesis import build, build_graph
+    from kinema.synthesis import build_database, build_graph
 
     out = {}
     sets = {"lafan": ([LAFAN], 30.0), "mocap": ([MOCAP / c for c in CLIPS], None)}
     for name, (paths, _) in sets.items():
         clips = [kinema.read_bvh(p) for p in paths]
-        db = build(clips, [p.name for p in paths], require_future=False)
+        db = build_database(clips, [p.name for p in paths], require_future=False)
         seconds, g = best(lambda db=db: build_graph(db), repeat)
         out[name] = {"kinema_s": seconds, "frames": db.num_rows, "transitions": g.num_transitions}
         print(

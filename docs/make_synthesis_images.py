@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import kinema  # noqa: E402
-from kinema.synthesis import Control, ControlKey, build, report, synthesize  # noqa: E402
+from kinema.synthesis import Control, ControlKey, build_database, synthesize  # noqa: E402
 from kinema.synthesis.controller import ground_components  # noqa: E402
 from kinema.synthesis.features import ground_frames  # noqa: E402
 
@@ -47,11 +47,11 @@ def script(walk: float, slow: float) -> Control:
 
 
 def databases() -> dict:
-    mocap = build([kinema.read_bvh(SHARED / "mocap-db" / c) for c in CLIPS], CLIPS, mirror=True)
+    mocap = build_database([kinema.read_bvh(SHARED / "mocap-db" / c) for c in CLIPS], CLIPS, mirror=True)
     lafan = kinema.read_bvh(SHARED / "bvh-corpus" / "lafan1_bvhtools_test.bvh")[100:]
     return {
         "mocap-db (4 clips + mirrors, 60 fps)": (mocap, script(1.2, 0.9)),
-        "LaFAN1 walking (4 min + mirror, 30 fps)": (build([lafan], ["lafan1"], mirror=True), script(1.3, 0.8)),
+        "LaFAN1 walking (4 min + mirror, 30 fps)": (build_database([lafan], ["lafan1"], mirror=True), script(1.3, 0.8)),
     }
 
 
@@ -61,8 +61,8 @@ def paths(dbs: dict) -> dict:
     for ax, (name, (db, control)) in zip(axes, dbs.items()):
         result = synthesize(db, control)
         results[name] = result
-        s = report.evaluate(db, result.motion, control, frames=False)["summary"]
-        velocity, _ = control.at(result.times)
+        s = result.summary()
+        velocity, _ = control.at(result.motion.times)
         desired = np.concatenate([[[0.0, 0.0]], np.cumsum(velocity, axis=0)[:-1] * db.frame_time])
         place, _ = ground_frames(result.motion.world().positions, db.joints, db.up, db.fps, db.smoothing)
         actual = ground_components(place * db.metres_per_unit, db.up)

@@ -31,7 +31,7 @@ def mocap_paths() -> list[str]:
 def mocap_database() -> database.Database:
     """The mocap-db's four usable clips with their mirror images (60 fps, metres, Y up)."""
     paths = mocap_paths()
-    return database.build([kinema.read_bvh(p) for p in paths], list(MOCAP_CLIPS), mirror=True)
+    return database.build_database([kinema.read_bvh(p) for p in paths], list(MOCAP_CLIPS), mirror=True)
 
 
 @cache
@@ -42,7 +42,7 @@ def lafan_clip() -> kinema.Motion:
 @cache
 def lafan_database() -> database.Database:
     """LaFAN1's four minutes of walking (after the T-pose) with the mirror image (30 fps, centimetres)."""
-    return database.build([lafan_clip()], [LAFAN], mirror=True)
+    return database.build_database([lafan_clip()], [LAFAN], mirror=True)
 
 
 def key(time: float, speed: float, facing: float) -> ControlKey:

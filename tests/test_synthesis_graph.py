@@ -17,7 +17,7 @@ from ._synthesis_support import lafan_clip, mocap_database
 
 @cache
 def lafan_graph() -> graph.MotionGraph:
-    db = database.build([lafan_clip()], ["lafan1"], require_future=False)
+    db = database.build_database([lafan_clip()], ["lafan1"], require_future=False)
     return graph.build_graph(db)
 
 
@@ -121,15 +121,15 @@ def test_path_following_stays_near_the_path(corpus):
 def test_graph_saves_and_loads(mocap_db, tmp_path):
     g = graph.build_graph(mocap_database())
     path = tmp_path / "g.npz"
-    g.save(path)
-    back = graph.MotionGraph.load(path)
+    graph.write_graph(g, path)
+    back = graph.read_graph(path)
     assert np.array_equal(back.sources, g.sources) and np.array_equal(back.keep, g.keep)
     assert back.window == g.window and back.db.skeleton == g.db.skeleton
     walk = g.random_walk(200, seed=1)
     assert np.array_equal(back.motion(back.random_walk(200, seed=1)).values, g.motion(walk).values)
-    mocap_database().save(tmp_path / "db.npz")  # a matching database is no graph
+    database.write_database(mocap_database(), tmp_path / "db.npz")  # a matching database is no graph
     with pytest.raises(SynthesisError, match="not a kinema motion graph"):
-        graph.MotionGraph.load(tmp_path / "db.npz")
+        graph.read_graph(tmp_path / "db.npz")
 
 
 def test_a_threshold_too_small_for_any_walk_is_one_error(mocap_db):

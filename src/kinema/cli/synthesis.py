@@ -62,17 +62,17 @@ def _add_db_options(p: argparse.ArgumentParser) -> None:
 
 def _database(paths: list[str], args: argparse.Namespace, *, require_future: bool = True):  # noqa: ANN202
     """A database from BVH clips, or the one a ``.npz`` holds."""
-    from ..synthesis.database import Database, build
+    from ..synthesis.database import build_database, read_database
 
     if len(paths) == 1 and paths[0].lower().endswith(".npz"):
         try:
-            return Database.load(paths[0])
+            return read_database(paths[0])
         except OSError as exc:
             raise CommandError(f"{paths[0]}: cannot read: {exc.strerror or exc}") from None
     if any(p.lower().endswith(".npz") for p in paths):
         raise CommandError("give BVH clips, or one saved database (.npz), not both")
     clips = [load(p, args) for p in paths]
-    return build(
+    return build_database(
         clips,
         [os.path.basename(p) for p in paths],
         mirror=args.mirror,
@@ -110,7 +110,8 @@ def _ground_point(vector: np.ndarray, up) -> np.ndarray:  # noqa: ANN001
 
 # -- kinema synth ----------------------------------------------------------------------------------------
 def cmd_synth(args: argparse.Namespace) -> int:
-    from ..synthesis import controller, report
+    from ..synthesis import controller
+    from ..synthesis.database import write_database
 
     check_output(args.output)
     for extra in (args.report, args.save_db):
@@ -123,23 +124,21 @@ def cmd_synth(args: argparse.Namespace) -> int:
     db = _database(args.db, args, require_future=args.method == "matching")
     if args.save_db:
         with writing(args.save_db):
-            db.save(args.save_db)
+            write_database(db, args.save_db)
         print(f"wrote {args.save_db} ({db.num_rows} rows)", file=sys.stderr)
     if args.method == "matching":
         result = controller.synthesize(db, control, foot_lock=args.foot_lock)
-        out = report.evaluate(
-            db, result.motion, control, rows=result.rows, search_ms=result.search_ms, searched=result.searched
-        )
-        motion = result.motion
+        motion, out = result.motion, result.summary(frames=args.report is not None)
     else:
         motion, out = _synth_graph(db, control, args)
     _write_motion(motion, args)
     _write_report(args.report, out)
-    s = out["summary"]
+    jitter = out["idle_jitter_m_per_s"]
+    still = "" if jitter["result"] is None else f"; standing, joints at {jitter['result']:.3f} m/s (p95)"
     print(
-        f"median errors after {s['response_time_s']:g} s: velocity {s['velocity_error_m_per_s']['median']:.3f} m/s, "
-        f"facing {s['facing_error_deg']['median']:.1f} deg; foot skating {100 * s['skating_ratio']['result']:.1f}% "
-        f"(database {100 * s['skating_ratio']['database']:.1f}%)",
+        f"median errors after {out['response_time_s']:g} s: velocity {out['velocity_error_m_per_s']['median']:.3f} "
+        f"m/s, facing {out['facing_error_deg']['median']:.1f} deg; foot skating "
+        f"{100 * out['skating_ratio']['result']:.1f}% (database {100 * out['skating_ratio']['database']:.1f}%){still}",
         file=sys.stderr,
     )
     return 0
@@ -147,8 +146,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
 def _synth_graph(db, control, args: argparse.Namespace) -> tuple[Motion, dict]:  # noqa: ANN001
     """Follow the control's path (its desired velocities, integrated, in time) through a motion graph."""
-    from ..synthesis import graph, report
-    from ..synthesis.controller import resolve_facing
+    from ..synthesis import graph
+    from ..synthesis.controller import Synthesis, resolve_facing
 
     g = graph.build_graph(db, threshold=args.threshold)
     control = resolve_facing(control, db.up)
@@ -160,32 +159,32 @@ def _synth_graph(db, control, args: argparse.Namespace) -> tuple[Motion, dict]: 
     heading = math.radians(float(facing[0]))
     walk = g.follow(graph.on_time(path), frames, heading=heading)
     motion = g.motion(walk, place=np.zeros(3), heading=heading)
-    out = report.evaluate(db, motion, control, rows=g.rows(walk), method="graph")
+    out = Synthesis(db, control, motion, g.rows(walk), method="graph").summary(frames=args.report is not None)
     if walk.search_ms:
         ms = np.array(walk.search_ms)
-        out["summary"]["search_ms"] = {"count": len(ms), "median": float(np.median(ms)), "max": float(ms.max())}
-    out["summary"]["graph"] = {"transitions": g.num_transitions, "threshold_m": g.threshold}
+        out["search_ms"] = {"count": len(ms), "median": float(np.median(ms)), "max": float(ms.max())}
+    out["graph"] = {"transitions": g.num_transitions, "threshold_m": g.threshold}
     return motion, out
 
 
 # -- kinema graph --------------------------------------------------------------------------------------
 def _load_graph(path: str):  # noqa: ANN202
-    from ..synthesis.graph import MotionGraph
+    from ..synthesis.graph import read_graph
 
     try:
-        return MotionGraph.load(path)
+        return read_graph(path)
     except OSError as exc:
         raise CommandError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
 def cmd_graph_build(args: argparse.Namespace) -> int:
-    from ..synthesis.graph import build_graph
+    from ..synthesis.graph import build_graph, write_graph
 
     check_output(args.output)
     db = _database(args.clips, args, require_future=False)
     g = build_graph(db, window=args.window, threshold=args.threshold)
     with writing(args.output):
-        g.save(args.output)
+        write_graph(g, args.output)
     kept = int(g.keep.sum())
     print(
         f"wrote {args.output}: {g.num_transitions} transitions (of {g.candidates} under {g.threshold:g} m), "
@@ -196,33 +195,31 @@ def cmd_graph_build(args: argparse.Namespace) -> int:
 
 
 def _graph_report(g, walk, motion: Motion) -> dict:  # noqa: ANN001
+    """A walk's summary (the shape of :meth:`kinema.synthesis.Synthesis.summary`): transitions, root jumps,
+    foot skating, planning time; ``per_frame`` the clip and frame each frame plays."""
+    from ..ik.metrics import skating_ratio
     from ..synthesis import metrics
 
     db = g.db
     pos = motion.world().positions
-    rows = g.rows(walk)
-    where = [db.where(int(r)) for r in rows]
+    where = [db.where(int(r)) for r in g.rows(walk)]
     jumps = metrics.root_jumps(pos[:, db.joints.hips], db.metres_per_unit)
     feet = [db.skeleton.names[j] for j in db.joints.contacts]
-    return {
-        "summary": {
-            "frames": int(motion.num_frames),
-            "fps": float(motion.fps),
-            "transitions_taken": len(walk.transitions),
-            "graph_transitions": g.num_transitions,
-            "root_jump_max_m": float(jumps.max(initial=0.0)),
-            "skating_ratio": {
-                "result": metrics.skating_ratio([motion], feet, db.up, db.metres_per_unit, db.floor),
-                "database": db.skating,
-            },
-            **(
-                {"search_ms": {"median": float(np.median(walk.search_ms)), "max": float(max(walk.search_ms))}}
-                if walk.search_ms
-                else {}
-            ),
+    out = {
+        "frames": int(motion.num_frames),
+        "fps": float(motion.fps),
+        "transitions_taken": len(walk.transitions),
+        "graph_transitions": g.num_transitions,
+        "root_jump_max_m": float(jumps.max(initial=0.0)),
+        "skating_ratio": {
+            "result": skating_ratio(motion, feet, up=db.up, metres_per_unit=db.metres_per_unit, ground=db.floor),
+            "database": db.skating,
         },
-        "frames": {"clip": [w[0] for w in where], "clip_frame": [w[1] for w in where]},
     }
+    if walk.search_ms:
+        out["search_ms"] = {"median": float(np.median(walk.search_ms)), "max": float(max(walk.search_ms))}
+    out["per_frame"] = {"clip": [w[0] for w in where], "clip_frame": [w[1] for w in where]}
+    return out
 
 
 def cmd_graph_walk(args: argparse.Namespace) -> int:
@@ -290,7 +287,7 @@ def cmd_graph_path(args: argparse.Namespace) -> int:
     motion = g.motion(walk, place=start, heading=heading)
     _write_motion(motion, args)
     out = _graph_report(g, walk, motion)
-    out["summary"]["path"] = {"length_m": length, "speed_m_per_s": speed}
+    out["path"] = {"length_m": length, "speed_m_per_s": speed}
     _write_report(args.report, out)
     return 0
 

@@ -1,10 +1,11 @@
 """Steering: the user's input, the spring that turns it into a future trajectory, and motion matching.
 
 The input is a desired ground velocity and facing (from keys, a stick or a control file). A
-*simulation* point follows it with critically damped springs (its velocity toward the desired
-velocity, its heading toward the desired facing); its predicted positions and headings at the
-database's horizons are the trajectory the search asks for. The character itself moves the way
-the played clip moves, pulled gently toward the simulation point (Holden's "adjustment", limited
+:class:`TrajectorySpring` point follows it with critically damped springs (its velocity toward the
+desired velocity, its heading toward the desired facing; Holden's "simulation object", a spring and
+no physics); its predicted positions and headings at the database's horizons are the trajectory
+the search asks for. The character itself moves the way
+the played clip moves, pulled gently toward the spring point (Holden's "adjustment", limited
 to a share of its own speed so it never slides when standing), and searched again every
 ``search_interval`` seconds, when the input changes sharply, or at a clip's end. A jump to another
 clip is inertialized (:mod:`.inertialization`).
@@ -36,6 +37,7 @@ from ..editing.root import yaw_quat
 from ..errors import suggest
 from ..figure import UpAxis
 from ..kinematics import forward_kinematics
+from ..motion import Motion
 from ..rotations import matrix_from_quat, quat_rotate
 from .database import Database
 from .errors import SynthesisError
@@ -45,6 +47,7 @@ from .inertialization import Inertializer, angular_velocity, damping, spring_to
 TOP_FIELDS = ("duration", "keys")
 KEY_FIELDS = ("time", "velocity", "facing")
 RESPONSE_TIME = 0.5  # seconds after a key during which the errors are not counted
+STILL_TIME = 1.0  # seconds a stop takes: idle jitter counts from this long after a key that stands still
 SHARES = np.linspace(1.0, 0.0, 9)  # shares of a frame the inertialization may decay by, fastest first
 
 
@@ -98,6 +101,12 @@ class Control:
         starts = np.array([k.time for k in self.keys])
         k = np.searchsorted(starts, np.asarray(times), side="right") - 1
         return (k >= 0) & (np.asarray(times) - starts[np.maximum(k, 0)] >= response - 1e-9)
+
+    def standing(self, times: np.ndarray, still: float = STILL_TIME) -> np.ndarray:
+        """Which ``times`` the control has asked to stand still for ``still`` seconds or more (zero velocity,
+        that long past the key that asked it): where idle jitter is measured."""
+        velocity, _ = self.at(times)
+        return ~np.any(velocity, axis=1) & self.settled(times, still)
 
 
 def _number(value: Any) -> bool:
@@ -176,8 +185,8 @@ def resolve_facing(control: Control, up: UpAxis) -> Control:
     return Control(control.duration, tuple(keys))
 
 
-# -- the simulation point -------------------------------------------------------------------------
-class Simulation:
+# -- the trajectory spring -------------------------------------------------------------------------
+class TrajectorySpring:
     """Where the user steers: a point whose velocity and heading follow the input through critically
     damped springs (half-lives in seconds). Positions are in file units, headings in radians."""
 
@@ -239,12 +248,12 @@ class Settings:
     (:attr:`.database.Database.at_rest`); ``velocity_change`` (m/s) and
     ``facing_change`` (degrees): an input that moves this much in one frame is a sharp change and
     searches at once. ``halflife``: inertialization; ``velocity_halflife``/``rotation_halflife``: the
-    simulation point's springs. ``adjustment_halflife``: how fast the character is pulled toward the
-    simulation point, by at most ``adjustment_ratio`` of its own speed and ``turn_adjustment_ratio``
+    spring point's springs. ``adjustment_halflife``: how fast the character is pulled toward the
+    spring point, by at most ``adjustment_ratio`` of its own speed and ``turn_adjustment_ratio``
     of its turn rate (0: turning is left to the clips, since a body turned faster than it turns
     swings its head and hands faster than any clip does); ``clamp`` (m) and ``clamp_angle``
     (degrees): it is never farther than that from it (``None``: no clamp; a clamp drags feet).
-    ``sync_halflife``: the simulation point is drawn toward the character, halving the gap in this
+    ``sync_halflife``: the spring point is drawn toward the character, halving the gap in this
     time (``None``: never), so a character that fell behind is not asked to run to catch up.
     ``speed_limit``: the inertialization's offsets decay no faster than keeps every joint under this
     multiple of its peak speed in the database (``None``: as fast as their half-life says; a jump
@@ -295,7 +304,7 @@ class MotionMatcher:
         self.up = db.up
         self.place = np.zeros(3) if place is None else np.array(place, dtype=np.float64)
         self.heading = float(heading)
-        self.sim = Simulation(self.place, heading, s.velocity_halflife, s.rotation_halflife)
+        self.spring = TrajectorySpring(self.place, heading, s.velocity_halflife, s.rotation_halflife)
         self.times = np.array(db.horizons)
         self.inert = Inertializer(db.skeleton.num_joints, s.halflife)
         self.step_offset = np.zeros(3)  # inertialized offset of the ground frame's velocity (file units/s)
@@ -318,9 +327,9 @@ class MotionMatcher:
         self.last_query = query
 
     def _trajectory_query(self, desired_velocity: np.ndarray, desired_heading: float, pose: np.ndarray) -> np.ndarray:
-        """The normalised query: ``pose``'s normalised pose columns, then the simulation's predicted trajectory."""
+        """The normalised query: ``pose``'s normalised pose columns, then the spring's predicted trajectory."""
         db = self.db
-        positions, headings = self.sim.predict(desired_velocity, desired_heading, self.times)
+        positions, headings = self.spring.predict(desired_velocity, desired_heading, self.times)
         local = to_local((positions - self.place)[None], np.array([self.heading]), self.up)[0] * db.metres_per_unit
         traj = trajectory_columns(local, headings - self.heading, self.up)
         k = len(traj)
@@ -329,9 +338,9 @@ class MotionMatcher:
         return query
 
     def desired_trajectory(self, desired_velocity: np.ndarray, desired_heading: float) -> tuple[np.ndarray, np.ndarray]:
-        """The simulation's predicted positions ``(K + 1, 3)`` and headings, from now to the last horizon."""
+        """The spring's predicted positions ``(K + 1, 3)`` and headings, from now to the last horizon."""
         times = np.concatenate([[0.0], self.times])
-        return self.sim.predict(desired_velocity, desired_heading, times)
+        return self.spring.predict(desired_velocity, desired_heading, times)
 
     def matched_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """Where the playing clip goes: its future positions ``(K + 1, 3)`` and headings from the character."""
@@ -348,7 +357,7 @@ class MotionMatcher:
         return positions, headings
 
     def step(self, desired_velocity: np.ndarray, desired_heading: float) -> None:
-        """One frame: search if it is time, play on, follow the simulation point."""
+        """One frame: search if it is time, play on, follow the spring point."""
         db, s, dt = self.db, self.settings, self.dt
         vd = np.asarray(desired_velocity, dtype=np.float64)
         sharp = False
@@ -376,13 +385,13 @@ class MotionMatcher:
         self.place = self.place + quat_rotate(q, velocity) * dt
         self.heading += turn * dt
         self.ground_velocity, self.turn_rate = velocity, turn
-        self.sim.update(vd, desired_heading, dt)
+        self.spring.update(vd, desired_heading, dt)
         self._adjust()
-        if s.sync_halflife is not None:  # the simulation point follows the character (Holden's synchronization)
+        if s.sync_halflife is not None:  # the spring point follows the character (Holden's synchronization)
             u = self.up.vector
-            gap = self.place - self.sim.position
+            gap = self.place - self.spring.position
             share = 1.0 - 0.5 ** (dt / max(s.sync_halflife, 1e-9))
-            self.sim.position = self.sim.position + share * (gap - (gap @ u) * u)
+            self.spring.position = self.spring.position + share * (gap - (gap @ u) * u)
         quats, trans = self._pose(dt, before)
         self.spin = angular_velocity(self.quats, quats, dt)
         self.velocity = (trans - self.trans) / dt
@@ -492,9 +501,9 @@ class MotionMatcher:
         self.row = best
 
     def _adjust(self) -> None:
-        """Pull the character toward the simulation point, by at most a share of its own motion."""
+        """Pull the character toward the spring point, by at most a share of its own motion."""
         s, dt, u = self.settings, self.dt, self.up.vector
-        gap = self.sim.position - self.place
+        gap = self.spring.position - self.place
         gap = gap - (gap @ u) * u
         pull = 1.0 - math.exp(-math.log(2.0) * dt / max(s.adjustment_halflife, 1e-9))
         move = gap * pull
@@ -503,37 +512,45 @@ class MotionMatcher:
         if length > most:
             move *= most / length
         self.place = self.place + move
-        turn = float(wrap(self.sim.heading - self.heading)) * pull
+        turn = float(wrap(self.spring.heading - self.heading)) * pull
         most_turn = s.turn_adjustment_ratio * abs(self.turn_rate) * dt
         self.heading += float(np.clip(turn, -most_turn, most_turn))
-        # clamping: never farther than clamp (m) or clamp_angle from the simulation point
-        gap = self.sim.position - self.place
+        # clamping: never farther than clamp (m) or clamp_angle from the spring point
+        gap = self.spring.position - self.place
         gap = gap - (gap @ u) * u
         far = float(np.linalg.norm(gap)) * self.db.metres_per_unit
         if s.clamp is not None and far > s.clamp:
             self.place = self.place + gap * (1.0 - s.clamp / far)
-        off = float(wrap(self.sim.heading - self.heading))
+        off = float(wrap(self.spring.heading - self.heading))
         if s.clamp_angle is not None and abs(off) > math.radians(s.clamp_angle):
             self.heading += off - math.copysign(math.radians(s.clamp_angle), off)
 
 
 # -- scripted synthesis ----------------------------------------------------------------------------
-@dataclass
+@dataclass(eq=False)
 class Synthesis:
-    """A synthesized motion and what happened while making it (per frame: ``(F, ...)`` arrays).
+    """A synthesized motion, the database and control that made it, and what happened per frame.
 
-    ``rows`` is the database row shown at each frame; ``searched`` marks the frames that searched
-    and ``search_ms`` how long each took; desired velocities are m/s along the ground's axes,
-    facings degrees.
+    ``rows (F,)`` is the database row shown at each frame; ``searched (F,)`` marks the frames that
+    searched and ``search_ms (F,)`` how long each took (None where nothing searched per frame: a
+    motion-graph walk plans instead); ``method`` says how it was made. The control's left-out
+    facings are filled in (:func:`resolve_facing`). :meth:`summary` measures it.
     """
 
-    motion: Any  # kinema.Motion
-    times: np.ndarray
-    desired_velocity: np.ndarray
-    desired_facing: np.ndarray
+    db: Database
+    control: Control
+    motion: Motion
     rows: np.ndarray
-    searched: np.ndarray
-    search_ms: np.ndarray
+    searched: np.ndarray | None = None
+    search_ms: np.ndarray | None = None
+    method: str = "matching"
+
+    def summary(self, *, frames: bool = False) -> dict:
+        """What the motion did against the control, as plain data (JSON-ready; see :mod:`.report`):
+        errors, foot skating, root jumps, joint speeds, idle jitter; ``frames`` adds ``per_frame``."""
+        from .report import summary
+
+        return summary(self, frames=frames)
 
 
 def synthesize(
@@ -570,7 +587,7 @@ def synthesize(
         names = db.joints.names(db.skeleton)
         feet = [names["left_foot"], names["right_foot"]]
         motion = lock(motion, feet=feet, up=db.up, metres_per_unit=db.metres_per_unit).motion
-    return Synthesis(motion, times, velocity, facing, rows, searched, search_ms)
+    return Synthesis(db, control, motion, rows, searched, search_ms)
 
 
 __all__ = [
@@ -578,7 +595,7 @@ __all__ = [
     "ControlKey",
     "MotionMatcher",
     "Settings",
-    "Simulation",
+    "TrajectorySpring",
     "Synthesis",
     "control_from_data",
     "ground_velocity",

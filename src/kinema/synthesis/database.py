@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -31,7 +32,7 @@ from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..skeleton import Skeleton
 from . import metrics
-from .errors import SynthesisError
+from .errors import SynthesisError, SynthesisWarning
 from .features import (
     DEFAULT_WEIGHTS,
     GROUPS,
@@ -42,6 +43,7 @@ from .features import (
     clip_features,
     find_joints,
     ground_frames,
+    horizon_frames,
     normalization,
     to_local,
 )
@@ -126,7 +128,7 @@ class Database:
     contact: np.ndarray  # (N, 2) whether each foot's contact joint is on the ground (kinema.ik.detect_contacts)
     foot_speed: np.ndarray  # (N, 2) their speeds across the ground in the row's clip, metres per second
     floor: float  # the lowest height the contact joints reach (file units): skating is measured from it
-    skating: float  # the clips' own foot-skating ratio (:func:`.metrics.skating_ratio`)
+    skating: float  # the clips' own foot-skating ratio (:func:`.metrics.pooled_skating_ratio`)
     peak_speed: np.ndarray  # each joint's largest speed in the clips, metres per second (J,)
     horizons: tuple[float, ...] = HORIZONS
     smoothing: float = SMOOTHING
@@ -173,6 +175,24 @@ class Database:
             out[a:b] = (reach <= REST_DISTANCE) & (turn <= REST_TURN)
         return out
 
+    @cached_property
+    def clip_positions(self) -> np.ndarray:
+        """World joint positions ``(N, J, 3)`` of every row where it is in its clip's own world (file units)."""
+        q, t = self.world_transforms(self.quats, self.trans, self.place, self.heading)
+        return forward_kinematics(self.skeleton.parents, q, t).positions
+
+    @cached_property
+    def joint_speeds(self) -> np.ndarray:
+        """Every row's joint speeds ``(N, J)`` in its clip, metres per second (central differences)."""
+        pos = self.clip_positions
+        parts = [pos[a:b] for a, b in zip(self.starts[:-1], self.starts[1:])]
+        return np.concatenate([metrics.joint_speeds(p, self.fps, self.metres_per_unit) for p in parts])
+
+    @property
+    def slowest_speed(self) -> float:
+        """What the database's slowest frames move at (m/s): :func:`.metrics.slowest_frames` of its rows."""
+        return metrics.slowest_frames(self.joint_speeds)
+
     def where(self, row: int) -> tuple[str, int]:
         """The clip name and the frame in it (0-based, at the database's rate) of a row."""
         k = int(self.clip_of[row])
@@ -214,7 +234,7 @@ class Database:
 
     # -- files ---------------------------------------------------------------------------------
     def to_arrays(self) -> tuple[dict, dict[str, np.ndarray]]:
-        """The database as JSON-able metadata and plain arrays (what :meth:`save` writes)."""
+        """The database as JSON-able metadata and plain arrays (what :func:`write_database` writes)."""
         meta = {
             "offset_rule": self.offset_rule,
             "frame_time": self.frame_time,
@@ -252,29 +272,30 @@ class Database:
             **{k: arrays[k] for k in _ARRAYS},
         )
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the database to one ``.npz`` (no pickles; written whole or not at all)."""
-        meta, arrays = self.to_arrays()
-        write_npz(path, {"format": FORMAT, "version": VERSION, **meta}, arrays)
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> Database:
-        """A database :meth:`save` wrote; a file that is not one is a :class:`SynthesisError`."""
-        meta, arrays = read_npz(path, FORMAT, VERSION, "matching database")
-        return cls.from_arrays(meta, arrays)
-
 
 _ARRAYS = ("reference", "starts", "quats", "trans", "place", "heading", "step", "turn", "raw", "valid", "offset")
 _ARRAYS += ("scale", "peak_speed", "contact", "foot_speed")
 
 
-def write_npz(path: str | os.PathLike, meta: Mapping, arrays: Mapping[str, np.ndarray]) -> None:
-    """Metadata (as JSON) and arrays in one ``.npz``, written whole or not at all."""
+def write_database(db: Database, path: str | os.PathLike) -> None:
+    """Write a database to one ``.npz`` (no pickles; written whole or not at all)."""
+    meta, arrays = db.to_arrays()
+    write_archive(path, {"format": FORMAT, "version": VERSION, **meta}, arrays)
+
+
+def read_database(path: str | os.PathLike) -> Database:
+    """A database :func:`write_database` wrote; a file that is not one is a :class:`SynthesisError`."""
+    meta, arrays = read_archive(path, FORMAT, VERSION, "matching database")
+    return Database.from_arrays(meta, arrays)
+
+
+def write_archive(path: str | os.PathLike, meta: Mapping, arrays: Mapping[str, np.ndarray]) -> None:
+    """Metadata (as JSON) and arrays in one ``.npz``, written whole or not at all (databases and graphs)."""
     write_arrays(path, {"meta": np.array(json.dumps(meta)), **arrays})
 
 
-def read_npz(path: str | os.PathLike, fmt: str, version: int, what: str) -> tuple[dict, dict[str, np.ndarray]]:
-    """The metadata and arrays :func:`write_npz` wrote, checked to be of format ``fmt`` and ``version``."""
+def read_archive(path: str | os.PathLike, fmt: str, version: int, what: str) -> tuple[dict, dict[str, np.ndarray]]:
+    """The metadata and arrays :func:`write_archive` wrote, checked to be of format ``fmt`` and ``version``."""
     name = os.fspath(path)
     try:
         with np.load(name, allow_pickle=False) as data:
@@ -307,7 +328,121 @@ def _same_skeleton(ref: Motion, other: Motion, ref_name: str, name: str) -> None
         ) from None
 
 
-def build(
+@dataclass(frozen=True)
+class _Plan:
+    """What :func:`build_database` was asked, checked: the reference clip, its up axis, unit, rate and joints."""
+
+    ref: Motion
+    up: UpAxis
+    mpu: float
+    rate: float
+    joints: Joints
+    horizons: tuple[float, ...]
+    weights: dict[str, float]
+    smoothing: float
+    lateral: np.ndarray | None  # the mirror plane's normal, when mirroring
+
+
+def _plan(
+    clips: list[Motion],
+    names: list[str],
+    mirror: bool,
+    fps: float | None,
+    joints: Mapping[str, str] | None,
+    up: UpAxis | str | None,
+    metres_per_unit: float | None,
+    horizons: Sequence[float],
+    weights: Mapping[str, float] | None,
+    smoothing: float,
+) -> _Plan:
+    """Check the arguments of :func:`build_database` and settle what the clips leave open."""
+    if not clips:
+        raise SynthesisError("a database needs at least one clip")
+    if len(names) != len(clips):
+        raise SynthesisError(f"{len(names)} names for {len(clips)} clips")
+    if sorted(horizons) != list(horizons) or not all(h > 0 for h in horizons):
+        raise SynthesisError(f"horizons must be positive and increasing, got {list(horizons)}")
+    weights = {**DEFAULT_WEIGHTS, **dict(weights or {})}
+    unknown = sorted(set(weights) - set(GROUPS))
+    if unknown:
+        raise SynthesisError(f"unknown feature group {unknown[0]!r}: groups are {', '.join(GROUPS)}")
+    ref = clips[0]
+    for clip, name in zip(clips, names):
+        _same_skeleton(ref, clip, names[0], name)
+    axis = up_axis(ref, up)
+    mpu = metres_per_unit if metres_per_unit is not None else guess_units(ref, axis).metres_per_unit
+    rate = float(fps) if fps is not None else ref.fps
+    if not rate > 0:
+        raise SynthesisError(f"fps must be positive, got {fps}")
+    found = find_joints(ref, joints)
+    lateral = None
+    if mirror:  # the plane the rest pose is symmetric in (its joints' offsets mirror there); it must stand upright
+        try:
+            lateral = lateral_axis(ref.skeleton, mirror_pairs(ref.skeleton))
+        except EditError as exc:
+            raise SynthesisError(f"cannot mirror {names[0]}: {exc}") from None
+        if abs(lateral @ axis.vector) > 0.5:
+            raise SynthesisError(f"cannot mirror {names[0]}: its rest pose's left-right axis is the up axis")
+    return _Plan(ref, axis, float(mpu), rate, found, tuple(float(h) for h in horizons), weights, smoothing, lateral)
+
+
+def _entries(clips: list[Motion], names: list[str], plan: _Plan, require_future: bool) -> list[tuple[Motion, Clip]]:
+    """The clips at the plan's rate with their mirror images; with ``require_future``, a clip too short
+    to have a future is left out with a :class:`SynthesisWarning` (an error if none is left)."""
+    last = int(horizon_frames(plan.rate, plan.horizons)[-1])
+    entries: list[tuple[Motion, Clip]] = []
+    for clip, name in zip(clips, names):  # a loop over clips
+        if clip.num_frames and abs(clip.fps - plan.rate) > 1e-6 * plan.rate:
+            clip = resample(clip, plan.rate)
+        if clip.num_frames < 2:
+            raise SynthesisError(f"{name}: {clip.num_frames} frame(s) is too short to have a future")
+        if require_future and clip.num_frames - 1 < last:
+            warnings.warn(SynthesisWarning(f"{name}: {_too_short(clip, plan)}; left out"), stacklevel=3)
+            continue
+        entries.append((clip, Clip(name)))
+        if plan.lateral is not None:
+            entries.append((mirror_motion(clip, normal=plan.lateral), Clip(name, True)))
+    if not entries:
+        k = int(np.argmax([c.num_frames / c.fps for c in clips]))
+        raise SynthesisError(
+            f"no clip is long enough to have a future (the longest, {names[k]}, is "
+            f"{clips[k].num_frames / clips[k].fps:.2f} s): a matching database needs clips longer than the "
+            f"last horizon ({plan.horizons[-1]:g} s)"
+        )
+    return entries
+
+
+def _too_short(clip: Motion, plan: _Plan) -> str:
+    seconds = clip.num_frames / clip.fps
+    return f"{seconds:.2f} s is too short to have a future (the last horizon is {plan.horizons[-1]:g} s)"
+
+
+def _clip_rows(clip: Motion, plan: _Plan) -> dict[str, np.ndarray]:
+    """One clip's rows (whole-array): poses in their ground frames, steps and turns, features, the contact
+    joints' world positions ``feet`` and each joint's largest speed ``speed``."""
+    ref, axis, rate = plan.ref, plan.up, plan.rate
+    q, t = decode_as(ref, clip)
+    pos = forward_kinematics(ref.skeleton.parents, q, t).positions
+    place, heading = ground_frames(pos, plan.joints, axis, rate, plan.smoothing)
+    raw, valid = clip_features(pos, place, heading, plan.joints, axis, rate, plan.mpu, plan.horizons)
+    lq, lt = move_roots(q, t, ref.skeleton.roots, -heading, place, -place, axis.vector)
+    step = np.diff(place, axis=0)
+    turn = np.diff(heading)
+    return {
+        "quats": lq,
+        "trans": lt,
+        "place": place,
+        "heading": heading,
+        "step": to_local(np.concatenate([step, step[-1:]]), heading, axis),
+        "turn": np.concatenate([turn, turn[-1:]]),
+        "raw": raw,
+        "valid": valid,
+        "feet": pos[:, list(plan.joints.contacts)],
+        "speed": metrics.joint_speeds(pos, rate, plan.mpu).max(axis=0),
+    }
+
+
+def build_database(
     clips: Sequence[Motion],
     names: Sequence[str] | None = None,
     *,
@@ -330,107 +465,46 @@ def build(
     first clip unless given; ``joints`` names feature joints by role (see
     :func:`.features.find_joints`). One skeleton means the same joint names and hierarchy (any
     joint order); poses are stored in the first clip's joint order and the output uses its
-    skeleton. A clip too short to have a future (shorter than the last horizon) is a
-    :class:`SynthesisError` unless ``require_future`` is false (a motion graph's clips need none).
+    skeleton. A clip too short to have a future (no longer than the last horizon) is left out with
+    a :class:`SynthesisWarning` naming it, a :class:`SynthesisError` when no clip is left; with
+    ``require_future`` false (a motion graph's clips need no future) every clip stays.
     """
     clips = list(clips)
-    if not clips:
-        raise SynthesisError("a database needs at least one clip")
     names = [f"clip{k}" for k in range(len(clips))] if names is None else [str(n) for n in names]
-    if len(names) != len(clips):
-        raise SynthesisError(f"{len(names)} names for {len(clips)} clips")
-    if sorted(horizons) != list(horizons) or not all(h > 0 for h in horizons):
-        raise SynthesisError(f"horizons must be positive and increasing, got {list(horizons)}")
-    weights = {**DEFAULT_WEIGHTS, **dict(weights or {})}
-    unknown = sorted(set(weights) - set(GROUPS))
-    if unknown:
-        raise SynthesisError(f"unknown feature group {unknown[0]!r}: groups are {', '.join(GROUPS)}")
-    ref = clips[0]
-    for clip, name in zip(clips, names):
-        _same_skeleton(ref, clip, names[0], name)
-    axis = up_axis(ref, up)
-    mpu = metres_per_unit if metres_per_unit is not None else guess_units(ref, axis).metres_per_unit
-    rate = float(fps) if fps is not None else ref.fps
-    if not rate > 0:
-        raise SynthesisError(f"fps must be positive, got {fps}")
-    found = find_joints(ref, joints)
-    if mirror:  # the plane the rest pose is symmetric in (its joints' offsets mirror there); it must stand upright
-        try:
-            lateral = lateral_axis(ref.skeleton, mirror_pairs(ref.skeleton))
-        except EditError as exc:
-            raise SynthesisError(f"cannot mirror {names[0]}: {exc}") from None
-        if abs(lateral @ axis.vector) > 0.5:
-            raise SynthesisError(f"cannot mirror {names[0]}: its rest pose's left-right axis is the up axis")
+    plan = _plan(clips, names, mirror, fps, joints, up, metres_per_unit, horizons, weights, smoothing)
+    entries = _entries(clips, names, plan, require_future)
+    parts = [_clip_rows(clip, plan) for clip, _ in entries]  # a loop over clips; each is whole-array
 
-    entries: list[tuple[Motion, Clip]] = []
-    for clip, name in zip(clips, names):
-        if clip.num_frames and abs(clip.fps - rate) > 1e-6 * rate:
-            clip = resample(clip, rate)
-        entries.append((clip, Clip(name)))
-        if mirror:
-            entries.append((mirror_motion(clip, normal=lateral), Clip(name, True)))
+    def joined(key: str) -> np.ndarray:
+        return np.concatenate([p[key] for p in parts])
 
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("quats", "trans", "place", "heading", "step", "turn")}
-    parts |= {"raw": [], "valid": [], "feet": [], "speed": []}
-    sizes = []
-    for clip, info in entries:  # a loop over clips; each is whole-array
-        label = info.label
-        if clip.num_frames < 2:
-            raise SynthesisError(f"{label}: {clip.num_frames} frame(s) is too short to have a future")
-        q, t = decode_as(ref, clip)
-        pos = forward_kinematics(ref.skeleton.parents, q, t).positions
-        place, heading = ground_frames(pos, found, axis, rate, smoothing)
-        raw, valid = clip_features(pos, place, heading, found, axis, rate, mpu, horizons)
-        if require_future and not valid.any():
-            raise SynthesisError(
-                f"{label}: {clip.num_frames / rate:.2f} s is too short to have a future: a matching database "
-                f"needs clips longer than the last horizon ({horizons[-1]:g} s)"
-            )
-        lq, lt = move_roots(q, t, ref.skeleton.roots, -heading, place, -place, axis.vector)
-        step = np.diff(place, axis=0)
-        step = to_local(np.concatenate([step, step[-1:]]), heading, axis)
-        turn = np.diff(heading)
-        for key, value in (("quats", lq), ("trans", lt), ("place", place), ("heading", heading), ("step", step)):
-            parts[key].append(value)
-        parts["turn"].append(np.concatenate([turn, turn[-1:]]))
-        parts["raw"].append(raw)
-        parts["valid"].append(valid)
-        parts["feet"].append(pos[:, list(found.contacts)])
-        parts["speed"].append(metrics.joint_speeds(pos, rate, mpu).max(axis=0))
-        sizes.append(clip.num_frames)
-    raw, valid = np.concatenate(parts["raw"]), np.concatenate(parts["valid"])
-    offset, scale = normalization(raw, valid, weights, horizons)
-    floor = metrics.floor_height(parts["feet"], axis)
-    speeds = [metrics.ground_speeds(f, rate, axis, mpu) for f in parts["feet"]]
-    feet = [ref.skeleton.names[j] for j in found.contacts]
+    raw, valid = joined("raw"), joined("valid")
+    offset, scale = normalization(raw, valid, plan.weights, plan.horizons)
+    floor = metrics.floor_height([p["feet"] for p in parts], plan.up)
+    feet = [plan.ref.skeleton.names[j] for j in plan.joints.contacts]
     # the IK issue's contact detection: near the joint's own planted level, slow, median-filtered
-    contact = np.concatenate([detect_contacts(clip, feet, up=axis, metres_per_unit=mpu).contact for clip, _ in entries])
+    found = [detect_contacts(clip, feet, up=plan.up, metres_per_unit=plan.mpu).contact for clip, _ in entries]
     return Database(
-        skeleton=ref.skeleton,
-        reference=np.array(ref.values[0]),
-        offset_rule=ref.offset_rule,
-        frame_time=1.0 / rate,
-        up=axis,
-        metres_per_unit=float(mpu),
-        joints=found,
+        skeleton=plan.ref.skeleton,
+        reference=np.array(plan.ref.values[0]),
+        offset_rule=plan.ref.offset_rule,
+        frame_time=1.0 / plan.rate,
+        up=plan.up,
+        metres_per_unit=plan.mpu,
+        joints=plan.joints,
         clips=tuple(info for _, info in entries),
-        starts=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
-        quats=np.concatenate(parts["quats"]),
-        trans=np.concatenate(parts["trans"]),
-        place=np.concatenate(parts["place"]),
-        heading=np.concatenate(parts["heading"]),
-        step=np.concatenate(parts["step"]),
-        turn=np.concatenate(parts["turn"]),
+        starts=np.concatenate([[0], np.cumsum([len(p["raw"]) for p in parts])]).astype(np.int64),
+        **{key: joined(key) for key in ("quats", "trans", "place", "heading", "step", "turn")},
         raw=raw,
         valid=valid,
         offset=offset,
         scale=scale,
-        contact=contact,
-        foot_speed=np.concatenate(speeds),
+        contact=np.concatenate(found),
+        foot_speed=np.concatenate([metrics.ground_speeds(p["feet"], plan.rate, plan.up, plan.mpu) for p in parts]),
         floor=floor,
-        skating=metrics.skating_ratio([clip for clip, _ in entries], feet, axis, mpu, floor),
-        peak_speed=np.max(parts["speed"], axis=0),
-        horizons=tuple(float(h) for h in horizons),
+        skating=metrics.pooled_skating_ratio([clip for clip, _ in entries], feet, plan.up, plan.mpu, floor),
+        peak_speed=np.max([p["speed"] for p in parts], axis=0),
+        horizons=plan.horizons,
         smoothing=float(smoothing),
-        weights=weights,
+        weights=plan.weights,
     )

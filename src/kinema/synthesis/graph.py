@@ -32,10 +32,9 @@ from scipy.sparse.csgraph import connected_components
 from ..editing.blending import smoothstep, transition
 from ..editing.root import body_transform, ground
 from ..editing.root import heading as body_heading
-from ..kinematics import forward_kinematics
 from ..motion import Motion
 from .controller import wrap
-from .database import Database, read_npz, write_npz
+from .database import Database, read_archive, write_archive
 from .errors import SynthesisError
 from .features import ground_axes, to_local
 
@@ -53,8 +52,7 @@ MAX_EXPANSIONS = 20000  # path following: choices expanded per plan before the b
 def _ground_points(db: Database) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every row's joint positions in its clip's own world, in metres: forward and left ground
     coordinates ``(N, J)`` and heights ``(N, J)``."""
-    q, t = db.world_transforms(db.quats, db.trans, db.place, db.heading)
-    pos = forward_kinematics(db.skeleton.parents, q, t).positions * db.metres_per_unit
+    pos = db.clip_positions * db.metres_per_unit
     centre = np.stack([pos[a:b, :].reshape(-1, 3).mean(0) for a, b in zip(db.starts[:-1], db.starts[1:])])
     pos = pos - centre[db.clip_of][:, None]  # each clip moved rigidly near the origin: smaller sums, same distances
     forward, left = ground_axes(db.up)
@@ -163,7 +161,7 @@ class MotionGraph:
     """Transitions between the rows of a database, pruned to its largest strongly connected component.
 
     ``sources[i] -> targets[i]`` with ``costs[i]`` (metres); ``keep (N,)`` marks the rows of the
-    component. Build with :func:`build_graph`.
+    component. Build with :func:`build_graph`; files: :func:`write_graph`, :func:`read_graph`.
     """
 
     db: Database
@@ -428,30 +426,29 @@ class MotionGraph:
         steps, turns, _, _ = self.body_path
         return steps[row:stop], turns[row:stop]
 
-    # -- files ---------------------------------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the graph (with its database) to one ``.npz``, whole or not at all."""
-        meta, arrays = self.db.to_arrays()
-        meta = {"format": FORMAT, "version": VERSION, "window": self.window, "threshold": self.threshold}
-        meta |= {"candidates": self.candidates, "database": self.db.to_arrays()[0]}
-        graph = {"graph_sources": self.sources, "graph_targets": self.targets, "graph_costs": self.costs}
-        write_npz(path, meta, {**arrays, **graph, "graph_keep": self.keep})
 
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> MotionGraph:
-        """A graph :meth:`save` wrote; a file that is not one is a :class:`SynthesisError`."""
-        meta, arrays = read_npz(path, FORMAT, VERSION, "motion graph")
-        db = Database.from_arrays(meta["database"], arrays)
-        return cls(
-            db,
-            int(meta["window"]),
-            float(meta["threshold"]),
-            arrays["graph_sources"],
-            arrays["graph_targets"],
-            arrays["graph_costs"],
-            arrays["graph_keep"],
-            int(meta["candidates"]),
-        )
+def write_graph(graph: MotionGraph, path: str | os.PathLike) -> None:
+    """Write a graph (with its database) to one ``.npz``, whole or not at all."""
+    meta, arrays = graph.db.to_arrays()
+    head = {"format": FORMAT, "version": VERSION, "window": graph.window, "threshold": graph.threshold}
+    head |= {"candidates": graph.candidates, "database": meta}
+    edges = {"graph_sources": graph.sources, "graph_targets": graph.targets, "graph_costs": graph.costs}
+    write_archive(path, head, {**arrays, **edges, "graph_keep": graph.keep})
+
+
+def read_graph(path: str | os.PathLike) -> MotionGraph:
+    """A graph :func:`write_graph` wrote; a file that is not one is a :class:`SynthesisError`."""
+    meta, arrays = read_archive(path, FORMAT, VERSION, "motion graph")
+    return MotionGraph(
+        Database.from_arrays(meta["database"], arrays),
+        int(meta["window"]),
+        float(meta["threshold"]),
+        arrays["graph_sources"],
+        arrays["graph_targets"],
+        arrays["graph_costs"],
+        arrays["graph_keep"],
+        int(meta["candidates"]),
+    )
 
 
 def build_graph(

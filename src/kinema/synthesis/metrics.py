@@ -1,11 +1,17 @@
-"""How good synthesized motion is: foot skating, root jumps and joint speeds.
+"""How good synthesized motion is: foot skating, root jumps, joint speeds and idle jitter.
 
 Foot skating is the IK issue's :func:`kinema.ik.metrics.skating_ratio` (the foot-skating ratio of
 motion-diffusion work, as guided-motion-diffusion's reference code computes it: the share of frame
 pairs at 20 frames/s in which a foot joint below 5 cm moves across the ground faster than 0.5 m/s),
 measured from a floor: HumanML3D puts each clip's lowest joint at 0; here a database's floor is
 the lowest height its contact joints reach, and a synthesized result is measured from its
-database's floor. Joint speeds are :func:`kinema.ik.contacts.joint_speeds` in metres per second.
+database's floor. :func:`pooled_skating_ratio` is that ratio over several clips taken together
+(a database's). Joint speeds are :func:`kinema.ik.contacts.joint_speeds` in metres per second.
+
+Idle jitter (:func:`idle_jitter`) is the 95th percentile of every joint's speed over the frames in
+which the control has stood still for a second or more; the database's slowest frames
+(:func:`slowest_frames`) are the 5th percentile over its frames of each frame's 95th-percentile
+joint speed: what its stillest standing moves at.
 """
 
 from __future__ import annotations
@@ -20,11 +26,12 @@ from ..ik.contacts import joint_speeds as _speeds
 from ..motion import Motion
 
 
-def skating_ratio(
+def pooled_skating_ratio(
     motions: Sequence[Motion], feet: Sequence[str], up: UpAxis, metres_per_unit: float, floor: float
 ) -> float:
-    """The foot-skating ratio (0 to 1) of motions taken together: each motion's ratio weighted by its
-    frame pairs at the ratio's 20 frames/s, so clips of any length count as their frames do."""
+    """The foot-skating ratio (0 to 1) of motions taken together: each motion's
+    :func:`kinema.ik.metrics.skating_ratio` weighted by its frame pairs at the ratio's 20 frames/s,
+    so clips of any length count as their frames do."""
     ratios, pairs = [], []
     for m in motions:  # a loop over clips
         n = len(ik_metrics.resample_positions(np.zeros((m.num_frames, 1)), m.fps, ik_metrics.REFERENCE_FPS))
@@ -58,3 +65,18 @@ def root_jumps(path: np.ndarray, metres_per_unit: float) -> np.ndarray:
     if len(path) < 3:
         return np.zeros(0)
     return np.linalg.norm(path[2:] - 2 * path[1:-1] + path[:-2], axis=-1) * metres_per_unit
+
+
+JITTER_PERCENTILE = 95.0  # of the joint speeds while the control stands still
+SLOWEST_PERCENTILE = 5.0  # of the database's frames, each by its 95th-percentile joint speed
+
+
+def idle_jitter(speeds: np.ndarray, standing: np.ndarray) -> float | None:
+    """The 95th percentile of the joint speeds ``(F, J)`` (m/s) in the ``standing (F,)`` frames (None if none)."""
+    still = np.asarray(speeds)[np.asarray(standing, dtype=bool)]
+    return float(np.percentile(still, JITTER_PERCENTILE)) if still.size else None
+
+
+def slowest_frames(speeds: np.ndarray) -> float:
+    """The 5th percentile over frames of each frame's 95th-percentile joint speed, of speeds ``(F, J)`` (m/s)."""
+    return float(np.percentile(np.percentile(np.asarray(speeds), JITTER_PERCENTILE, axis=1), SLOWEST_PERCENTILE))

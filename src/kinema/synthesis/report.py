@@ -1,22 +1,33 @@
-"""What a synthesized motion did against what was asked: the numbers ``kinema synth --report`` writes.
+"""What a synthesized motion did against what was asked: :meth:`.controller.Synthesis.summary`,
+the numbers ``kinema synth --report`` writes.
 
 Everything is measured on the output motion itself, the way the database measures its clips:
 its ground frames (:func:`.features.ground_frames`, same joints and smoothing) give the actual
-root velocity (central differences) and facing; the foot-skating ratio is :mod:`.metrics`'s,
-from the database's floor; a root jump is a second difference of the body joint's path.
+root velocity (central differences) and facing; the foot-skating ratio is
+:func:`kinema.ik.metrics.skating_ratio` from the database's floor; a root jump is a second
+difference of the body joint's path; idle jitter is :func:`.metrics.idle_jitter` over the frames
+the control has stood still for a second (:meth:`.controller.Control.standing`), against the
+database's slowest frames (:func:`.metrics.slowest_frames`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..ik import metrics as ik_metrics
 from ..motion import Motion
 from . import metrics
-from .controller import RESPONSE_TIME, Control, ground_components, resolve_facing, wrap
+from .controller import RESPONSE_TIME, STILL_TIME, ground_components, wrap
 from .database import Database
 from .features import ground_frames
+
+if TYPE_CHECKING:
+    from .controller import Synthesis
+
+JITTER_GOAL = 2.0  # idle jitter within this many times the database's slowest frames
 
 
 def measure(db: Database, motion: Motion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -41,40 +52,16 @@ def _stats(values: np.ndarray) -> dict[str, float]:
     }
 
 
-def evaluate(
-    db: Database,
-    motion: Motion,
-    control: Control,
-    *,
-    rows: np.ndarray | None = None,
-    search_ms: np.ndarray | None = None,
-    searched: np.ndarray | None = None,
-    method: str = "matching",
-    frames: bool = True,
-) -> dict:
-    """The report of a synthesized ``motion`` against ``control``: a summary, and (``frames``) per frame
-    the desired and actual root velocity and facing, the database row shown (clip and frame) and the
-    search time. Errors count from :data:`.controller.RESPONSE_TIME` after each key on."""
-    control = resolve_facing(control, db.up)
-    velocity, facing, pos = measure(db, motion)
-    times = motion.times
-    want_v, want_f = control.at(times)
-    settled = control.settled(times)
-    v_err = np.linalg.norm(velocity - want_v, axis=1)
-    f_err = np.abs(np.degrees(wrap(np.radians(facing - want_f))))
+def _quality(db: Database, motion: Motion, pos: np.ndarray, standing: np.ndarray) -> dict:
+    """Foot skating, root jumps, the fastest joint and idle jitter of a motion, with their definitions."""
     feet = [db.skeleton.names[j] for j in db.joints.contacts]
-    skating = metrics.skating_ratio([motion], feet, db.up, db.metres_per_unit, db.floor)
+    skating = ik_metrics.skating_ratio(motion, feet, up=db.up, metres_per_unit=db.metres_per_unit, ground=db.floor)
     jumps = metrics.root_jumps(pos[:, db.joints.hips], db.metres_per_unit)
     speeds = metrics.joint_speeds(pos, motion.fps, db.metres_per_unit)
     ratio = speeds.max(axis=0, initial=0.0) / np.where(db.peak_speed > 0, db.peak_speed, np.inf)
-    summary = {
-        "method": method,
-        "frames": int(motion.num_frames),
-        "fps": float(motion.fps),
-        "duration_s": float(control.duration),
-        "response_time_s": RESPONSE_TIME,
-        "velocity_error_m_per_s": _stats(v_err[settled]),
-        "facing_error_deg": _stats(f_err[settled]),
+    slowest = db.slowest_speed
+    jitter = metrics.idle_jitter(speeds, standing)
+    return {
         "skating_ratio": {
             "result": skating,
             "database": db.skating,
@@ -92,25 +79,60 @@ def evaluate(
             "joint": db.skeleton.names[int(np.argmax(ratio))] if len(ratio) else "",
             "definition": "each joint's largest speed over its largest speed in the database",
         },
+        "idle_jitter_m_per_s": {
+            "result": jitter,
+            "database_slowest": slowest,
+            "goal": JITTER_GOAL * slowest,
+            "frames": int(np.count_nonzero(standing)),
+            "definition": f"the 95th percentile of every joint's speed over the frames in which the control has "
+            f"stood still for {STILL_TIME:g} s or more; the database's slowest frames: the 5th percentile over "
+            f"its frames of each frame's 95th-percentile joint speed; the goal is {JITTER_GOAL:g} times that",
+        },
+    }
+
+
+def _per_frame(result: Synthesis, want: tuple[np.ndarray, np.ndarray], actual: tuple[np.ndarray, np.ndarray]) -> dict:
+    db = result.db
+    per_frame: dict[str, Sequence] = {
+        "time": np.round(result.motion.times, 6).tolist(),
+        "desired_velocity": np.round(want[0], 6).tolist(),
+        "actual_velocity": np.round(actual[0], 6).tolist(),
+        "desired_facing": np.round(want[1], 4).tolist(),
+        "actual_facing": np.round(actual[1], 4).tolist(),
+    }
+    where = [db.where(int(r)) for r in result.rows]
+    per_frame["clip"] = [w[0] for w in where]
+    per_frame["clip_frame"] = [w[1] for w in where]
+    if result.search_ms is not None:
+        per_frame["search_ms"] = np.round(result.search_ms, 4).tolist()
+    return per_frame
+
+
+def summary(result: Synthesis, *, frames: bool = False) -> dict:
+    """:meth:`.controller.Synthesis.summary`: errors count from :data:`.controller.RESPONSE_TIME`
+    after each key on; ``frames`` adds ``per_frame``: the desired and actual root velocity and facing,
+    the database row shown (clip and frame) and the search time."""
+    db, motion, control = result.db, result.motion, result.control
+    velocity, facing, pos = measure(db, motion)
+    times = motion.times
+    want_v, want_f = control.at(times)
+    settled = control.settled(times)
+    v_err = np.linalg.norm(velocity - want_v, axis=1)
+    f_err = np.abs(np.degrees(wrap(np.radians(facing - want_f))))
+    out = {
+        "method": result.method,
+        "frames": int(motion.num_frames),
+        "fps": float(motion.fps),
+        "duration_s": float(control.duration),
+        "response_time_s": RESPONSE_TIME,
+        "velocity_error_m_per_s": _stats(v_err[settled]),
+        "facing_error_deg": _stats(f_err[settled]),
+        **_quality(db, motion, pos, control.standing(times)),
         "database": {"clips": [c.label for c in db.clips], "rows": int(db.num_rows), "fps": float(db.fps)},
     }
-    if search_ms is not None and searched is not None and searched.any():
-        took = search_ms[searched]
-        summary["search_ms"] = {"count": int(searched.sum()), **_stats(took), "mean": float(took.mean())}
-    report: dict = {"summary": summary}
+    if result.search_ms is not None and result.searched is not None and result.searched.any():
+        took = result.search_ms[result.searched]
+        out["search_ms"] = {"count": int(result.searched.sum()), **_stats(took), "mean": float(took.mean())}
     if frames:
-        per_frame: dict[str, Sequence] = {
-            "time": np.round(times, 6).tolist(),
-            "desired_velocity": np.round(want_v, 6).tolist(),
-            "actual_velocity": np.round(velocity, 6).tolist(),
-            "desired_facing": np.round(want_f, 4).tolist(),
-            "actual_facing": np.round(facing, 4).tolist(),
-        }
-        if rows is not None:
-            where = [db.where(int(r)) for r in rows]
-            per_frame["clip"] = [w[0] for w in where]
-            per_frame["clip_frame"] = [w[1] for w in where]
-        if search_ms is not None:
-            per_frame["search_ms"] = np.round(search_ms, 4).tolist()
-        report["frames"] = per_frame
-    return report
+        out["per_frame"] = _per_frame(result, (want_v, want_f), (velocity, facing))
+    return out

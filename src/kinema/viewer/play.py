@@ -3,7 +3,7 @@
 :class:`PlayState` is a :class:`~.state.ViewerState` whose one figure is driven by a
 :class:`~kinema.synthesis.MotionMatcher` instead of a clip: W A S D or the arrows (relative to the
 camera) set the desired velocity, Shift runs, a gamepad's left stick does the same; the camera
-follows the character. The ground shows the desired trajectory (the simulation point's springs,
+follows the character. The ground shows the desired trajectory (the trajectory spring's point,
 yellow) and the one the matched clip takes (blue) as arrows; the HUD the matched clip and frame
 and the search time; ``i`` shows the feature vectors. :class:`.play_app.PlayApp` is the window.
 
@@ -39,7 +39,7 @@ PLAY_CONTROLS = (
     ("? or F1", "this help"),
     ("Esc or q", "quit"),
 )
-DESIRED = (0.95, 0.9, 0.25)  # the simulation point's trajectory (yellow)
+DESIRED = (0.95, 0.9, 0.25)  # the trajectory spring's (yellow)
 MATCHED = (0.3, 0.75, 1.0)  # the matched clip's (blue)
 
 
