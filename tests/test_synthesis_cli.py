@@ -12,7 +12,7 @@ import pytest
 import kinema
 from kinema.cli import main
 
-from ._synthesis_support import MOCAP_CLIPS, mocap_paths
+from ._synthesis_support import MOCAP_CLIPS, ground_motion, mocap_paths, speeds, world_positions
 from .conftest import corpus_file, mocap_file
 
 CONTROL = {
@@ -41,18 +41,27 @@ def test_synth_writes_the_motion_and_a_report(mocap_db, tmp_path, capsys):
     first = kinema.read_bvh(mocap_file(MOCAP_CLIPS[0]))
     assert m.skeleton == first.skeleton and m.frame_time == first.frame_time
     assert m.num_frames == round(8 * first.fps)
-    r = json.loads(rep.read_text())
-    s = r["summary"]
+    s = json.loads(rep.read_text())
     assert s["velocity_error_m_per_s"]["median"] < 0.25 and s["facing_error_deg"]["median"] < 20
     assert s["skating_ratio"]["result"] >= 0 and 0 < s["skating_ratio"]["database"] < 1
     assert s["search_ms"]["count"] > 50
-    frames = r["frames"]
+    frames = s["per_frame"]
     assert set(frames) >= {"time", "desired_velocity", "actual_velocity", "desired_facing", "actual_facing"}
     assert set(frames) >= {"clip", "clip_frame", "search_ms"}
     assert len(frames["clip"]) == m.num_frames and frames["clip"][0].startswith("games105_")
     # facing left out follows the velocity: [1.2, 0] is +X, 90 degrees; standing keeps the facing before
     assert frames["desired_facing"][int(2 * first.fps)] == pytest.approx(0.0)
     assert frames["desired_facing"][-1] == pytest.approx(90.0)
+    # the actual velocity and idle jitter the report gives are what the output file shows (measured here)
+    pos = world_positions(m)
+    velocity, _ = ground_motion(pos, 0, (m.skeleton.index("lHip"), m.skeleton.index("rHip")), m.fps, window=0.4)
+    reported = np.array(frames["actual_velocity"])
+    walking = (m.times > 2) & (m.times < 6)
+    assert np.median(np.linalg.norm(reported - velocity, axis=1)[walking]) < 0.1
+    standing = m.times >= 7.5  # stood still since 6.5 s
+    jitter = s["idle_jitter_m_per_s"]
+    assert jitter["frames"] == standing.sum()
+    assert jitter["result"] == pytest.approx(np.percentile(speeds(pos, m.fps)[standing], 95), rel=0.05)
     # the same every run, and from the saved database too
     again = tmp_path / "again.bvh"
     assert main(["synth", "--db", str(saved), "--control", _control(tmp_path), "-o", str(again)]) == 0
@@ -65,8 +74,8 @@ def test_synth_by_motion_graph(mocap_db, tmp_path):
     assert main([*args, "--report", str(rep)]) == 0
     m = kinema.read_bvh(out)
     r = json.loads(rep.read_text())
-    assert r["summary"]["method"] == "graph" and r["summary"]["graph"]["transitions"] > 0
-    assert m.num_frames == len(r["frames"]["clip"])
+    assert r["method"] == "graph" and r["graph"]["transitions"] > 0
+    assert m.num_frames == len(r["per_frame"]["clip"])
 
 
 def test_graph_build_walk_and_path(mocap_db, tmp_path):
@@ -76,7 +85,7 @@ def test_graph_build_walk_and_path(mocap_db, tmp_path):
     assert main(["graph", "walk", str(g), "--seconds", "20", "--seed", "2", "-o", str(walk), "--report", str(rep)]) == 0
     m = kinema.read_bvh(walk)
     assert m.num_frames == round(20 * m.fps)
-    assert json.loads(rep.read_text())["summary"]["root_jump_max_m"] < 0.05
+    assert json.loads(rep.read_text())["root_jump_max_m"] < 0.05
     again = tmp_path / "again.bvh"
     assert main(["graph", "walk", str(g), "--seconds", "20", "--seed", "2", "-o", str(again)]) == 0
     assert again.read_bytes() == walk.read_bytes()
@@ -87,6 +96,30 @@ def test_graph_build_walk_and_path(mocap_db, tmp_path):
     m = kinema.read_bvh(out)
     hips = m.world().positions[:, 0]
     assert np.linalg.norm(hips[-1, [0, 2]] - [3, 7]) < 2.0
+
+
+def test_a_short_clip_is_left_out_with_one_line(mocap_db, tmp_path):
+    """`kinema synth --db $M/*.bvh`: in the mocap-db's whole folder the one-cycle run (0.75 s) and the 1 s
+    walk are too short for a future (the last horizon is 1 s), as is a clip cut to half a second from a
+    real one; each is named on one warning line (not again for its mirror image) and the rest make the
+    database."""
+    walk = kinema.read_bvh(mocap_file("games105_walkF.bvh"))
+    short = tmp_path / "half_a_walk.bvh"
+    kinema.write_bvh(walk[:30], short)  # 30 frames at 60 frames/s
+    every = sorted(str(p) for p in mocap_db.glob("*.bvh")) + [str(short)]
+    out, rep = tmp_path / "out.bvh", tmp_path / "r.json"
+    args = ["synth", "--db", *every, "--mirror", "--control", _control(tmp_path), "-o", str(out), "--report", str(rep)]
+    result = subprocess.run([*KINEMA, *args], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    warned = [line for line in result.stderr.splitlines() if "left out" in line]
+    assert [line.split(" s is too short")[0] for line in warned] == [
+        "SynthesisWarning: games105_run_forward.bvh: 0.75",
+        "SynthesisWarning: games105_walk_forward.bvh: 1.00",
+        "SynthesisWarning: half_a_walk.bvh: 0.50",
+    ], result.stderr
+    clips = json.loads(rep.read_text())["database"]["clips"]
+    assert sorted({c.removesuffix(" (mirrored)") for c in clips}) == list(MOCAP_CLIPS)
+    assert kinema.read_bvh(out).num_frames == round(8 * walk.fps)
 
 
 def _fails(args, capsys, *expect):
@@ -107,9 +140,7 @@ def test_one_line_errors(mocap_db, corpus, tmp_path, capsys):
         ["synth", "--db", clips[0], lafan, "--control", ctrl, "-o", out], capsys, "lafan1_bvhtools_test.bvh", "skeleton"
     )
     run = str(mocap_file("games105_run_forward.bvh"))
-    _fails(
-        ["synth", "--db", *clips, run, "--control", ctrl, "-o", out], capsys, "games105_run_forward.bvh", "too short"
-    )
+    _fails(["synth", "--db", run, "--control", ctrl, "-o", out], capsys, "games105_run_forward.bvh", "long enough")
     unsorted = {"duration": 5, "keys": [{"time": 2, "velocity": [0, 1]}, {"time": 1, "velocity": [0, 0]}]}
     _fails(
         ["synth", "--db", *clips, "--control", _control(tmp_path, unsorted, "unsorted.json"), "-o", out],

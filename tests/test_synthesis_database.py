@@ -12,7 +12,7 @@ import kinema
 from kinema.editing.mirror import lateral_axis
 from kinema.figure import UpAxis
 from kinema.synthesis import database, features, search
-from kinema.synthesis.errors import SynthesisError
+from kinema.synthesis.errors import SynthesisError, SynthesisWarning
 
 from ._synthesis_support import MOCAP_CLIPS, lafan_clip, lafan_database, mocap_database, mocap_paths
 from .conftest import corpus_file, mocap_file
@@ -128,30 +128,57 @@ def test_mirrored_clips_are_mirror_images(corpus):
     assert abs(lateral @ db.up.vector) == 0  # an upright plane: the mirror image stands on the ground
 
 
-def test_database_saves_and_loads_one_npz(mocap_db, tmp_path):
+def test_database_is_written_to_and_read_from_one_npz(mocap_db, tmp_path):
     db = mocap_database()
     path = tmp_path / "db.npz"
-    db.save(path)
-    back = database.Database.load(path)
+    database.write_database(db, path)
+    back = database.read_database(path)
     for name in ("quats", "trans", "raw", "valid", "offset", "scale", "starts", "step", "turn", "contact"):
         assert np.array_equal(getattr(back, name), getattr(db, name)), name
     assert back.skeleton == db.skeleton and back.clips == db.clips and back.joints == db.joints
     assert back.up == db.up and back.frame_time == db.frame_time and back.skating == db.skating
     (tmp_path / "bad.npz").write_bytes(b"not an archive")
     with pytest.raises(SynthesisError, match="not a kinema matching database"):
-        database.Database.load(tmp_path / "bad.npz")
+        database.read_database(tmp_path / "bad.npz")
+
+
+def test_a_clip_too_short_for_a_future_is_left_out_with_a_warning(mocap_db):
+    """The mocap-db's run is one 0.75 s cycle, shorter than the last horizon (1 s): it is left out, with a
+    warning naming it, once (its mirror image goes with it); only when no clip is left is it an error."""
+    walk = kinema.read_bvh(mocap_file("games105_walkF.bvh"))
+    run = kinema.read_bvh(mocap_file("games105_run_forward.bvh"))
+    with pytest.warns(SynthesisWarning) as caught:
+        db = database.build_database([walk, run], ["walk.bvh", "run.bvh"], mirror=True)
+    assert [str(w.message) for w in caught] == [
+        "run.bvh: 0.75 s is too short to have a future (the last horizon is 1 s); left out"
+    ]
+    assert [c.label for c in db.clips] == ["walk.bvh", "walk.bvh (mirrored)"] and db.num_rows == 2 * walk.num_frames
+    cut = walk[: int(walk.fps)]  # a second of the walk: one frame short of a 1 s future
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the error alone says it: no warning before it
+        with pytest.raises(SynthesisError, match=r"no clip is long enough.*the longest, cut\.bvh"):
+            database.build_database([cut, run], ["cut.bvh", "run.bvh"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a motion graph's clips need no future: nothing is left out
+        assert database.build_database([walk, run], require_future=False).num_rows == walk.num_frames + run.num_frames
 
 
 def test_database_errors(mocap_db, corpus):
     walk = kinema.read_bvh(mocap_file("games105_walkF.bvh"))
-    run = kinema.read_bvh(mocap_file("games105_run_forward.bvh"))
-    with pytest.raises(SynthesisError, match=r"run\.bvh: 0\.75 s is too short to have a future"):
-        database.build([walk, run], ["walk.bvh", "run.bvh"])
     with pytest.raises(SynthesisError, match=r"lafan\.bvh: not the skeleton of walk\.bvh \(22 joints"):
-        database.build([walk, lafan_clip()], ["walk.bvh", "lafan.bvh"])
+        database.build_database([walk, lafan_clip()], ["walk.bvh", "lafan.bvh"])
     with pytest.raises(SynthesisError, match="unknown feature group"):
-        database.build([walk], weights={"hands": 1.0})
-    assert database.build([walk, run], require_future=False).num_rows == walk.num_frames + run.num_frames
+        database.build_database([walk], weights={"hands": 1.0})
+
+
+def test_rows_at_rest_are_those_standing_still_to_their_clips_end(mocap_db):
+    """The idle clip's ground frame moves 2 mm in its last second: its rows there stand still to its end and may
+    play on; the walks' last second covers a metre and none does."""
+    db = mocap_database()
+    last = int(round(db.fps))
+    for k, clip in enumerate(db.clips):
+        tail = slice(db.starts[k + 1] - last, db.starts[k + 1])
+        assert db.at_rest[tail].all() == ("idle" in clip.name) and db.at_rest[tail].any() == ("idle" in clip.name)
 
 
 def test_clips_of_another_joint_order_and_rate_join(mocap_db):
@@ -178,3 +205,27 @@ def test_search_equals_brute_force_on_10000_random_queries(corpus):
     assert np.all(same | tie) and same.mean() > 0.99
     one, d = index.nearest(queries[0])
     assert one == got[0] and d == pytest.approx(dist[0])
+
+
+def test_search_leaving_out_a_span_equals_brute_force(corpus):
+    """Motion matching's search leaves out the rows around the playing one: the tree's answer outside a span
+    is the brute force's over every row outside it, for spans around the query's own row and elsewhere."""
+    db = lafan_database()
+    rows = np.flatnonzero(db.valid)
+    index = search.FeatureIndex(db.features, rows)
+    rng = np.random.default_rng(2)
+    at = rng.choice(rows, 2000)
+    queries = db.features[at] + rng.normal(scale=0.05, size=(2000, db.raw.shape[1]))
+    width = rng.integers(1, 40, size=2000)
+    spans = np.stack([at - width, at + width + 1], 1)
+    spans[1000:] += rng.integers(-500, 500, size=(1000, 1))  # spans that need not hold the nearest row
+    want, best = search.brute_force(db.features, rows, queries, exclude=spans)
+    got = [index.nearest(q, (int(a), int(b))) for q, (a, b) in zip(queries, spans)]
+    found, dist = np.array([g[0] for g in got]), np.array([g[1] for g in got])
+    assert np.all((found < spans[:, 0]) | (found >= spans[:, 1]))
+    assert np.allclose(dist, best, rtol=1e-12, atol=1e-12)
+    assert (found == want).mean() > 0.99
+    plain, _ = index.nearest_many(queries[:1000])  # without the span, the nearest is mostly inside it
+    assert ((plain >= spans[:1000, 0]) & (plain < spans[:1000, 1])).mean() > 0.9
+    # a span over every row leaves nothing
+    assert index.nearest(queries[0], (0, db.num_rows)) == (-1, float("inf"))

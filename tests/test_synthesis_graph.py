@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from kinema.synthesis import database, graph, metrics
+from kinema.synthesis import database, graph
 from kinema.synthesis.errors import SynthesisError
-from kinema.synthesis.features import ground_axes, ground_frames
+from kinema.synthesis.features import ground_axes
 
-from ._synthesis_support import lafan_clip, mocap_database
+from ._synthesis_support import clip_reference, lafan_clip, mocap_database, speeds, world_positions
 
 
 @cache
@@ -86,9 +86,10 @@ def test_ten_minute_random_walk_has_no_dead_end_and_no_root_jump(corpus):
     assert len(rows) == frames and len(walk.transitions) > 50
     motion = g.motion(walk)
     assert motion.num_frames == frames and motion.skeleton == db.skeleton
-    pos = motion.world().positions
-    assert metrics.root_jumps(pos[:, db.joints.hips], db.metres_per_unit).max() < 0.05
-    assert (metrics.joint_speeds(pos, db.fps, db.metres_per_unit).max(0) / db.peak_speed).max() < 1.5
+    pos = world_positions(motion) * 0.01  # LaFAN1 is in centimetres
+    body = pos[:, motion.skeleton.index("Hips")]
+    assert np.linalg.norm(body[2:] - 2 * body[1:-1] + body[:-2], axis=-1).max() < 0.05
+    assert (speeds(pos, motion.fps).max(0) / clip_reference("lafan1")["peak"]).max() < 1.5
     again = g.motion(g.random_walk(frames, seed=4))
     assert np.array_equal(again.values, motion.values)  # seeded: the same walk every run
 
@@ -102,16 +103,15 @@ def test_path_following_stays_near_the_path(corpus):
     frames = int(np.ceil(graph.path_length(path) / speed * db.fps))
     walk = g.follow(graph.along_path(path, speed, db.fps), frames, place=np.zeros(2))
     motion = g.motion(walk, place=np.zeros(3))
-    pos = motion.world().positions
-    place, _ = ground_frames(pos, db.joints, db.up, db.fps, db.smoothing)
-    forward, left = ground_axes(db.up)
-    root = np.stack([place @ forward, place @ left], 1) * db.metres_per_unit
+    body = world_positions(motion)[:, motion.skeleton.index("Hips")] * 0.01  # metres
+    root = body[:, [2, 0]]  # Y up: forward is +Z, left +X
     gap = np.sqrt(((root[:, None] - path[None]) ** 2).sum(-1)).min(1)
     assert np.median(gap) < 0.5 and gap.max() < 1.5, (np.median(gap), gap.max())
     assert np.linalg.norm(root[-1] - path[-1]) < 2.0  # it gets to the end
     # the search sees exactly the body path the assembled walk takes
     from kinema.editing.root import body_transform, ground
 
+    forward, left = ground_axes(db.up)
     _, body = body_transform(motion, motion.local_quaternions(), motion.local_translations())
     body = ground(body, db.up.vector) * db.metres_per_unit
     seen = g.body_ground_path(walk, np.zeros(2))

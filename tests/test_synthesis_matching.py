@@ -1,17 +1,39 @@
-"""Motion matching on the two databases the issue names: scripted control, inertialization, determinism."""
+"""Motion matching on the two databases the issue names: scripted control, standing still, inertialization,
+determinism.
+
+Synthesis is not judged by its own measures: each test writes the output BVH, reads it back and
+measures it with what ``_synthesis_support`` writes for the purpose (forward kinematics with scipy's
+Rotation, central differences, guided-motion-diffusion's skating ratio, a centred-window ground
+velocity and hip-line facing), against the same measures of the clips the database was built from.
+"""
 
 from __future__ import annotations
+
+import types
 
 import numpy as np
 import pytest
 
 import kinema
 from kinema.rotations import quat_from_axis_angle, quat_mul
-from kinema.synthesis import controller, metrics, report
-from kinema.synthesis.controller import MotionMatcher, Settings, synthesize
+from kinema.synthesis import build_database, controller
+from kinema.synthesis.controller import Control, MotionMatcher, Settings, synthesize
 from kinema.synthesis.inertialization import HALF, Inertializer, angular_velocity, decay
 
-from ._synthesis_support import lafan_database, mocap_database, script
+from ._synthesis_support import (
+    MOCAP_CLIPS,
+    clip_reference,
+    ground_motion,
+    key,
+    lafan_database,
+    mocap_database,
+    mocap_paths,
+    rig,
+    script,
+    skating,
+    speeds,
+    world_positions,
+)
 
 DATABASES = {
     "mocap-db": (mocap_database, 1.2, 0.9),  # walking speed and a slower walk (m/s)
@@ -19,100 +41,194 @@ DATABASES = {
 }
 
 
+def _key_times(control: Control) -> np.ndarray:
+    return np.array([k.time for k in control.keys])
+
+
+def _since_key(control: Control, times: np.ndarray) -> np.ndarray:
+    """Seconds since the key in force at each time."""
+    starts = _key_times(control)
+    return times - starts[np.searchsorted(starts, times, side="right") - 1]
+
+
+def _played(name: str, motion: kinema.Motion, tmp_path) -> types.SimpleNamespace:  # noqa: ANN001
+    """The motion written to a BVH, read back and measured here: world positions in metres, joint speeds,
+    the body's ground velocity and facing."""
+    path = tmp_path / f"{name}.bvh"
+    kinema.write_bvh(motion, path)
+    back = kinema.read_bvh(path)
+    r = rig(name)
+    pos = world_positions(back) * r.metres_per_unit
+    body = back.skeleton.names.index(r.body)
+    hips = r.index(back, r.hips)
+    velocity, facing = ground_motion(pos, body, (hips[0], hips[1]), back.fps)
+    return types.SimpleNamespace(
+        motion=back, pos=pos, speeds=speeds(pos, back.fps), velocity=velocity, facing=facing, body=body
+    )
+
+
 @pytest.fixture(scope="module", params=sorted(DATABASES))
-def scripted(request, mocap_db, corpus):
+def scripted(request, mocap_db, corpus, tmp_path_factory):
     make, walk, slow = DATABASES[request.param]
     db = make()
-    control = script(walk, slow)
-    result = synthesize(db, control)
-    return request.param, db, control, result, report.evaluate(db, result.motion, control, rows=result.rows)
+    result = synthesize(db, script(walk, slow))
+    out = _played(request.param, result.motion, tmp_path_factory.mktemp(request.param))
+    return request.param, db, result, out
 
 
 def test_scripted_control_follows_the_input(scripted):
-    name, db, control, result, out = scripted
-    s = out["summary"]
-    assert result.motion.num_frames == round(60 * db.fps)
-    assert s["velocity_error_m_per_s"]["median"] < 0.25, (name, s["velocity_error_m_per_s"])
-    assert s["facing_error_deg"]["median"] < 20, (name, s["facing_error_deg"])
+    name, db, result, out = scripted
+    control = result.control
+    assert out.motion.num_frames == round(60 * db.fps) and out.motion.frame_time == db.frame_time
+    times = out.motion.times
+    want_v, want_f = control.at(times)
+    settled = _since_key(control, times) >= 0.5
+    v_err = np.linalg.norm(out.velocity - want_v, axis=1)[settled]
+    f_err = np.abs((out.facing - want_f + 180) % 360 - 180)[settled]
+    assert np.median(v_err) < 0.25, (name, np.median(v_err))
+    assert np.median(f_err) < 20, (name, np.median(f_err))
+    # the summary's own measure (smoothed ground frames) says much the same
+    s = result.summary()
+    assert abs(s["velocity_error_m_per_s"]["median"] - np.median(v_err)) < 0.1
+    assert abs(s["facing_error_deg"]["median"] - np.median(f_err)) < 5
 
 
 def test_scripted_control_skates_no_more_than_its_database(scripted):
-    name, db, control, result, out = scripted
-    skating = out["summary"]["skating_ratio"]
-    assert 0 < db.skating < 0.5  # the metric sees the clips' own skating: it can fail
-    assert skating["result"] <= db.skating + 0.02, (name, skating)
+    name, db, result, out = scripted
+    ref = clip_reference(name)
+    r = rig(name)
+    up = kinema.guess_up_axis(out.motion).axis
+    skated, pairs = skating(out.pos[:, r.index(out.motion, r.toes)], out.motion.fps, up, ref["floor"])
+    assert 0 < ref["skating"] < 0.5  # the measure sees the clips' own skating: it can fail
+    assert skated / pairs <= ref["skating"] + 0.02, (name, skated / pairs, ref["skating"])
+    s = result.summary()["skating_ratio"]
+    assert s["result"] == pytest.approx(skated / pairs, abs=0.01) and s["database"] == pytest.approx(ref["skating"])
 
 
 def test_scripted_control_has_no_root_jump(scripted):
-    name, db, control, result, out = scripted
-    pos = result.motion.world().positions[:, db.joints.hips]
-    jumps = metrics.root_jumps(pos, db.metres_per_unit)
+    name, db, result, out = scripted
+    body = out.pos[:, out.body]
+    jumps = np.linalg.norm(body[2:] - 2 * body[1:-1] + body[:-2], axis=-1)
     assert jumps.max() < 0.05, (name, jumps.max())
-    # and the database's own clips, measured the same way, are the scale the 5 cm is set against
-    own = max(
-        metrics.root_jumps(db.clip_motion(k).world().positions[:, db.joints.hips], db.metres_per_unit).max()
-        for k in range(len(db.clips))
-    )
-    assert own < 0.05
+    # the clips' own bodies, measured the same way, are the scale the 5 cm is set against
+    r = rig(name)
+    own = []
+    for clip in r.clips:
+        b = world_positions(clip)[:, clip.skeleton.names.index(r.body)] * r.metres_per_unit
+        own.append(np.linalg.norm(b[2:] - 2 * b[1:-1] + b[:-2], axis=-1).max())
+    assert max(own) < 0.05
 
 
 def test_scripted_control_never_speeds_a_joint_past_the_database(scripted):
-    name, db, control, result, out = scripted
-    speeds = metrics.joint_speeds(result.motion.world().positions, db.fps, db.metres_per_unit)
-    ratio = speeds.max(axis=0) / db.peak_speed
-    assert ratio.max() <= 1.2, (name, db.skeleton.names[int(np.argmax(ratio))], ratio.max())
+    name, db, result, out = scripted
+    ratio = out.speeds.max(axis=0) / clip_reference(name)["peak"]
+    assert ratio.max() <= 1.2, (name, out.motion.skeleton.names[int(np.argmax(ratio))], ratio.max())
 
 
 def test_scripted_control_stops_and_turns(scripted):
     """Where the control stands still the character stands (slower than 0.2 m/s), where it walks it walks."""
-    name, db, control, result, out = scripted
-    velocity, facing, _ = report.measure(db, result.motion)
-    speed = np.linalg.norm(velocity, axis=1)
-    t = result.motion.times
+    name, db, result, out = scripted
+    speed = np.linalg.norm(out.velocity, axis=1)
+    t = out.motion.times
     standing = ((t > 15) & (t < 17)) | (t > 56)
     walking = (t > 5) & (t < 8)
     assert np.median(speed[standing]) < 0.2, name
     assert np.median(speed[walking]) > 0.8, name
     # the 180-degree turn at 28 s is made: two seconds later it faces 150 degrees
     late = (t > 30) & (t < 34)
-    assert np.median(np.abs(np.degrees(controller.wrap(np.radians(facing[late] - 150))))) < 20, name
+    assert np.median(np.abs((out.facing[late] - 150 + 180) % 360 - 180)) < 20, name
 
 
-def test_inertialized_jumps_to_random_rows_stay_within_the_database_speeds(mocap_db, corpus):
-    """The harshest case: a jump every quarter second to a row chosen at random (a real search chooses
-    near ones). Every joint stays under 1.2 times its peak speed in the database, the root never jumps."""
-    for db in (mocap_database(), lafan_database()):
-        rng = np.random.default_rng(7)
-        matcher = MotionMatcher(db, settings=Settings(search_interval=1e9))
-        rows = np.flatnonzero(db.valid)
-        every = max(int(round(0.25 * db.fps)), 1)
-        positions = [matcher.world_positions()]
-        standing = np.zeros(3)
-        for f in range(1, int(20 * db.fps)):
-            if f % every == 0:
-                matcher.transition_to(int(rng.choice(rows)))
-            matcher.step(standing, 0.0)
-            positions.append(matcher.world_positions())
-        pos = np.array(positions)
-        speed = metrics.joint_speeds(pos, db.fps, db.metres_per_unit).max(axis=0)
-        assert (speed / db.peak_speed).max() <= 1.2
-        assert metrics.root_jumps(pos[:, db.joints.hips], db.metres_per_unit).max() < 0.05
+def _stand_walk_stand() -> Control:
+    """Stand 2 s, walk 3 s, turn right and walk 3 s, stand 2 s: the issue's reproduction."""
+    return Control(10.0, (key(0, 0, 0), key(2, 1.2, 0), key(5, 1.2, 90), key(8, 0, 90)))
 
 
-def test_without_the_speed_limit_such_jumps_swing_joints_faster(mocap_db, corpus):
-    """The limit is what keeps them: the same jumps with offsets decaying at their half-life alone go past 1.2x."""
-    db = lafan_database()
+def test_standing_still_does_not_stutter(mocap_db, tmp_path):
+    """The issue's case: idle, walks, turns and their mirrors, a control that stands 2 s at each end. The
+    output played the idle clip's frames 140-145 over and over (joints up to 0.26 m/s). Now, from a second
+    after the control stands, the joints' 95th-percentile speed stays within twice the database's slowest
+    frames', and no joint is faster than twice the idle clip's fastest (0.075 m/s)."""
+    db = mocap_database()
+    control = _stand_walk_stand()
+    result = synthesize(db, control)
+    out = _played("mocap-db", result.motion, tmp_path)
+    times = out.motion.times
+    velocity, _ = control.at(times)
+    standing = ~np.any(velocity, axis=1) & (_since_key(control, times) >= 1.0)
+    assert abs(standing.sum() - 2 * db.fps) <= 2  # the second before the walk and the last second
+    still = out.speeds[standing]
+    jitter = np.percentile(still, 95)
+    ref = clip_reference("mocap-db")
+    assert jitter <= 2 * ref["slowest"], (jitter, ref["slowest"])
+    idle = world_positions(rig("mocap-db").clips[0])
+    assert speeds(idle, db.fps).max() < 0.075
+    assert still.max() < 2 * 0.075, still.max()
+    # the summary reports the same figures
+    s = result.summary()["idle_jitter_m_per_s"]
+    assert s["result"] == pytest.approx(jitter, rel=0.05) and s["frames"] == standing.sum()
+    assert s["database_slowest"] == pytest.approx(ref["slowest"], rel=0.05)
+    assert s["goal"] == pytest.approx(2 * s["database_slowest"])
+    # and no jump lands near where it left in the same clip (a stutter): 1/3 s is the window left out
+    rows = result.rows
+    jumped = np.flatnonzero(rows[1:] != rows[:-1] + 1)
+    src, dst = rows[jumped], rows[jumped + 1] - 1  # the row a search left and the one it found
+    same = db.clip_of[src] == db.clip_of[dst]
+    assert len(jumped) > 0 and np.all(np.abs(dst - src)[same] > db.fps / 3)
+
+
+def test_playing_on_wins_over_an_equally_good_jump(mocap_db):
+    """The idle clip and its mirror image, once and twice over: in the second database every frame has an
+    exact copy, as good a match as playing on. With the transition cost the matcher stands as it does in
+    the first (it leaves a clip mid-way no more often); without it, it hops between the copies."""
+    idle = kinema.read_bvh(mocap_paths()[0])
+    once = build_database([idle], ["a.bvh"], mirror=True)
+    twice = build_database([idle, idle], ["a.bvh", "b.bvh"], mirror=True)
+    control = Control(20.0, (key(0, 0, 0),))
+
+    def mid_clip(db, settings: Settings) -> int:  # noqa: ANN001
+        rows = synthesize(db, control, settings).rows
+        left = rows[np.flatnonzero(rows[1:] != rows[:-1] + 1)]
+        return int(np.count_nonzero(db.next_row[left] >= 0))  # jumps from a row that could play on
+
+    alone = mid_clip(once, Settings())
+    assert mid_clip(twice, Settings()) <= alone + 1
+    assert mid_clip(twice, Settings(transition_cost=0.0)) > alone + 5
+
+
+def _matcher_motion(db, jump_every: float, settings: Settings, seconds: float = 20.0) -> kinema.Motion:  # noqa: ANN001
+    """A matcher standing still, jumping every ``jump_every`` seconds to a row chosen at random (seeded)."""
     rng = np.random.default_rng(7)
-    matcher = MotionMatcher(db, settings=Settings(search_interval=1e9, speed_limit=None, foot_slide=None))
+    matcher = MotionMatcher(db, settings=settings)
     rows = np.flatnonzero(db.valid)
-    positions = [matcher.world_positions()]
-    for f in range(1, int(20 * db.fps)):
-        if f % 8 == 0:
+    every = max(int(round(jump_every * db.fps)), 1)
+    frames = [(matcher.quats, matcher.trans, matcher.place, matcher.heading)]
+    for f in range(1, int(seconds * db.fps)):
+        if f % every == 0:
             matcher.transition_to(int(rng.choice(rows)))
         matcher.step(np.zeros(3), 0.0)
-        positions.append(matcher.world_positions())
-    speed = metrics.joint_speeds(np.array(positions), db.fps, db.metres_per_unit).max(axis=0)
-    assert (speed / db.peak_speed).max() > 1.2
+        frames.append((matcher.quats, matcher.trans, matcher.place, matcher.heading))
+    q, t, p, h = (np.array(x) for x in zip(*frames))
+    return db.motion(q, t, p, h)
+
+
+def test_inertialized_jumps_to_random_rows_stay_within_the_database_speeds(mocap_db, corpus, tmp_path):
+    """The harshest case: a jump every quarter second to a row chosen at random (a real search chooses
+    near ones). Every joint stays under 1.2 times its peak speed in the clips, the body never jumps."""
+    for name, make in (("mocap-db", mocap_database), ("lafan1", lafan_database)):
+        db = make()
+        out = _played(name, _matcher_motion(db, 0.25, Settings(search_interval=1e9)), tmp_path)
+        assert (out.speeds.max(axis=0) / clip_reference(name)["peak"]).max() <= 1.2, name
+        body = out.pos[:, out.body]
+        assert np.linalg.norm(body[2:] - 2 * body[1:-1] + body[:-2], axis=-1).max() < 0.05, name
+
+
+def test_without_the_speed_limit_such_jumps_swing_joints_faster(mocap_db, corpus, tmp_path):
+    """The limit is what keeps them: the same jumps with offsets decaying at their half-life alone go past 1.2x."""
+    db = lafan_database()
+    settings = Settings(search_interval=1e9, speed_limit=None, foot_slide=None)
+    out = _played("lafan1", _matcher_motion(db, 8 / db.fps, settings), tmp_path)
+    assert (out.speeds.max(axis=0) / clip_reference("lafan1")["peak"]).max() > 1.2
 
 
 def test_synthesis_is_the_same_every_run(mocap_db):
@@ -130,7 +246,7 @@ def test_output_is_the_databases_skeleton_and_rate(mocap_db, tmp_path):
     path = tmp_path / "out.bvh"
     kinema.write_bvh(result.motion, path)
     back = kinema.read_bvh(path)
-    assert np.allclose(back.world().positions, result.motion.world().positions, atol=1e-9)
+    assert np.allclose(world_positions(back), result.motion.world().positions, atol=1e-5)
 
 
 # -- the inertializer on its own ----------------------------------------------------------------------
@@ -184,10 +300,7 @@ def test_inertializer_keeps_pose_and_velocity_continuous_and_fades_out(mocap_db)
 def test_a_z_up_database_maps_velocity_and_facing_onto_its_ground(mocap_db):
     """The mocap-db turned to stand along +Z: velocity [vx, vy] is along X and Y, facing 0 is +X, 90 is +Y."""
     from kinema.figure import UpAxis
-    from kinema.rotations import quat_from_matrix, quat_mul, quat_rotate
-    from kinema.synthesis import build
-
-    from ._synthesis_support import MOCAP_CLIPS, mocap_paths
+    from kinema.rotations import quat_from_matrix, quat_rotate
 
     turn = UpAxis.parse("y").rotation_to("z")
     q_turn = quat_from_matrix(turn)
@@ -199,13 +312,18 @@ def test_a_z_up_database_maps_velocity_and_facing_onto_its_ground(mocap_db):
         q[:, root] = quat_mul(q_turn, q[:, root])
         t[:, root] = quat_rotate(q_turn, t[:, root])
         clips.append(m.with_local(q, t))
-    db = build(clips, list(MOCAP_CLIPS), mirror=True, up="z")
+    db = build_database(clips, list(MOCAP_CLIPS), mirror=True, up="z")
     assert db.up == UpAxis.parse("z")
+    names = db.skeleton.names
+    hips = (names.index("lHip"), names.index("rHip"))
     for velocity, facing, axis in (((1.2, 0.0), 0.0, 0), ((0.0, 1.2), 90.0, 1)):
         control = controller.Control(8.0, (controller.ControlKey(0.0, velocity, facing),))
         result = synthesize(db, control)
-        hips = result.motion.world().positions[:, db.joints.hips]
-        moved = hips[-1] - hips[int(2 * db.fps)]  # after the start, six seconds of walking
+        pos = world_positions(result.motion)
+        body = pos[:, names.index("RootJoint")]
+        moved = body[-1] - body[int(2 * db.fps)]  # after the start, six seconds of walking
         assert moved[axis] > 0.7 * 1.2 * 5.5 and abs(moved[1 - axis]) < 0.25 * moved[axis], (facing, moved)
-        s = report.evaluate(db, result.motion, control)["summary"]
-        assert s["facing_error_deg"]["median"] < 20 and s["velocity_error_m_per_s"]["median"] < 0.25
+        v, f = ground_motion(pos, names.index("RootJoint"), hips, db.fps, up="z")
+        settled = result.motion.times >= 0.5
+        assert np.median(np.linalg.norm(v - velocity, axis=1)[settled]) < 0.25
+        assert np.median(np.abs((f - facing + 180) % 360 - 180)[settled]) < 20

@@ -162,16 +162,19 @@ class Database:
 
     @cached_property
     def at_rest(self) -> np.ndarray:
-        """The rows ``(N,)`` from which their clip's ground frame stays within :data:`REST_DISTANCE` and
-        :data:`REST_TURN` of where it is to the clip's end: standing still to the end, the future their
-        features see is the one they have, with or without the last horizon ahead."""
+        """The rows ``(N,)`` from which their clip stands still to its end: its ground frame stays within
+        :data:`REST_DISTANCE` and :data:`REST_TURN` of where it is, from the row (or, nearer the end than
+        the last horizon, from that horizon before the end) on. The future their features see is then
+        the one they have, with or without the last horizon ahead."""
         out = np.zeros(self.num_rows, dtype=bool)
+        ahead = int(horizon_frames(self.fps, self.horizons)[-1])
         for a, b in zip(self.starts[:-1], self.starts[1:]):  # a loop over clips; each is whole-array
             place, heading = self.place[a:b] * self.metres_per_unit, self.heading[a:b]
-            ahead = [np.maximum.accumulate(x[::-1])[::-1] for x in (place, heading)]
-            behind = [np.minimum.accumulate(x[::-1])[::-1] for x in (place, heading)]
-            reach = np.linalg.norm(np.maximum(ahead[0] - place, place - behind[0]), axis=1)
-            turn = np.maximum(ahead[1] - heading, heading - behind[1])
+            first = np.minimum(np.arange(b - a), max(b - a - 1 - ahead, 0))  # where each row's span starts
+            top = [np.maximum.accumulate(x[::-1])[::-1][first] for x in (place, heading)]
+            low = [np.minimum.accumulate(x[::-1])[::-1][first] for x in (place, heading)]
+            reach = np.linalg.norm(np.maximum(top[0] - place, place - low[0]), axis=1)
+            turn = np.maximum(top[1] - heading, heading - low[1])
             out[a:b] = (reach <= REST_DISTANCE) & (turn <= REST_TURN)
         return out
 
@@ -388,27 +391,30 @@ def _plan(
 
 def _entries(clips: list[Motion], names: list[str], plan: _Plan, require_future: bool) -> list[tuple[Motion, Clip]]:
     """The clips at the plan's rate with their mirror images; with ``require_future``, a clip too short
-    to have a future is left out with a :class:`SynthesisWarning` (an error if none is left)."""
+    to have a future is left out with a :class:`SynthesisWarning` (an error, and no warning, if none is left)."""
     last = int(horizon_frames(plan.rate, plan.horizons)[-1])
-    entries: list[tuple[Motion, Clip]] = []
-    for clip, name in zip(clips, names):  # a loop over clips
-        if clip.num_frames and abs(clip.fps - plan.rate) > 1e-6 * plan.rate:
-            clip = resample(clip, plan.rate)
+    at_rate = [
+        c if not c.num_frames or abs(c.fps - plan.rate) <= 1e-6 * plan.rate else resample(c, plan.rate) for c in clips
+    ]
+    for clip, name in zip(at_rate, names):
         if clip.num_frames < 2:
             raise SynthesisError(f"{name}: {clip.num_frames} frame(s) is too short to have a future")
-        if require_future and clip.num_frames - 1 < last:
-            warnings.warn(SynthesisWarning(f"{name}: {_too_short(clip, plan)}; left out"), stacklevel=3)
-            continue
-        entries.append((clip, Clip(name)))
-        if plan.lateral is not None:
-            entries.append((mirror_motion(clip, normal=plan.lateral), Clip(name, True)))
-    if not entries:
+    short = [require_future and clip.num_frames - 1 < last for clip in at_rate]
+    if all(short):
         k = int(np.argmax([c.num_frames / c.fps for c in clips]))
         raise SynthesisError(
             f"no clip is long enough to have a future (the longest, {names[k]}, is "
             f"{clips[k].num_frames / clips[k].fps:.2f} s): a matching database needs clips longer than the "
             f"last horizon ({plan.horizons[-1]:g} s)"
         )
+    entries: list[tuple[Motion, Clip]] = []
+    for clip, name, left_out in zip(at_rate, names, short):  # a loop over clips
+        if left_out:
+            warnings.warn(SynthesisWarning(f"{name}: {_too_short(clip, plan)}; left out"), stacklevel=3)
+            continue
+        entries.append((clip, Clip(name)))
+        if plan.lateral is not None:
+            entries.append((mirror_motion(clip, normal=plan.lateral), Clip(name, True)))
     return entries
 
 
