@@ -50,7 +50,7 @@ from .features import (
 
 FORMAT = "kinema-matching-database"
 VERSION = 1
-REST_DISTANCE = 0.05  # metres: a clip whose ground frame stays this near from a row on stands still there
+REST_DISTANCE = 0.1  # metres: a ground frame that stays this near from a row on stands still (standing sways)
 REST_TURN = np.radians(5.0)
 
 
