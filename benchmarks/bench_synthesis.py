@@ -6,7 +6,9 @@
 1. Database build time: the mocap-db's four usable clips and LaFAN1's four minutes of walking
    (``lafan1_bvhtools_test.bvh`` from frame 100, after its T-pose), both with mirror images.
 2. Search time per query (one query at a time, as synthesis asks): LaFAN1's features replicated
-   to 30,000 and 500,000 rows, KD-tree and brute force. Goal: at most 2 ms at 30,000 rows.
+   to 30,000 and 500,000 rows, KD-tree and brute force. Goal: at most 2 ms at 30,000 rows. And on
+   LaFAN1's own rows, near a row's features with its clip's 1/3 s around it left out (the matcher's
+   search: a second, wider query when the nearest is inside).
 3. Frames synthesized per second: a scripted 60 s control (starts, stops, turns) on both databases.
 4. Motion-graph build time on the whole four-minute LaFAN1 clip (goal under 30 s) and on the
    mocap-db, side by side with fairmotion's ``MotionGraph.construct`` on the same clips (its own
@@ -137,6 +139,35 @@ def search(db, repeat: int, queries: int = 2000) -> dict:
             f"{per_brute:.2f} ms/query ({per_brute / per_tree:.0f}x), tree built in {built:.2f} s"
             + ("   (goal <= 2 ms)" if rows == 30_000 else "")
         )
+    out["window"] = search_around(db, repeat, queries)
+    return out
+
+
+def search_around(db, repeat: int, queries: int) -> dict:
+    """As the matcher searches: near a row's own features, the rows of its clip within 1/3 s left out."""
+    rng = np.random.default_rng(1)
+    rows = np.flatnonzero(db.valid)
+    at = rng.choice(rows, queries)
+    q = db.features[at] + rng.normal(scale=0.05, size=(queries, db.features.shape[1]))
+    w = int(round(db.fps / 3))
+    spans = [(int(max(a - w, db.starts[db.clip_of[a]])), int(a + w + 1)) for a in at]
+
+    def plain() -> None:
+        for x in q:
+            db.index.nearest(x)
+
+    def around() -> None:
+        for x, span in zip(q, spans):
+            db.index.nearest(x, span)
+
+    t_plain, _ = best(plain, repeat)
+    t_around, _ = best(around, repeat)
+    inside = np.mean([db.index.nearest(x)[0] in range(*span) for x, span in zip(q, spans)])
+    out = {"plain_ms": t_plain / queries * 1e3, "window_ms": t_around / queries * 1e3, "first_inside": float(inside)}
+    print(
+        f"search at {db.num_rows} rows leaving out 1/3 s around the row: {out['window_ms']:.3f} ms/query "
+        f"({out['plain_ms']:.3f} ms without; the nearest was inside the window for {100 * inside:.0f}% of queries)"
+    )
     return out
 
 
