@@ -73,3 +73,41 @@ def test_the_library_never_forks_and_starts_processes_only_for_batches():
         if hits:
             offenders.append((str(rel), hits))
     assert offenders == []
+
+
+def _module_graph(package: str) -> dict[str, set[str]]:
+    """Which of ``package``'s modules each of them imports (at the top or inside a function), the package's
+    ``__init__`` left out (it imports them all)."""
+    root = SRC.joinpath(*package.split(".")[1:])
+    mods = {f"{package}.{p.stem}": p for p in root.glob("*.py") if p.name != "__init__.py"}
+    return {m: {x for x in _imported_modules(p) if x in mods and x != m} for m, p in mods.items()}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One import cycle of ``graph`` (a depth-first search), or ``[]``."""
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    path: list[str] = []
+
+    def visit(m: str) -> list[str]:
+        state[m] = 1
+        path.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                return path[path.index(n) :] + [n]
+            if n not in state and (found := visit(n)):
+                return found
+        state[m] = 2
+        path.pop()
+        return []
+
+    for m in sorted(graph):
+        if m not in state and (found := visit(m)):
+            return found
+    return []
+
+
+def test_the_ik_package_has_no_import_cycle():
+    assert _cycle(_module_graph("kinema.ik")) == []
+    # the check sees a cycle where there is one: contacts and metrics before foot locking had its own module
+    old = {"a.contacts": {"a.metrics"}, "a.metrics": {"a.contacts"}, "a.twobone": set()}
+    assert _cycle(old) == ["a.contacts", "a.metrics", "a.contacts"]

@@ -185,7 +185,7 @@ def _in_place(args: argparse.Namespace) -> Motion:
 
 
 def _footlock(args: argparse.Namespace) -> Motion:
-    from ..ik.contacts import foot_lock
+    from ..ik.footlock import foot_lock
 
     if args.report:
         check_output(args.report)

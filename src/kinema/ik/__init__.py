@@ -2,7 +2,8 @@
 
 * :func:`solve` with ``method`` ``"dls"`` (:func:`dls`), ``"ccd"``, ``"fabrik"`` or ``"two-bone"`` (:func:`two_bone`)
 * :func:`look_at`: aim a joint's axis at a point, spread over a few joints of the spine and neck
-* :mod:`kinema.ik.contacts`: foot contacts, foot locking (Kovar, Schreiner and Gleicher 2002), ground penetration
+* :mod:`kinema.ik.contacts`: feet and their ground contacts
+* :mod:`kinema.ik.footlock`: foot locking (Kovar, Schreiner and Gleicher 2002) and the ground fix
 * :mod:`kinema.ik.metrics`: foot skating and other figures papers report
 
 Every solver returns an :class:`IKResult` (the new motion and how close each target came);
@@ -10,10 +11,11 @@ results are motions whose changed channels are continuous and whose other channe
 their numbers.
 """
 
-from . import contacts, metrics
+from . import contacts, footlock, metrics
 from ._result import IKResult, IKWarning, Target
-from .contacts import Contacts, FootLock, detect_contacts, find_feet, foot_lock, keep_above_ground
+from .contacts import Contacts, detect_contacts, find_feet
 from .dls import DLSProblem, dls
+from .footlock import FootLock, foot_lock, keep_above_ground
 from .lookat import look_at
 from .solve import METHODS, solve
 from .twobone import two_bone
@@ -31,6 +33,7 @@ __all__ = [
     "dls",
     "find_feet",
     "foot_lock",
+    "footlock",
     "keep_above_ground",
     "look_at",
     "metrics",

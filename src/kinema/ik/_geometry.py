@@ -50,18 +50,3 @@ def apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def transpose(r: np.ndarray) -> np.ndarray:
     return np.swapaxes(r, -1, -2)
-
-
-def fill_invalid(values: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Rows of ``values`` where ``valid`` is False replaced by the nearest valid row before them
-    (after them at the start). Returns the filled array and whether any row was valid."""
-    n = len(valid)
-    if valid.all() or n == 0:
-        return values, bool(n)
-    if not valid.any():
-        return values, False
-    idx = np.where(valid, np.arange(n), -1)
-    idx = np.maximum.accumulate(idx)
-    first = int(np.argmax(valid))
-    idx[idx < 0] = first
-    return values[idx], True
