@@ -86,36 +86,9 @@ class DLSProblem:
         skel = motion.skeleton
         self.motion = motion
         self.targets = list(targets)
-        if not self.targets:
-            raise IKError("give at least one target")
-        self.effectors = [joint_index(skel, t.joint) for t in self.targets]
-        if len(set(self.effectors)) != len(self.effectors):
-            raise IKError("two targets name the same joint")
-        self.held = [joint_index(skel, f) for f in fixed]
-        for h in self.held:
-            if h in self.effectors:
-                raise IKError(f"joint {skel.names[h]!r} is both a target and held")
+        self.effectors, self.held = _effectors_and_held(skel, self.targets, fixed)
         self.hold_orientation = hold_orientation
-        shifting: set[int] = set()
-        if joints is not None:
-            moving = {joint_index(skel, j) for j in joints}
-        else:
-            moving = set()
-            for e, t in zip(self.effectors, self.targets):
-                up = limb(skel, e) if chain is None else nearest(skel, e, chain)
-                moving.update(up)
-                if t.orientation is not None:
-                    moving.add(e)
-            for h in self.held:
-                for e in self.effectors:
-                    between, common = path(skel, e, h)
-                    moving.update(between)
-                    shifting.update(j for j in between if j in _ancestors_or_self(skel, common))
-                if hold_orientation:
-                    moving.add(h)
-        if not moving:
-            raise IKError("no joint to move: give joints= or a longer chain")
-        weight_of = {joint_index(skel, k): float(v) for k, v in (weights or {}).items()}
+        moving, shifting = self._moving(joints, chain)
         self.height = figure_height(motion) or 1.0
         rel = closure(skel, list(moving) + self.effectors + self.held)
         self.sub, self.cols = subskeleton(skel, rel)
@@ -123,55 +96,76 @@ class DLSProblem:
         self.rel = rel
         self.sub_eff = np.array([where[e] for e in self.effectors], dtype=np.int64)
         self.sub_held = np.array([where[h] for h in self.held], dtype=np.int64)
+        self.dofs = self._unknowns(moving, shifting, where, weights, limits)
+        self.anc = self._moved_by()
+        self.sub_values = motion.values[:, self.cols]
+        self._axis_plan = self._plan_axes()
+
+    # -- set-up phases ---------------------------------------------------------
+    def _moving(self, joints: Sequence[JointRef] | None, chain: int | None) -> tuple[set[int], set[int]]:
+        """The joints whose channels are unknowns, and those of them whose position channels are too
+        (on the way through the hierarchy from an effector to a held joint, above where the two meet)."""
+        skel = self.motion.skeleton
+        shifting: set[int] = set()
+        if joints is not None:
+            moving = {joint_index(skel, j) for j in joints}
+        else:
+            moving = set()
+            for e, t in zip(self.effectors, self.targets):
+                moving.update(limb(skel, e) if chain is None else nearest(skel, e, chain))
+                if t.orientation is not None:
+                    moving.add(e)
+            for h in self.held:
+                for e in self.effectors:
+                    between, common = path(skel, e, h)
+                    moving.update(between)
+                    shifting.update(j for j in between if j in _ancestors_or_self(skel, common))
+                if self.hold_orientation:
+                    moving.add(h)
+        if not moving:
+            raise IKError("no joint to move: give joints= or a longer chain")
+        return moving, shifting
+
+    def _unknowns(
+        self,
+        moving: set[int],
+        shifting: set[int],
+        where: dict[int, int],
+        weights: Mapping[str | int, float] | None,
+        limits: Limits | None,
+    ) -> _Dofs:
+        """One unknown per rotation channel of a moving joint (and position channel of a shifting one),
+        with its weight and bounds; joints weighted 0 do not move."""
+        skel = self.motion.skeleton
+        weight_of = {joint_index(skel, k): float(v) for k, v in (weights or {}).items()}
         limit = parse_limits(skel, limits)
+        bad = [j for j in limit if j not in moving]
         col_of = {int(c): k for k, c in enumerate(self.cols)}
-        cols, jnt, rot, axis, wts, lo, hi, prefix = [], [], [], [], [], [], [], []
+        rows: list[tuple] = []  # (column, sub joint, rotation, axis, weight, low, high, prefix)
         for j in sorted(moving):
             w = weight_of.get(j, 1.0)
             if w <= 0:
                 continue
             order = skel.rotation_orders[j]
-            rc = rotation_columns(skel, j)
-            bounds = limit.get(j, (np.full(len(order), -np.inf), np.full(len(order), np.inf)))
-            for k, c in enumerate(rc):
-                cols.append(col_of[int(c)])
-                jnt.append(where[j])
-                rot.append(True)
-                axis.append(_AXES[order[k]])
-                wts.append(w)
-                lo.append(bounds[0][k])
-                hi.append(bounds[1][k])
-                prefix.append((where[j], order, k))
+            low, high = limit.get(j, (np.full(len(order), -np.inf), np.full(len(order), np.inf)))
+            for k, c in enumerate(rotation_columns(skel, j)):
+                rows.append((col_of[int(c)], where[j], True, _AXES[order[k]], w, low[k], high[k], (where[j], order, k)))
             if j in shifting:
-                axes, pc = position_columns(skel, j)
-                for a, c in zip(axes, pc):
-                    cols.append(col_of[int(c)])
-                    jnt.append(where[j])
-                    rot.append(False)
-                    axis.append(int(a))
-                    wts.append(w)
-                    lo.append(-np.inf)
-                    hi.append(np.inf)
-                    prefix.append((where[j], "", 0))
-        if not cols:
+                for a, c in zip(*position_columns(skel, j)):
+                    rows.append((col_of[int(c)], where[j], False, int(a), w, -np.inf, np.inf, (where[j], "", 0)))
+        if not rows:
             raise IKError("the joints to move have no channels")
-        self.dofs = _Dofs(
-            np.array(cols),
-            np.array(jnt),
-            np.array(rot),
-            np.array(axis),
-            prefix,
-            np.array(wts),
-            np.array(lo),
-            np.array(hi),
-        )
-        bad = [j for j in limit if j not in moving]
         if bad:
             raise IKError(f"limits given for joints that do not move: {', '.join(skel.names[j] for j in bad)}")
-        # anc[i, d]: unknown d moves point i (effectors, then held joints)
+        cols, jnt, rot, axis, wts, lo, hi, prefix = zip(*rows)
+        arrays = [np.array(v) for v in (cols, jnt, rot, axis)]
+        return _Dofs(*arrays, list(prefix), np.array(wts), np.array(lo), np.array(hi))
+
+    def _moved_by(self) -> np.ndarray:
+        """``anc[i, d]``: unknown ``d`` moves point ``i`` (the effectors, then the held joints)."""
         points = np.concatenate([self.sub_eff, self.sub_held])
         parents = self.sub.parents
-        anc = np.zeros((len(points), len(cols)), dtype=bool)
+        anc = np.zeros((len(points), len(self.dofs.cols)), dtype=bool)
         for i, p in enumerate(points):
             chain_up = set()
             q = int(p)
@@ -179,10 +173,11 @@ class DLSProblem:
                 chain_up.add(q)
                 q = int(parents[q])
             anc[i] = [int(jj) in chain_up for jj in self.dofs.joint]
-        self.anc = anc
-        self.sub_values = motion.values[:, self.cols]
-        # for the Jacobian: unknowns whose axis is their parent's frame's (a joint's first rotation channel, a
-        # position channel), and the others grouped by the channels before them (their columns: (n, k))
+        return anc
+
+    def _plan_axes(self) -> tuple:
+        """For the Jacobian: unknowns whose axis is their parent's frame's (a joint's first rotation channel,
+        a position channel), and the others grouped by the channels before them (their columns: (n, k))."""
         par = np.array([int(self.sub.parents[s]) for s, _, _ in self.dofs.prefix], dtype=np.int64)
         later = np.array([bool(r and kk) for r, (_, _, kk) in zip(self.dofs.rot, self.dofs.prefix)], dtype=bool)
         direct = np.flatnonzero(~later)
@@ -194,7 +189,7 @@ class DLSProblem:
             (prefix, np.array(ks), par[ks], np.stack([self.dofs.cols[k - len(prefix) : k] for k in ks]))
             for prefix, ks in groups.items()
         ]
-        self._axis_plan = ((direct, par[direct]), after)
+        return (direct, par[direct]), after
 
     # -- evaluation ------------------------------------------------------------
     def _pose(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -495,6 +490,20 @@ class DLSProblem:
             assert held is not None
             cur[:, d.cols] = np.clip(cur[:, d.cols] + self._to_channels(held), d.low, d.high)
             values[bad] = cur
+
+
+def _effectors_and_held(skeleton, targets: Sequence[Target], fixed: Sequence[JointRef]) -> tuple[list[int], list[int]]:
+    """The targets' joints and the held joints, each named once and never both."""
+    if not targets:
+        raise IKError("give at least one target")
+    effectors = [joint_index(skeleton, t.joint) for t in targets]
+    if len(set(effectors)) != len(effectors):
+        raise IKError("two targets name the same joint")
+    held = [joint_index(skeleton, f) for f in fixed]
+    for h in held:
+        if h in effectors:
+            raise IKError(f"joint {skeleton.names[h]!r} is both a target and held")
+    return effectors, held
 
 
 def _ancestors_or_self(skeleton, joint: int) -> set[int]:
