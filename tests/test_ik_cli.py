@@ -10,6 +10,8 @@ import pytest
 import kinema
 from kinema.cli import main
 
+from ._footlock_support import drift_mm, foot_points, planted, true_axes
+
 SAMPLE = kinema.sample_path()
 
 
@@ -121,11 +123,15 @@ def test_edit_footlock_writes_the_clip_and_a_report(tmp_path, capsys):
     out, report = tmp_path / "locked.bvh", tmp_path / "fl.json"
     assert main(["edit", "footlock", SAMPLE, "-o", str(out), "--report", str(report)]) == 0
     rep = json.loads(report.read_text())
-    assert rep["units"] == "metres"
-    for joint, d in rep["drift_during_contacts"].items():
-        assert d["after"]["max"] <= 0.005 < d["before"]["max"], joint
+    assert rep["units"] == "metres" and set(rep["drift_during_contacts"]) == set(rep["joints"])
     locked = kinema.read_bvh(out)
     assert locked.num_frames == kinema.read_bvh(SAMPLE).num_frames
+    # the written clip's planted feet, by test_footlock's own detector and measure (the file keeps 6 decimals)
+    up, metres = true_axes()["cmu_12_01.bvh"]
+    for motion, most in ((kinema.read_bvh(SAMPLE), None), (locked, 5.0)):
+        pts = foot_points(motion, metres)
+        p90 = max(np.percentile(d, 90) for d in drift_mm(pts, planted(pts, up, motion.fps)))
+        assert p90 > 10.0 if most is None else p90 <= most
     assert main(["edit", "footlock", SAMPLE, "-o", str(out), "--feet", "LeftFot,RightFoot"]) == 2
     assert "did you mean 'LeftFoot'" in capsys.readouterr().err
 

@@ -156,7 +156,8 @@ def _print_metrics(info: dict) -> None:
     t = info["contacts"]["thresholds"]
     print(
         f"Contacts (below {t['height_m']} m above each joint's planted level, slower than {t['speed_m_per_s']} m/s, "
-        f"{t['median_filter_s']} s median filter, within {t['lift_m']} m of the contact's lowest point):"
+        f"{t['median_filter_s']} s median filter; ending faster than {t['release_speed_m_per_s']:g} m/s or "
+        f"{t['lift_m']} m above where they began):"
     )
     for name, c in info["contacts"]["joints"].items():
         d = info["contact_drift_m"][name]

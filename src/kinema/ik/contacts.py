@@ -5,12 +5,16 @@
 the first joint below it named like a toe (``LeftToeBase``, ``lToeJoint``, ``Toes_L`` ...), or
 given.
 
-**Contacts** (:func:`detect_contacts`): a joint is on the ground when it is less than
-``height`` metres above its own planted level (its 1st percentile height in the clip, so an
-ankle, which never comes closer to the floor than the foot is thick, is judged like a toe)
-and moves slower than ``speed`` metres per second; a median filter of ``window`` seconds
-removes flicker. Metres go through the core's unit guess unless ``metres_per_unit`` is given.
-Foot locking (:mod:`kinema.ik.footlock`) holds the feet still during these contacts.
+**Contacts** (:func:`detect_contacts`): a joint touches down when it is less than ``height``
+metres above its own planted level (its median height over the frames it stands still, so an
+ankle, which never comes closer to the floor than the foot is thick, is judged like a toe, and
+a few frames below the floor do not set the level) and moves slower than ``speed`` metres per
+second; a median filter of ``window`` seconds removes flicker. A contact lasts until the joint
+is clearly moving (faster than ``RELEASE`` times ``speed``: a foot leaving the ground is not one
+hesitating on it) or has risen ``lift`` metres above where it touched down (a heel rising
+slowly has left the ground all the same). Metres go through the core's unit guess unless
+``metres_per_unit`` is given. Foot locking (:mod:`kinema.ik.footlock`) holds the feet still
+during these contacts.
 """
 
 from __future__ import annotations
@@ -63,6 +67,10 @@ def find_feet(skeleton, feet: Sequence[JointRef] | None = None) -> list[tuple[in
     return out
 
 
+RELEASE = 1.1  # a contact ends once its joint moves faster than this many times the speed that starts one
+_STILL = 0.25  # a joint stands still below this share of the contact speed (its planted level is measured there)
+
+
 def _median_frames(fps: float, seconds: float) -> int:
     n = max(1, int(round(seconds * fps)))
     return n + 1 - n % 2  # odd
@@ -80,7 +88,7 @@ class Contacts:
     height: float  # metres above the planted level
     speed: float  # metres per second
     window: float  # seconds of median filter
-    lift: float  # metres a joint may rise within a contact
+    lift: float  # metres a joint may rise above where it touched down
     indices: tuple[int, ...] = field(default=())
 
     def of(self, joint: str) -> np.ndarray:
@@ -95,10 +103,13 @@ class Contacts:
         return {
             "thresholds": {
                 "height_m": self.height,
-                "height_reference": "above each joint's 1st-percentile height in the clip",
+                "height_reference": "above each joint's median height while it stands still "
+                f"(slower than {_STILL * self.speed:g} m/s)",
                 "speed_m_per_s": self.speed,
+                "release_speed_m_per_s": RELEASE * self.speed,
                 "median_filter_s": self.window,
                 "lift_m": self.lift,
+                "lift_reference": "above the joint's height where the contact began",
             },
             "joints": {
                 name: {"contact_frames": int(self.contact[:, k].sum()), "contacts": len(self.intervals(name))}
@@ -128,17 +139,17 @@ def detect_contacts(
     height: float = 0.05,
     speed: float = 0.4,
     window: float = 0.1,
-    lift: float = 0.01,
+    lift: float = 0.03,
     up: UpAxis | str | None = None,
     metres_per_unit: float | None = None,
     pose: WorldPose | None = None,
 ) -> Contacts:
-    """Ground contacts of the feet (ankles and toes, found by name) or of ``joints``.
+    """Ground contacts of the feet (ankles and toes, found by name) or of ``joints`` (see the module's description).
 
-    A joint touches the ground in frames where it is less than ``height`` metres above its
-    planted level and slower than ``speed`` m/s, after a median filter of ``window`` seconds; each
-    contact then keeps only the frames within ``lift`` metres of its lowest point (a heel rising
-    off the ground has left it, however slowly it moves), and contacts shorter than ``window`` go.
+    A contact starts where a joint is less than ``height`` metres above its planted level and
+    slower than ``speed`` m/s (after a median filter of ``window`` seconds), lasts while it stays
+    that low and no faster than ``RELEASE`` times ``speed``, and ends once it rises ``lift``
+    metres above where it touched down; contacts shorter than ``window`` go unless the clip cuts them.
     """
     from scipy.ndimage import median_filter  # imported when used: scipy.ndimage is slow to import
 
@@ -151,24 +162,62 @@ def detect_contacts(
     mpu = metres_per_unit if metres_per_unit is not None else guess_units(motion, axis).metres_per_unit
     pos = (motion.world() if pose is None else pose).positions[:, idx]
     h = pos[..., axis.axis] * axis.sign
-    levels = np.percentile(h, 1, axis=0) if len(h) else np.zeros(len(idx))
+    v = joint_speeds(pos, motion.fps) * mpu
+    levels = planted_levels(h, v < _STILL * speed)
     low = (h - levels) * mpu < height
-    slow = joint_speeds(pos, motion.fps) * mpu < speed
-    contact = low & slow
+    contact = low & (v < speed)
     if len(contact):
-        contact = (
-            median_filter(contact.astype(np.uint8), size=(_median_frames(motion.fps, window), 1), mode="nearest") > 0
-        )
-        # a contact lasts while the joint is down: from the strike to the lift-off, within `lift` of its lowest
-        for k in range(contact.shape[1]):
-            for a, b in runs(contact[:, k]):
-                hk = (h[a:b, k] - h[a:b, k].min()) * mpu
-                down = np.flatnonzero(hk <= lift)
-                contact[a : a + down[0], k] = False
-                contact[a + down[-1] + 1 : b, k] = False
-            for a, b in runs(contact[:, k]):  # what is left of a contact shorter than the filter is flicker
-                if (b - a) < window * motion.fps:
-                    contact[a:b, k] = False
+        contact = median_filter(contact.astype(np.uint8), size=(_median_frames(motion.fps, window), 1), mode="nearest")
+        contact = _until_lifted(_carried(contact > 0, low & (v < RELEASE * speed)), h * mpu, lift)
+        contact = _without_flicker(contact, window * motion.fps)
     return Contacts(
         tuple(skel.names[j] for j in idx), contact, levels, axis, mpu, height, speed, window, lift, tuple(idx)
     )
+
+
+def planted_levels(heights: np.ndarray, still: np.ndarray) -> np.ndarray:
+    """Each joint's planted level ``(K,)``: its median height ``(F, K)`` over the frames it stands ``still``
+    (its 1st percentile where it never does)."""
+    if not len(heights):
+        return np.zeros(heights.shape[1:])
+    levels = np.percentile(heights, 1, axis=0)
+    some = still.any(axis=0)
+    levels[some] = np.nanmedian(np.where(still[:, some], heights[:, some], np.nan), axis=0)
+    return levels
+
+
+def _run_starts(mask: np.ndarray) -> np.ndarray:
+    """For each frame of ``mask`` ``(F, K)``, the first frame of its run of True (``-1`` where False)."""
+    f = np.arange(len(mask))[:, None]
+    begins = mask & ~np.vstack([np.zeros((1, mask.shape[1]), bool), mask[:-1]])
+    return np.where(mask, np.maximum.accumulate(np.where(begins, f, -1), axis=0), -1)
+
+
+def _carried(contact: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """``contact`` ``(F, K)`` carried forward through the frames that ``hold`` right after it (hysteresis)."""
+    f = np.arange(len(contact))[:, None]
+    last_contact = np.maximum.accumulate(np.where(contact, f, -1), axis=0)
+    last_break = np.maximum.accumulate(np.where(hold | contact, -1, f), axis=0)
+    return contact | (hold & (last_contact > last_break))
+
+
+def _until_lifted(contact: np.ndarray, heights: np.ndarray, lift: float) -> np.ndarray:
+    """Each run of ``contact`` ``(F, K)`` cut where the joint has risen ``lift`` (metres, like ``heights``)
+    above its height at the run's first frame."""
+    f = np.arange(len(contact))[:, None]
+    start = _run_starts(contact)
+    touched = np.take_along_axis(heights, np.maximum(start, 0), axis=0)
+    risen = contact & (heights - touched > lift)
+    first_risen = np.maximum.accumulate(np.where(risen, f, -1), axis=0)
+    return contact & ~(first_risen >= start)
+
+
+def _without_flicker(contact: np.ndarray, frames: float) -> np.ndarray:
+    """``contact`` ``(F, K)`` without its runs shorter than ``frames`` (a run the clip's ends cut stays)."""
+    out = contact.copy()
+    n = len(contact)
+    for k in range(contact.shape[1]):
+        for a, b in runs(contact[:, k]):
+            if b - a < frames and a > 0 and b < n:
+                out[a:b, k] = False
+    return out
