@@ -449,6 +449,11 @@ def _hold(
         """The turns that keep the foot pointing ``along`` (the heel and the toe where they were planted)."""
         return between_quat(foot[frames], np.broadcast_to(along, (len(frames), 3)))
 
+    def roll(frames: np.ndarray) -> None:
+        """The turns of a lifted foot rolling back to its own orientation (none once it has)."""
+        frames = frames[frames - begin < len(back)]
+        turn[frames] = slerp(hold(frames, along), np.broadcast_to(_IDENTITY, (len(frames), 4)), back[frames - begin])
+
     state = on_a[start:stop].astype(int) + 2 * on_t[start:stop].astype(int)  # 1 heel, 2 toe, 3 both
     ankle_plant = A[start]  # where the heel touches down (used once it is down)
     rolled = False  # the toe has rolled the foot since the ankle was planted
@@ -470,10 +475,11 @@ def _hold(
             disp[f] = ankle_plant - A[f]
             along = toe_plant - ankle_plant
             turn[f] = hold(f, along)
-            begin, back = b, _roll_back(foot, along, b, end, fps, leave)  # for when the heel or the toe lifts
+            # for when the heel or the toe lifts
+            begin, back = b, _roll_back(foot, along, b, min(end, b + int(np.ceil(_ROLL_TIME * fps)) + 1), fps, leave)
             continue
         if along is not None:
-            turn[f] = slerp(hold(f, along), np.broadcast_to(_IDENTITY, (len(f), 4)), back[f - begin])
+            roll(f)
         if kind == 1:  # heel only
             disp[f] = ankle_plant - A[f]
         else:  # toe only: roll on the toe
@@ -483,14 +489,13 @@ def _hold(
             rolled = True
     if state[-1] == 2:  # ended on the toe: the toe leaves the ground first, the foot still rolling
         plan.toe_last[stop:end] = True
-    if along is not None and end > stop:  # the foot goes on rolling back after it lifts
-        f = np.arange(stop, end)
-        turn[f] = slerp(hold(f, along), np.broadcast_to(_IDENTITY, (len(f), 4)), back[f - begin])
+    if along is not None:  # the foot goes on rolling back after it lifts
+        roll(np.arange(stop, end))
 
 
 def _roll_back(foot: np.ndarray, along: np.ndarray, begin: int, end: int, fps: float, leave: np.ndarray) -> np.ndarray:
-    """How far (0 to 1, ``(end - begin,)``) a foot held pointing ``along`` has rolled back to its own
-    orientation, frame by frame from ``begin`` (the first frame after the heel or the toe lifted).
+    """How far (0 to 1) a foot held pointing ``along`` has rolled back to its own orientation, frame by frame
+    from ``begin`` (the first frame after the heel or the toe lifted) to where it has (or ``end``).
 
     The turn left over only shrinks: each frame by ``_CATCH_UP`` of the clip's own turning (so the foot
     turns no more than that much faster than in the clip), to none within ``_ROLL_TIME``, and at first
@@ -510,7 +515,8 @@ def _roll_back(foot: np.ndarray, along: np.ndarray, begin: int, end: int, fps: f
     left = left0 - np.cumsum(np.maximum(_CATCH_UP * turning, lifting))
     left = np.minimum(left, left0 * (1.0 - smootherstep((f - begin + 1) / (_ROLL_TIME * fps))))
     left = np.maximum(np.minimum.accumulate(np.minimum(left, theta)), 0.0)
-    return np.clip(1.0 - left / np.maximum(theta, 1e-300), 0.0, 1.0)
+    done = np.flatnonzero(left == 0.0)
+    return np.clip(1.0 - left / np.maximum(theta, 1e-300), 0.0, 1.0)[: done[0] + 1 if len(done) else len(f)]
 
 
 def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
