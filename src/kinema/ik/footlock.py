@@ -356,7 +356,7 @@ def _plant(
     plan = _Plant(np.zeros((n, 3)), known, np.tile(_IDENTITY, (n, 1)), np.zeros(n, bool))
     contact_runs = runs(known)
     ends = [r[0] for r in contact_runs[1:]] + [n]
-    leave = (RELEASE * contacts.speed, contacts.lift) / np.float64(contacts.metres_per_unit)  # file units (per s)
+    leave = np.array([RELEASE * contacts.speed, contacts.lift]) / contacts.metres_per_unit  # file units (per s)
     for (start, stop), end in zip(contact_runs, ends):
         _hold(plan, P[:, ankle], foot, on_a, on_t, (start, stop, end), frames_per_second, leave)
     if steady is not None:
