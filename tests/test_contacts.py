@@ -25,11 +25,11 @@ from .conftest import corpus_file
             [("mixamorig7:LeftFoot", "mixamorig7:LeftToeBase"), ("mixamorig7:RightFoot", "mixamorig7:RightToeBase")],
         ),
         ("mocopi_MCPM_20230806_154241.BVH", [("l_foot", "l_toes"), ("r_foot", "r_toes")]),
-        ("ipi_default_ipi_rig.bvh", [("RFoot", "RToe"), ("LFoot", "LToe")]),
-        ("perfume_A_test.bvh", [("RightAnkle", "RightToe"), ("LeftAnkle", "LeftToe")]),
-        ("hyu_cse4020_sample-walk.bvh", [("RightFoot", None), ("LeftFoot", None)]),
+        ("ipi_default_ipi_rig.bvh", [("LFoot", "LToe"), ("RFoot", "RToe")]),
+        ("perfume_A_test.bvh", [("LeftAnkle", "LeftToe"), ("RightAnkle", "RightToe")]),
+        ("hyu_cse4020_sample-walk.bvh", [("LeftFoot", None), ("RightFoot", None)]),
         ("makehuman_walk1.bvh", [("Foot_L", "Toe_L"), ("Foot_R", "Toe_R")]),
-        ("lafan1resolved_Geno_bind.bvh", [("RightFoot", "RightToeBase"), ("LeftFoot", "LeftToeBase")]),
+        ("lafan1resolved_Geno_bind.bvh", [("LeftFoot", "LeftToeBase"), ("RightFoot", "RightToeBase")]),
     ],
 )
 def test_feet_are_found_by_name(name, feet):

@@ -142,7 +142,10 @@ def test_contacts_are_left_out_for_a_rig_without_feet():
     motion = kinema.read_bvh(corpus_file("opencollar_StiffNeck.bvh"))  # hips to neck: no legs
     arrays, notes = compute_features(motion, up="y", metres_per_unit=0.0254)
     assert "contacts" not in arrays and "contact_joints" not in arrays
-    assert notes == ["contacts left out: no foot joints found by name (foot, ankle): name them with feet="]
+    assert notes == [
+        "contacts left out: no foot joints found (kinema roles FILE shows the body roles found): "
+        "name the ankles with feet="
+    ]
 
 
 # -- upright -----------------------------------------------------------------------------------------------

@@ -1,9 +1,7 @@
 """Feet and their ground contacts.
 
-**Feet** are found by name: the highest joint of each leg named like a foot or an ankle
-(``LeftFoot``, ``lAnkle``, ``Foot_L``, ``l_foot``, ``foot.L``, ``mixamorig:RightFoot`` ...) and
-the first joint below it named like a toe (``LeftToeBase``, ``lToeJoint``, ``Toes_L`` ...), or
-given.
+**Feet** are the body roles' (:func:`kinema.body.find_roles`): each side's foot (the ankle
+joint) and toe, left first; or the ankles given, each with the toe role below it.
 
 **Contacts** (:func:`detect_contacts`): a joint touches down when it is less than ``height``
 metres above its own planted level (its median height over the frames it stands still, so an
@@ -24,46 +22,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..body import names
+from ..body.roles import SIDES, find_roles
 from ..errors import IKError
 from ..figure import UpAxis, guess_units, up_axis
 from ..kinematics import WorldPose
 from ..motion import Motion
+from ..skeleton import Skeleton
 from ._chains import JointRef, joint_index
 
-_ANKLE_WORDS = ("foot", "ankle")
-_TOE_WORDS = ("toe",)
 
+def find_feet(skeleton: Skeleton, feet: Sequence[JointRef] | None = None) -> list[tuple[int, int | None]]:
+    """``(ankle, toe)`` for each foot, left first (``toe`` None when the foot has none).
 
-def find_feet(skeleton, feet: Sequence[JointRef] | None = None) -> list[tuple[int, int | None]]:
-    """``(ankle, toe)`` for each foot (``toe`` None when the foot has no toe joint).
-
-    ``feet`` names the ankle joints; by default they are found by name.
+    By default the body roles' feet and toes; ``feet`` names the ankle joints instead, each
+    with the toe role below it (or the first joint below it whose name says toe).
     """
-    names = [n.lower() for n in skeleton.names]
-    if feet is not None:
-        ankles = [joint_index(skeleton, f) for f in feet]
-    else:
-        cands = {j for j, n in enumerate(names) if any(w in n for w in _ANKLE_WORDS) and "toe" not in n}
-        ankles = []
-        for j in sorted(cands):
-            p, inside = int(skeleton.parents[j]), False
-            while p >= 0:
-                inside |= p in cands
-                p = int(skeleton.parents[p])
-            if not inside:
-                ankles.append(j)
-        if not ankles:
-            raise IKError("no foot joints found by name (foot, ankle): name them with feet=")
+    roles = find_roles(skeleton)
+    if feet is None:
+        if not roles.feet:
+            raise IKError("no foot joints found (kinema roles FILE shows the body roles found): name the ankles with feet=")
+        return roles.feet
+    toes = [t for t in (roles.get(f"{s}_toe") for s in SIDES) if t is not None]
+    toes += [j for j, n in enumerate(skeleton.names) if names.score(n, "toe") >= 3]
     out = []
-    kids = skeleton.child_lists
-    for a in ankles:
-        toe, queue = None, list(kids[a])
-        while queue and toe is None:
-            q = queue.pop(0)
-            if any(w in names[q] for w in _TOE_WORDS):
-                toe = q
-            queue.extend(kids[q])
-        out.append((a, toe))
+    for f in feet:
+        ankle = joint_index(skeleton, f)
+        below = [t for t in toes if ankle in skeleton.ancestors(t)]
+        out.append((ankle, min(below, key=lambda t: skeleton.depths[t]) if below else None))
     return out
 
 
