@@ -41,7 +41,9 @@ def find_feet(skeleton: Skeleton, feet: Sequence[JointRef] | None = None) -> lis
     roles = find_roles(skeleton)
     if feet is None:
         if not roles.feet:
-            raise IKError("no foot joints found (kinema roles FILE shows the body roles found): name the ankles with feet=")
+            raise IKError(
+                "no foot joints found (kinema roles FILE shows the body roles found): name the ankles with feet="
+            )
         return roles.feet
     toes = [t for t in (roles.get(f"{s}_toe") for s in SIDES) if t is not None]
     toes += [j for j, n in enumerate(skeleton.names) if names.score(n, "toe") >= 3]
