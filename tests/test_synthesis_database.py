@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import kinema
+from kinema.body import heading_vectors
 from kinema.editing.mirror import lateral_axis
-from kinema.figure import UpAxis
 from kinema.synthesis import database, features, search
 from kinema.synthesis.errors import SynthesisError, SynthesisWarning
 
@@ -51,10 +51,10 @@ def test_feature_joints_are_found_by_name_on_every_rig(name, corpus):
     m = _read(name)
     joints = features.find_joints(m)
     found = joints.names(m.skeleton)
-    left_foot, right_foot, left_toe, left_hip, right_hip = RIGS[name]
+    left_foot, right_foot, left_toe, left_thigh, right_thigh = RIGS[name]
     assert (found["left_foot"], found["right_foot"]) == (left_foot, right_foot)
     assert found.get("left_toe") == left_toe
-    assert (found["left_hip"], found["right_hip"]) == (left_hip, right_hip)
+    assert (found["left_thigh"], found["right_thigh"]) == (left_thigh, right_thigh)
     # facing from the hips is forward: the toes point the way the figure faces, the figure walks that way
     if m.num_frames > 30 and left_toe is not None:
         up = kinema.guess_up_axis(m)
@@ -62,7 +62,7 @@ def test_feature_joints_are_found_by_name_on_every_rig(name, corpus):
         place, heading = features.ground_frames(pos, joints, up, m.fps)
         toe = pos[:, [joints.left_toe, joints.right_toe]] - pos[:, [joints.left_foot, joints.right_foot]]
         toe = toe.mean(axis=1) - (toe.mean(axis=1) @ up.vector)[:, None] * up.vector
-        facing = features.heading_vectors(heading, up)
+        facing = heading_vectors(heading, up)
         assert np.median(np.sum(toe * facing, axis=1) / np.linalg.norm(toe, axis=1)) > 0.5
 
 
@@ -77,15 +77,6 @@ def test_joints_can_be_given_and_mistakes_are_named(corpus):
     crab = _read("truebones_Crab-dance-long.bvh")
     with pytest.raises(SynthesisError, match="left foot"):
         features.find_joints(crab)
-
-
-def test_ground_axes_follow_the_control_files_convention():
-    forward, left = features.ground_axes(UpAxis.parse("y"))
-    assert np.array_equal(forward, [0, 0, 1]) and np.array_equal(left, [1, 0, 0])
-    # facing 90 degrees is +X for a Y-up database: (sin f, 0, cos f)
-    assert np.allclose(features.heading_vectors(np.radians(90), UpAxis.parse("y")), [1, 0, 0])
-    forward, left = features.ground_axes(UpAxis.parse("z"))
-    assert np.array_equal(forward, [1, 0, 0]) and np.array_equal(left, [0, 1, 0])
 
 
 def test_database_rows_features_and_futures(mocap_db):

@@ -23,8 +23,8 @@ __all__ = ["Y_UP", "Z_UP", "Units", "UpAxis", "figure_height", "guess_units", "g
 
 
 _SAMPLES = 16  # frames looked at for where the figure stands
+_UPRIGHT = 0.5  # cosine: a rest pose stands upright when its torso lines up with its legs within 60 degrees
 _CONTACT = 0.05  # End Sites this close (a fraction of the figure's size) to its lowest plane touch it
-_UPRIGHT = 0.5  # cosine: a posture stands when its torso and its legs line up within 60 degrees
 _FLOOR = 0.04  # a point this close (a fraction of the figure's size) to the floor touches it
 _PATCH = 0.06  # touching points this close together on the floor are one patch (a foot, a hand)
 
@@ -105,17 +105,16 @@ def guess_up_axis(motion: Motion) -> UpAxis:
     The figure's top (head, else neck, chest, spine) and feet (feet and toes) are its body roles
     (:func:`kinema.body.find_roles`: by name, else by the hierarchy). The first of these that applies:
 
-    1. A posture *stands* when every foot is on the other side of the hips from the top and the
-       torso (hips to top) lines up with the legs (feet to hips) within 60 degrees: a person
-       upright, sitting or kneeling, never an animal on four legs nor a body bent double. Up is the
-       feet-to-top direction of the rest pose if it stands, else the mean one of the frames that
-       stand among up to 16 spread over the clip, when at least half of them do (LAFAN1's and
-       Bandai-Namco's rest poses lay every bone along +X, their frames stand). Where the rest pose
-       and the frames stand on different axes, the motion decides: the axis on whose floor more
-       separate patches of the figure rest over the frames (a figure that lies on its back, as
-       opencollar's, touches its floor with its head, back, arms and heels; one that walks upright
-       touches it with its feet, while on the other axis it would hang face down in the air,
-       swinging its legs through the floor).
+    1. A posture *stands* when every foot is on the other side of the hips from the top. Up is
+       the feet-to-top direction of the rest pose if it stands, else the mean one of the frames
+       that stand among up to 16 spread over the clip (LAFAN1's and Bandai-Namco's rest poses lay
+       every bone along +X, their frames stand). Where the rest pose and the frames stand on
+       different axes, the motion decides: the axis on whose floor more separate patches of the
+       figure rest over the frames (a figure that lies on its back, as opencollar's, touches its
+       floor with its head, back, arms and heels; one that walks upright touches it with its feet,
+       while on the other axis it would hang face down in the air, swinging its legs through the
+       floor). A rest pose that stands with its torso more than 60 degrees off the line of its
+       legs is an animal's on four legs, not a person's T- or A-pose: this rule is skipped.
     2. Ground contact: the axis on whose floor the figure stands on its limbs over the frames, the
        tips of limbs that hang down to it touching it clearly more often than any other axis's floor
        (an animal on four legs walking); else the axis whose lowest plane three End Sites or more
@@ -129,20 +128,19 @@ def guess_up_axis(motion: Motion) -> UpAxis:
     roles = find_roles(skeleton)
     top, feet = _ends(roles)
     points = _sample_points(motion)
+    all_points = np.concatenate(points, axis=1)
     if top is not None and feet:
         hips = roles.joints.get("hips", _common_ancestor(skeleton, [top, *feet]))
-        standing = _standing(rest.positions[None], top, feet, hips)
-        from_frames = _standing(points[0], top, feet, hips)
-        if 2 * len(from_frames) < len(points[0]):
-            from_frames = from_frames[:0]  # most frames do not stand: the motion says nothing here
-        candidates = [_axis_of(_mean_direction(d)) for d in (standing, from_frames) if len(d)]
-        if len(candidates) == 2 and candidates[0] != candidates[1] and motion.num_frames:
-            all_points = np.concatenate(points, axis=1)
-            rest_patches, frame_patches = (_floor_patches(all_points, c) for c in candidates)
-            return candidates[1] if frame_patches > rest_patches else candidates[0]
-        if candidates:
-            return candidates[0]
-    contact = _contact_from(motion, np.concatenate(points, axis=1)) if motion.num_frames else None
+        standing, upright = _standing(rest.positions[None], top, feet, hips)
+        if not len(standing) or upright.all():
+            from_frames, _ = _standing(points[0], top, feet, hips)
+            candidates = [_axis_of(_mean_direction(d)) for d in (standing, from_frames) if len(d)]
+            if len(candidates) == 2 and candidates[0] != candidates[1] and motion.num_frames:
+                rest_patches, frame_patches = (_floor_patches(all_points, c) for c in candidates)
+                candidates = candidates[1:] if frame_patches > rest_patches else candidates[:1]
+            if candidates:
+                return candidates[0]
+    contact = _contact_from(motion, all_points) if motion.num_frames else None
     contact = contact or _ground_contact(rest)
     if contact is not None:
         return contact
@@ -153,14 +151,15 @@ def guess_up_axis(motion: Motion) -> UpAxis:
     return _extent(rest)
 
 
-def _standing(positions: np.ndarray, top: int, feet: list[int], hips: int) -> np.ndarray:
-    """Feet-to-top vectors of the postures ``(K, J, 3)`` that stand (see :func:`guess_up_axis`)."""
+def _standing(positions: np.ndarray, top: int, feet: list[int], hips: int) -> tuple[np.ndarray, np.ndarray]:
+    """Feet-to-top vectors of the postures ``(K, J, 3)`` that stand (see :func:`guess_up_axis`), and
+    whether each of those stands upright (its torso within 60 degrees of its legs' line)."""
     head, soles, middle = positions[:, top], positions[:, feet], positions[:, hips]
     apart = np.all(np.einsum("ki,kfi->kf", head - middle, soles - middle[:, None]) < 0, axis=1)
     torso, legs = head - middle, middle - soles.mean(axis=1)
     norms = np.linalg.norm(torso, axis=1) * np.linalg.norm(legs, axis=1)
-    upright = np.einsum("ki,ki->k", torso, legs) > _UPRIGHT * np.where(norms > 0, norms, np.inf)
-    return (head - soles.mean(axis=1))[apart & upright]
+    upright = np.einsum("ki,ki->k", torso, legs) > _UPRIGHT * norms
+    return (head - soles.mean(axis=1))[apart], upright[apart]
 
 
 def _mean_direction(vectors: np.ndarray) -> np.ndarray:

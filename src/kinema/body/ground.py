@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics import WorldPose
+from ..rotations import quat_rotate
 from .roles import Roles
 
 _AXES = "XYZ"
@@ -118,17 +119,24 @@ def headings(directions: np.ndarray, up: UpAxis) -> np.ndarray:
     return np.arctan2(directions @ left, directions @ forward)
 
 
+def facing_across(across: np.ndarray, up: UpAxis) -> np.ndarray:
+    """Facing directions ``(..., 3)``, unit and on the ground, of a body whose right-to-left line
+    (right thigh to left thigh) is ``across (..., 3)``: ``across x up`` (forward where it is along up)."""
+    return _unit_on_ground(np.cross(across, up.vector), up)
+
+
 def facing(pose: WorldPose, roles: Roles, up: UpAxis) -> np.ndarray:
     """Where the character faces in each frame: unit vectors ``(..., 3)`` on the ground (see the
     module's description; a frame whose line lies along up faces forward)."""
     for pair in (("left_thigh", "right_thigh"), ("left_upper_arm", "right_upper_arm")):
         if all(role in roles for role in pair):
             across = pose.positions[..., roles[pair[0]], :] - pose.positions[..., roles[pair[1]], :]
-            direction = np.cross(across, up.vector)
-            break
-    else:
-        hips = roles.get("hips", 0)
-        direction = pose.rotations[..., hips, :, :] @ ground_axes(up)[0]
+            return facing_across(across, up)
+    hips = roles.get("hips", 0)
+    return _unit_on_ground(pose.rotations[..., hips, :, :] @ ground_axes(up)[0], up)
+
+
+def _unit_on_ground(direction: np.ndarray, up: UpAxis) -> np.ndarray:
     direction = on_ground(direction, up)
     length = np.linalg.norm(direction, axis=-1, keepdims=True)
     return np.where(length > 1e-12, direction / np.where(length > 0, length, 1.0), ground_axes(up)[0])
@@ -137,6 +145,33 @@ def facing(pose: WorldPose, roles: Roles, up: UpAxis) -> np.ndarray:
 def heading(pose: WorldPose, roles: Roles, up: UpAxis) -> np.ndarray:
     """The heading of each frame ``(F,)``, radians, unwrapped over frames: :func:`facing`'s."""
     return np.unwrap(headings(facing(pose, roles, up), up), axis=0)
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Angles (radians) moved by whole turns into ``[-pi, pi)``: the shorter turn between headings."""
+    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2 * np.pi) - np.pi
+
+
+def to_heading_frame(vectors: np.ndarray, heading: np.ndarray, up: UpAxis) -> np.ndarray:
+    """World vectors ``(F, ..., 3)`` seen from ground frames of heading ``(F,)``: turned by minus
+    the heading, so that the frame's facing is the forward axis."""
+    q = yaw_quat(-np.asarray(heading, dtype=np.float64), up)
+    q = q.reshape(q.shape[:1] + (1,) * (np.ndim(vectors) - 2) + (4,))
+    return quat_rotate(q, vectors)
+
+
+def ground_coordinates(vectors: np.ndarray, up: UpAxis) -> np.ndarray:
+    """World vectors' components ``(..., 2)`` along the two axes other than up, in X, Y, Z order
+    (X and Z for Y up): how files give points and velocities on the ground."""
+    return np.asarray(vectors, dtype=np.float64)[..., [a for a in range(3) if a != up.axis]]
+
+
+def from_ground_coordinates(coordinates: np.ndarray, up: UpAxis) -> np.ndarray:
+    """3D world vectors ``(..., 3)`` on the ground from :func:`ground_coordinates`."""
+    c = np.asarray(coordinates, dtype=np.float64)
+    out = np.zeros(c.shape[:-1] + (3,))
+    out[..., [a for a in range(3) if a != up.axis]] = c
+    return out
 
 
 def yaw_quat(angle: np.ndarray | float, up: UpAxis | np.ndarray) -> np.ndarray:

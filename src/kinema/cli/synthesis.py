@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from ..body.ground import from_ground_coordinates, ground_axes
 from ..io._output import output_path
 from ..io.bvh import write_bvh
 from ..motion import Motion
@@ -53,7 +54,7 @@ def _add_db_options(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="ROLE=JOINT",
-        help="name a feature joint (roles: left_foot, right_foot, left_toe, right_toe, left_hip, right_hip, hips); "
+        help="name a feature joint (roles: left_foot, right_foot, left_toe, right_toe, left_thigh, right_thigh, hips); "
         "default: found by name",
     )
     add_up_option(p)
@@ -100,11 +101,8 @@ def _write_report(path: str | None, report: dict) -> None:
 
 def _ground_point(vector: np.ndarray, up) -> np.ndarray:  # noqa: ANN001
     """Ground components (X, Y, Z order, as control files give them) as (forward, left) of the synthesis."""
-    from ..synthesis.controller import ground_velocity
-    from ..synthesis.features import ground_axes
-
     forward, left = ground_axes(up)
-    v = ground_velocity(np.asarray(vector, dtype=np.float64), up)
+    v = from_ground_coordinates(np.asarray(vector, dtype=np.float64), up)
     return np.stack([v @ forward, v @ left], axis=-1)
 
 
@@ -266,7 +264,6 @@ def read_path(path: str) -> np.ndarray:
 
 def cmd_graph_path(args: argparse.Namespace) -> int:
     from ..synthesis import graph
-    from ..synthesis.controller import ground_velocity
 
     check_output(args.output)
     if args.report:
@@ -283,7 +280,7 @@ def cmd_graph_path(args: argparse.Namespace) -> int:
     first = local[np.argmax(np.linalg.norm(local, axis=1) > 1e-9)]
     heading = math.atan2(first[1], first[0])
     walk = g.follow(graph.along_path(local, speed, db.fps), frames, heading=heading, horizon=args.horizon)
-    start = ground_velocity(points[0], db.up) / db.metres_per_unit
+    start = from_ground_coordinates(points[0], db.up) / db.metres_per_unit
     motion = g.motion(walk, place=start, heading=heading)
     _write_motion(motion, args)
     out = _graph_report(g, walk, motion)

@@ -16,7 +16,7 @@ Control files (``kinema synth --control``) are JSON::
 
 Keys hold from their time to the next key's (sorted by time). ``velocity`` is metres per second
 along the ground plane's two axes in X, Y, Z order (``[vx, vz]`` for a Y-up database, ``[vx, vy]``
-for a Z-up one); ``facing`` is degrees (:func:`.features.ground_axes`: for Y-up, ``(sin f, 0, cos f)``,
+for a Z-up one); ``facing`` is degrees (:func:`kinema.body.ground_axes`: for Y-up, ``(sin f, 0, cos f)``,
 a right-hand turn about +Y from +Z), and when left out the direction of the velocity (or, standing
 still, the facing before).
 """
@@ -33,15 +33,21 @@ from typing import Any
 
 import numpy as np
 
-from ..editing.root import yaw_quat
+from ..body.ground import (
+    UpAxis,
+    from_ground_coordinates,
+    ground_axes,
+    to_heading_frame,
+    wrap_angle,
+    yaw_quat,
+)
 from ..errors import suggest
-from ..figure import UpAxis
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import matrix_from_quat, quat_rotate
 from .database import Database
 from .errors import SynthesisError
-from .features import ground_axes, to_local, trajectory_columns
+from .features import trajectory_columns
 from .inertialization import Inertializer, angular_velocity, damping, spring_to
 
 TOP_FIELDS = ("duration", "keys")
@@ -49,26 +55,6 @@ KEY_FIELDS = ("time", "velocity", "facing")
 RESPONSE_TIME = 0.5  # seconds after a key during which the errors are not counted
 STILL_TIME = 1.0  # seconds a stop takes: idle jitter counts from this long after a key that stands still
 SHARES = np.linspace(1.0, 0.0, 9)  # shares of a frame the inertialization may decay by, fastest first
-
-
-def wrap(angle: np.ndarray | float) -> np.ndarray:
-    """Angles (radians) moved by whole turns into ``[-pi, pi)``."""
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2 * np.pi) - np.pi
-
-
-def ground_velocity(velocity: np.ndarray, up: UpAxis) -> np.ndarray:
-    """Velocities ``(..., 2)`` along the ground's two coordinate axes (in X, Y, Z order) as 3D vectors."""
-    axes = [a for a in range(3) if a != up.axis]
-    v = np.asarray(velocity, dtype=np.float64)
-    out = np.zeros(v.shape[:-1] + (3,))
-    out[..., axes[0]], out[..., axes[1]] = v[..., 0], v[..., 1]
-    return out
-
-
-def ground_components(vectors: np.ndarray, up: UpAxis) -> np.ndarray:
-    """The ground components ``(..., 2)`` of 3D vectors (the inverse of :func:`ground_velocity`)."""
-    axes = [a for a in range(3) if a != up.axis]
-    return np.asarray(vectors)[..., axes]
 
 
 # -- control files ------------------------------------------------------------------------------
@@ -177,7 +163,7 @@ def resolve_facing(control: Control, up: UpAxis) -> Control:
     for key in control.keys:  # a loop over keys: each may continue the one before
         facing = key.facing
         if math.isnan(facing):
-            v = ground_velocity(np.array(key.velocity), up)
+            v = from_ground_coordinates(np.array(key.velocity), up)
             moving = float(np.linalg.norm(v)) > 1e-9
             facing = math.degrees(math.atan2(v @ left, v @ forward)) if moving else before
         keys.append(ControlKey(key.time, key.velocity, facing))
@@ -202,7 +188,7 @@ class TrajectorySpring:
         self.rotation_halflife = rotation_halflife
 
     def _goal(self, heading: float) -> float:
-        return self.heading + float(wrap(heading - self.heading))
+        return self.heading + float(wrap_angle(heading - self.heading))
 
     def predict(
         self, desired_velocity: np.ndarray, desired_heading: float, times: np.ndarray
@@ -286,7 +272,7 @@ class MotionMatcher:
     Sequential by nature: each frame continues the last one (the clip it plays, the offsets it
     decays, the springs it follows), so this is a loop over frames; each frame's work is
     vectorised over joints. Velocities in :meth:`step` are in file units per second, headings in
-    radians (see :func:`.features.ground_axes`).
+    radians (see :func:`kinema.body.ground_axes`).
     """
 
     def __init__(
@@ -330,7 +316,9 @@ class MotionMatcher:
         """The normalised query: ``pose``'s normalised pose columns, then the spring's predicted trajectory."""
         db = self.db
         positions, headings = self.spring.predict(desired_velocity, desired_heading, self.times)
-        local = to_local((positions - self.place)[None], np.array([self.heading]), self.up)[0] * db.metres_per_unit
+        local = (
+            to_heading_frame((positions - self.place)[None], np.array([self.heading]), self.up)[0] * db.metres_per_unit
+        )
         traj = trajectory_columns(local, headings - self.heading, self.up)
         k = len(traj)
         query = pose.copy()
@@ -363,7 +351,7 @@ class MotionMatcher:
         sharp = False
         if self._last_input is not None:
             dv = np.linalg.norm(vd - self._last_input[0]) * db.metres_per_unit
-            df = abs(float(wrap(desired_heading - self._last_input[1])))
+            df = abs(float(wrap_angle(desired_heading - self._last_input[1])))
             sharp = dv > s.velocity_change or df > math.radians(s.facing_change)
         self._last_input = (vd, float(desired_heading))
         end = db.next_row[self.row] < 0
@@ -512,7 +500,7 @@ class MotionMatcher:
         if length > most:
             move *= most / length
         self.place = self.place + move
-        turn = float(wrap(self.spring.heading - self.heading)) * pull
+        turn = float(wrap_angle(self.spring.heading - self.heading)) * pull
         most_turn = s.turn_adjustment_ratio * abs(self.turn_rate) * dt
         self.heading += float(np.clip(turn, -most_turn, most_turn))
         # clamping: never farther than clamp (m) or clamp_angle from the spring point
@@ -521,7 +509,7 @@ class MotionMatcher:
         far = float(np.linalg.norm(gap)) * self.db.metres_per_unit
         if s.clamp is not None and far > s.clamp:
             self.place = self.place + gap * (1.0 - s.clamp / far)
-        off = float(wrap(self.spring.heading - self.heading))
+        off = float(wrap_angle(self.spring.heading - self.heading))
         if s.clamp_angle is not None and abs(off) > math.radians(s.clamp_angle):
             self.heading += off - math.copysign(math.radians(s.clamp_angle), off)
 
@@ -567,7 +555,7 @@ def synthesize(
     frames = max(int(round(control.duration * db.fps)), 1)
     times = np.arange(frames) * db.frame_time
     velocity, facing = control.at(times)
-    world_velocity = ground_velocity(velocity, db.up) / db.metres_per_unit
+    world_velocity = from_ground_coordinates(velocity, db.up) / db.metres_per_unit
     heading = np.radians(facing)
     matcher = MotionMatcher(db, heading=float(heading[0]), settings=settings, desired_velocity=world_velocity[0])
     j = db.skeleton.num_joints
@@ -598,7 +586,6 @@ __all__ = [
     "TrajectorySpring",
     "Synthesis",
     "control_from_data",
-    "ground_velocity",
     "read_control",
     "synthesize",
 ]

@@ -19,6 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ..body.ground import to_heading_frame
 from ..editing.mirror import lateral_axis, mirror_pairs
 from ..editing.mirror import mirror as mirror_motion
 from ..editing.root import move_roots
@@ -45,11 +46,10 @@ from .features import (
     ground_frames,
     horizon_frames,
     normalization,
-    to_local,
 )
 
 FORMAT = "kinema-matching-database"
-VERSION = 1
+VERSION = 2  # 2: the body roles' names (left_thigh, right_thigh for left_hip, right_hip)
 REST_DISTANCE = 0.1  # metres: a ground frame that stays this near from a row on stands still (standing sways)
 REST_TURN = np.radians(5.0)
 
@@ -439,7 +439,7 @@ def _clip_rows(clip: Motion, plan: _Plan) -> dict[str, np.ndarray]:
         "trans": lt,
         "place": place,
         "heading": heading,
-        "step": to_local(np.concatenate([step, step[-1:]]), heading, axis),
+        "step": to_heading_frame(np.concatenate([step, step[-1:]]), heading, axis),
         "turn": np.concatenate([turn, turn[-1:]]),
         "raw": raw,
         "valid": valid,

@@ -29,14 +29,13 @@ from scipy.ndimage import minimum_filter
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ..body.ground import ground_axes, on_ground, to_heading_frame, wrap_angle
 from ..editing.blending import smoothstep, transition
-from ..editing.root import body_transform, ground
+from ..editing.root import body_transform
 from ..editing.root import heading as body_heading
 from ..motion import Motion
-from .controller import wrap
 from .database import Database, read_archive, write_archive
 from .errors import SynthesisError
-from .features import ground_axes, to_local
 
 FORMAT = "kinema-motion-graph"
 VERSION = 1
@@ -202,19 +201,19 @@ class MotionGraph:
         q, t = db.world_transforms(db.quats, db.trans, db.place, db.heading)
         rot, pos = body_transform(db.template, q, t)
         head = body_heading(rot, u)
-        g = ground(pos, u)
+        g = on_ground(pos, u)
         nxt = np.where(db.next_row >= 0, db.next_row, np.arange(db.num_rows))
-        step = to_local(g[nxt] - g, head, db.up) * db.metres_per_unit
+        step = to_heading_frame(g[nxt] - g, head, db.up) * db.metres_per_unit
         forward, left = ground_axes(db.up)
-        off = to_local(g - db.place, db.heading, db.up) * db.metres_per_unit
+        off = to_heading_frame(g - db.place, db.heading, db.up) * db.metres_per_unit
         last = db.next_row < 0
-        turn = np.where(last, 0.0, wrap(head[nxt] - head))
+        turn = np.where(last, 0.0, wrap_angle(head[nxt] - head))
         step[last] = step[np.maximum(np.flatnonzero(last) - 1, 0)]
         return (
             np.stack([step @ forward, step @ left], 1),
             turn,
             np.stack([off @ forward, off @ left], 1),
-            wrap(head - db.heading),
+            wrap_angle(head - db.heading),
         )
 
     def choices(self, row: int, most: int | None = None) -> list[int]:
@@ -284,7 +283,7 @@ class MotionGraph:
         out = piece(*segments[0], first=True)
         done: list[np.ndarray] = []
         for s0, s1 in segments[1:]:  # a loop over transitions; each joins two short pieces
-            joined = transition(out[out.num_frames - k :], piece(s0, s1), k)
+            joined = transition(out[out.num_frames - k :], piece(s0, s1), k, up=db.up)
             done.append(out.values[: out.num_frames - k])
             out = joined
         done.append(out.values)

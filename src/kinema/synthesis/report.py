@@ -17,10 +17,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..body.ground import ground_coordinates, wrap_angle
 from ..ik import metrics as ik_metrics
 from ..motion import Motion
 from . import metrics
-from .controller import RESPONSE_TIME, STILL_TIME, ground_components, wrap
+from .controller import RESPONSE_TIME, STILL_TIME
 from .database import Database
 from .features import ground_frames
 
@@ -39,7 +40,7 @@ def measure(db: Database, motion: Motion) -> tuple[np.ndarray, np.ndarray, np.nd
         velocity = np.gradient(place, axis=0) * motion.fps * db.metres_per_unit
     else:
         velocity = np.zeros_like(place)
-    return ground_components(velocity, db.up), np.degrees(heading), pos
+    return ground_coordinates(velocity, db.up), np.degrees(heading), pos
 
 
 def _stats(values: np.ndarray) -> dict[str, float]:
@@ -118,7 +119,7 @@ def summary(result: Synthesis, *, frames: bool = False) -> dict:
     want_v, want_f = control.at(times)
     settled = control.settled(times)
     v_err = np.linalg.norm(velocity - want_v, axis=1)
-    f_err = np.abs(np.degrees(wrap(np.radians(facing - want_f))))
+    f_err = np.abs(np.degrees(wrap_angle(np.radians(facing - want_f))))
     out = {
         "method": result.method,
         "frames": int(motion.num_frames),

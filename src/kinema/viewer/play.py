@@ -18,10 +18,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..body.ground import ground_axes, heading_vectors
 from ..kinematics import forward_kinematics
 from ..synthesis import MotionMatcher
 from ..synthesis.database import Database
-from ..synthesis.features import ground_axes, group_sizes, heading_vectors
+from ..synthesis.features import group_sizes
 from .scene import Figure
 from .state import ViewerState
 
