@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import kinema
-from kinema.rotations import quat_from_axis_angle, quat_mul
+from kinema.rotations import angular_velocity, quat_from_axis_angle, quat_mul
 from kinema.synthesis import build_database, controller
 from kinema.synthesis.controller import Control, MotionMatcher, Settings, synthesize
-from kinema.synthesis.inertialization import HALF, Inertializer, angular_velocity, decay
+from kinema.synthesis.inertialization import HALF, Inertializer, decay
 
 from ._synthesis_support import (
     MOCAP_CLIPS,

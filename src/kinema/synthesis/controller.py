@@ -44,11 +44,11 @@ from ..body.ground import (
 from ..errors import suggest
 from ..kinematics import forward_kinematics
 from ..motion import Motion
-from ..rotations import matrix_from_quat, quat_rotate
+from ..rotations import angular_velocity, matrix_from_quat, quat_rotate
 from .database import Database
 from .errors import SynthesisError
 from .features import trajectory_columns
-from .inertialization import Inertializer, angular_velocity, damping, spring_to
+from .inertialization import Inertializer, damping, spring_to
 
 TOP_FIELDS = ("duration", "keys")
 KEY_FIELDS = ("time", "velocity", "facing")

@@ -14,7 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..rotations import axis_angle_from_quat, quat_from_axis_angle, quat_inv, quat_mul, quat_rotate
+from ..rotations import (
+    axis_angle_from_quat,
+    quat_from_axis_angle,
+    quat_inv,
+    quat_mul,
+    quat_rotate,
+    rotation_vector_rate,
+)
 
 # z with (1 + z) exp(-z) = 1/2: a critically damped spring released at rest from x covers half
 # the way to its goal in one half-life h when its damping is z / h
@@ -41,22 +48,6 @@ def spring_to(
     """A critically damped spring from ``x`` (moving at ``v``) toward ``goal`` after ``dt`` seconds."""
     d, v = decay(np.asarray(x, dtype=np.float64) - goal, np.asarray(v, dtype=np.float64), halflife, dt)
     return d + goal, v
-
-
-def angular_velocity(q0: np.ndarray, q1: np.ndarray, dt: float) -> np.ndarray:
-    """The rotation vector per second ``(..., 3)`` that turns ``q0`` into ``q1`` in ``dt`` (``q1 = exp(w dt) q0``)."""
-    return axis_angle_from_quat(quat_mul(q1, quat_inv(q0))) / dt
-
-
-def rotation_vector_rate(x: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """How fast a rotation vector ``x (..., 3)`` changes when its rotation turns at angular velocity
-    ``w`` (on the left: ``d exp(x) / dt = w^ exp(x)``): ``J(x)^-1 w`` with ``J`` the left Jacobian of SO(3)."""
-    theta = np.linalg.norm(x, axis=-1, keepdims=True)
-    small = theta < 1e-6
-    t = np.where(small, 1.0, theta)
-    coeff = np.where(small, 1.0 / 12.0, 1.0 / t**2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
-    kw = np.cross(x, w)
-    return w - 0.5 * kw + coeff * np.cross(x, kw)
 
 
 class Inertializer:
