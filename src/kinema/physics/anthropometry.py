@@ -7,17 +7,17 @@ mass, the centre of mass as a percentage of the segment's length from its proxim
 the radii of gyration about the sagittal, transverse and longitudinal axes as percentages of
 its length. Head means head and neck; the limbs are counted once per side.
 
-BVH joints are mapped to those segments by name (:func:`classify`); a segment a skeleton
-lacks gives its share to the others in proportion.
+BVH joints are mapped to those segments by their body roles (:func:`classify`); a segment a
+skeleton lacks gives its share to the others in proportion.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..body.roles import find_roles
 from ..skeleton import Skeleton
 
 
@@ -57,57 +57,37 @@ DE_LEVA_1996: dict[str, dict[str, Segment]] = {
     },
 }
 
-# A BVH joint names the proximal end of the bone it carries ("LeftArm" carries the upper arm,
-# "LeftElbow" the forearm). Words are matched in the lower-cased name with _ - . : and spaces
-# removed, in this order; a weak word ("shoulder" for an upper arm, "hip" for a thigh) gives
-# way when a joint below it names the same segment (Mixamo's LeftShoulder is the clavicle,
-# Perfume's the upper arm; CMU's LHipJoint sits above LeftUpLeg).
-_WORDS: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
-    ("trunk", ("spine", "chest", "torso", "abdomen", "pelvis", "collar", "clavicle", "back", "waist"), ()),
-    ("foot", ("foot", "ankle", "toe", "heel"), ()),
-    ("hand", ("hand", "wrist", "finger", "thumb", "index", "middle", "ring", "pinky", "palm"), ()),
-    ("forearm", ("forearm", "lowarm", "lowerarm", "loarm", "elbow"), ()),
-    ("upper_arm", ("uparm", "upperarm", "arm", "shldr", "humerus"), ("shoulder",)),
-    ("thigh", ("upleg", "upperleg", "thigh", "femur"), ("hip",)),
-    ("shank", ("lowleg", "lowerleg", "loleg", "leg", "shin", "knee", "calf", "tibia"), ()),
-    ("head", ("head", "neck", "jaw", "eye", "tongue", "skull"), ()),
-)
-_STRIP = re.compile(r"[\s_\-.:]+")
-
-
-def _match(name: str) -> tuple[str | None, bool]:
-    """(segment, weak) for one joint name, or (None, False)."""
-    text = _STRIP.sub("", name.lower())
-    if text in ("hips", "hip", "root") or text.endswith(("hips", "root")):
-        return "trunk", False
-    for segment, strong, weak in _WORDS:
-        if any(w in text for w in strong):
-            return segment, False
-        if any(w in text for w in weak):
-            return segment, True
-    return None, False
+# the de Leva segment whose bone starts at each role's joint (the clavicle is the trunk's; the head
+# segment is the head and neck)
+_ROLE_SEGMENTS = {
+    "neck": "head",
+    "head": "head",
+    "upper_arm": "upper_arm",
+    "forearm": "forearm",
+    "hand": "hand",
+    "thigh": "thigh",
+    "shin": "shank",
+    "foot": "foot",
+    "toe": "foot",
+}
 
 
 def classify(skeleton: Skeleton) -> tuple[str, ...]:
     """The de Leva segment of the bone each joint carries.
 
-    By name (see ``_WORDS``); a joint no word names takes its parent's segment (fingers their
-    hand's, a roots' chain the trunk).
+    A joint with a body role (:func:`kinema.body.find_roles`) starts that role's segment (the thigh
+    role the thigh, the shin the shank ...); every other joint carries its parent's segment
+    (twist bones their limb's, fingers their hand's, toes their foot's), and a joint with no role
+    above it the trunk (the hips, the spine, the clavicles, CMU's ``LHipJoint``).
     """
-    matches = [_match(n) for n in skeleton.names]
-    segments: list[str | None] = [m[0] for m in matches]
-    below: list[set[str]] = [set() for _ in skeleton.names]  # segments named below each joint
-    for j in range(len(skeleton) - 1, -1, -1):
-        p = int(skeleton.parents[j])
-        if p >= 0:
-            below[p] |= below[j] | ({segments[j]} if segments[j] else set())
-    for j, (segment, weak) in enumerate(matches):
-        if weak and segment in below[j]:
-            segments[j] = None  # a weak word that a joint below takes over: the parent's segment
+    start = {}
+    for role, j in find_roles(skeleton).joints.items():
+        part = role.removeprefix("left_").removeprefix("right_")
+        if part in _ROLE_SEGMENTS:
+            start[j] = _ROLE_SEGMENTS[part]
     out: list[str] = []
-    for j, segment in enumerate(segments):
-        p = int(skeleton.parents[j])
-        out.append(segment or (out[p] if p >= 0 else "trunk"))
+    for j, p in enumerate(skeleton.parents.tolist()):
+        out.append(start.get(j, out[p] if p >= 0 else "trunk"))
     return tuple(out)
 
 

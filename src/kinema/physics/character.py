@@ -54,6 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..body.roles import find_roles
 from ..errors import PhysicsError
 from ..figure import Z_UP, UpAxis, figure_height, guess_units, up_axis
 from ..motion import Motion
@@ -217,9 +218,8 @@ class Character:
 
     @cached_property
     def feet(self) -> list[tuple[int, int | None]]:
-        """``(ankle, toe)`` joints of each foot (the highest foot-segment joint of a chain and its first
-        foot-segment child, or None)."""
-        return _feet(self.segments, self.skeleton)
+        """``(ankle, toe)`` joints of each foot: the body roles' (toe None where a foot has none)."""
+        return find_roles(self.skeleton).feet
 
     @property
     def weight(self) -> float:
@@ -320,17 +320,6 @@ def _subtree_inertia(skeleton: Skeleton, bones: np.ndarray, masses: np.ndarray, 
     return sub_mass, sub_inertia
 
 
-def _feet(segments: tuple[str, ...], skeleton: Skeleton) -> list[tuple[int, int | None]]:
-    """(ankle, toe) per foot: the highest foot-segment joint of each chain and its first foot-segment child."""
-    out = []
-    for j, s in enumerate(segments):
-        p = skeleton.parents[j]
-        if s == "foot" and (p < 0 or segments[p] != "foot"):
-            toes = [c for c in skeleton.child_lists[j] if segments[c] == "foot"]
-            out.append((j, toes[0] if toes else None))
-    return out
-
-
 def _sole_geoms(
     skeleton: Skeleton,
     segments: tuple[str, ...],
@@ -356,7 +345,7 @@ def _sole_geoms(
         kids = skeleton.child_lists[j]
         return pos[k, kids[0]] if kids else None
 
-    for ankle, toe in _feet(segments, skeleton):
+    for ankle, toe in find_roles(skeleton).feet:
         k = int(np.argmin(pos[:, ankle, 2]))
         a = pos[k, ankle]
         t = pos[k, toe] if toe is not None else tip_of(ankle, k)
