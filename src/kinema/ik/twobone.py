@@ -21,7 +21,7 @@ from ..figure import figure_height
 from ..motion import Motion
 from ._chains import JointRef, ancestors, encode_rotations, joint_index, require_rotations, rows_of, subskeleton
 from ._geometry import apply, between, rotation_about, transpose, unit
-from ._result import IKResult, warn_unreached
+from ._result import IKResult, Target, warn_unreached
 
 
 def frame_range(motion: Motion, frames: slice | range | tuple[int, int] | None) -> np.ndarray:
@@ -138,8 +138,6 @@ def two_bone(
     ``frames`` (default all) are unchanged. Out-of-reach targets give the straight limb
     toward them and an :class:`~kinema.ik.IKWarning` saying how far short it fell.
     """
-    from ._result import Target
-
     skel = motion.skeleton
     j = joint_index(skel, joint)
     k = int(skel.parents[j])
