@@ -548,7 +548,7 @@ def synthesize(
 
     The result has the database's skeleton and frame rate and ``round(duration * fps)`` frames;
     it is the same every run. Sequential by nature (a loop over frames, see :class:`MotionMatcher`).
-    ``foot_lock`` holds the feet still during their contacts afterwards (the IK issue's
+    ``foot_lock`` holds the feet still during their contacts afterwards (
     :func:`kinema.ik.foot_lock`: less skating, at the price of leg speeds the clips may not have).
     """
     control = resolve_facing(control, db.up)

@@ -488,7 +488,7 @@ def build_database(
     offset, scale = normalization(raw, valid, plan.weights, plan.horizons)
     floor = metrics.floor_height([p["feet"] for p in parts], plan.up)
     feet = [plan.ref.skeleton.names[j] for j in plan.joints.contacts]
-    # the IK issue's contact detection: near the joint's own planted level, slow, median-filtered
+    # kinema.ik's contact detection: near the joint's own planted level, slow, median-filtered
     found = [detect_contacts(clip, feet, up=plan.up, metres_per_unit=plan.mpu).contact for clip, _ in entries]
     return Database(
         skeleton=plan.ref.skeleton,

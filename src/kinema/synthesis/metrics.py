@@ -1,6 +1,6 @@
 """How good synthesized motion is: foot skating, root jumps, joint speeds and idle jitter.
 
-Foot skating is the IK issue's :func:`kinema.ik.metrics.skating_ratio` (the foot-skating ratio of
+Foot skating is :func:`kinema.ik.metrics.skating_ratio` (the foot-skating ratio of
 motion-diffusion work, as guided-motion-diffusion's reference code computes it: the share of frame
 pairs at 20 frames/s in which a foot joint below 5 cm moves across the ground faster than 0.5 m/s),
 measured from a floor: HumanML3D puts each clip's lowest joint at 0; here a database's floor is
