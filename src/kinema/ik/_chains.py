@@ -29,19 +29,11 @@ def joint_index(skeleton: Skeleton, joint: JointRef) -> int:
     return j
 
 
-def ancestors(skeleton: Skeleton, joint: int) -> list[int]:
-    """The joints from a root down to ``joint``, root first (``joint`` last)."""
-    chain = [int(joint)]
-    while skeleton.parents[chain[-1]] >= 0:
-        chain.append(int(skeleton.parents[chain[-1]]))
-    return chain[::-1]
-
-
 def closure(skeleton: Skeleton, joints: Iterable[int]) -> np.ndarray:
     """``joints`` and all their ancestors, sorted (so every parent precedes its children)."""
     out: set[int] = set()
     for j in joints:
-        out.update(ancestors(skeleton, j))
+        out.update(skeleton.chain(j))
     return np.array(sorted(out), dtype=np.int64)
 
 
@@ -150,7 +142,7 @@ def path(skeleton: Skeleton, a: int, b: int) -> tuple[list[int], int]:
 
     ``a`` and ``b`` themselves are left out; the common ancestor is included.
     """
-    up_a, up_b = ancestors(skeleton, a), ancestors(skeleton, b)
+    up_a, up_b = skeleton.chain(a), skeleton.chain(b)
     if up_a[0] != up_b[0]:
         raise IKError(f"joints {skeleton.names[a]!r} and {skeleton.names[b]!r} are in different hierarchies")
     k = 0
@@ -163,12 +155,7 @@ def path(skeleton: Skeleton, a: int, b: int) -> tuple[list[int], int]:
 
 def nearest(skeleton: Skeleton, joint: int, count: int) -> list[int]:
     """The ``count`` nearest ancestors of ``joint`` that have rotation channels, nearest first."""
-    out: list[int] = []
-    p = int(skeleton.parents[joint])
-    while p >= 0 and len(out) < count:
-        if skeleton.rotation_orders[p]:
-            out.append(p)
-        p = int(skeleton.parents[p])
+    out = [a for a in skeleton.ancestors(joint) if skeleton.rotation_orders[a]][:count]
     if not out:
         raise IKError(f"joint {skeleton.names[joint]!r} has no ancestor with rotation channels to move it")
     return out

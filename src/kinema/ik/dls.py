@@ -119,7 +119,7 @@ class DLSProblem:
                 for e in self.effectors:
                     between, common = path(skel, e, h)
                     moving.update(between)
-                    shifting.update(j for j in between if j in _ancestors_or_self(skel, common))
+                    shifting.update(j for j in between if j == common or j in skel.ancestors(common))
                 if self.hold_orientation:
                     moving.add(h)
         if not moving:
@@ -504,14 +504,6 @@ def _effectors_and_held(skeleton, targets: Sequence[Target], fixed: Sequence[Joi
         if h in effectors:
             raise IKError(f"joint {skeleton.names[h]!r} is both a target and held")
     return effectors, held
-
-
-def _ancestors_or_self(skeleton, joint: int) -> set[int]:
-    out = {joint}
-    while skeleton.parents[joint] >= 0:
-        joint = int(skeleton.parents[joint])
-        out.add(joint)
-    return out
 
 
 def dls(

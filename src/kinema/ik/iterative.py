@@ -23,7 +23,6 @@ from ..errors import IKError
 from ..figure import figure_height
 from ..motion import Motion
 from ._chains import (
-    ancestors,
     encode_rotations,
     joint_index,
     limb,
@@ -59,7 +58,7 @@ class _Chain:
         turned = list(dict.fromkeys(self.joints + ([self.effector] if target.orientation is not None else [])))
         require_rotations(skel, turned, "this solver")
         self.turned = turned
-        path = ancestors(skel, self.effector)
+        path = skel.chain(self.effector)
         sub, cols = subskeleton(skel, np.array(path))
         part = sub_motion(motion, sub, cols, motion.values[frames])
         pose = part.world()

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import IKError
 from ..figure import figure_height
 from ..motion import Motion
-from ._chains import JointRef, ancestors, encode_rotations, joint_index, require_rotations, rows_of, subskeleton
+from ._chains import JointRef, encode_rotations, joint_index, require_rotations, rows_of, subskeleton
 from ._geometry import apply, between, rotation_about, transpose, unit
 from ._result import IKResult, Target, warn_unreached
 
@@ -152,7 +152,7 @@ def two_bone(
     t = goal.positions(n)
     if t is None:
         raise IKError("two_bone: the target needs a position")
-    chain = np.array(ancestors(skel, j), dtype=np.int64)
+    chain = np.array(skel.chain(j), dtype=np.int64)
     sub, cols = subskeleton(skel, chain)
     part = Motion(sub, rows_of(motion.values, idx)[:, cols], motion.frame_time, offset_rule=motion.offset_rule)
     pose = part.world()

@@ -309,14 +309,12 @@ def _subtree_inertia(skeleton: Skeleton, bones: np.ndarray, masses: np.ndarray, 
     centre = pos + coms
     sub_mass = np.zeros(n)
     sub_inertia = np.zeros(n)
-    for j in range(n):  # ancestors of j carry j
-        a = j
+    for j in range(n):  # j and its ancestors carry j
         tr = np.trace(inertias[j]) / 3
-        while a >= 0:
+        for a in (j, *skeleton.ancestors(j)):
             d = centre[j] - pos[a]
             sub_mass[a] += masses[j]
             sub_inertia[a] += tr + masses[j] * (2.0 / 3.0) * (d @ d)
-            a = int(skeleton.parents[a])
     return sub_mass, sub_inertia
 
 
