@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body import names
+from ..body.ground import velocities
 from ..body.roles import SIDES, find_roles
 from ..errors import IKError
 from ..figure import UpAxis, guess_units, up_axis
@@ -114,10 +115,9 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def joint_speeds(positions: np.ndarray, fps: float) -> np.ndarray:
-    """Speed of points ``(F, K, 3)`` per frame ``(F, K)`` in units per second (central differences)."""
-    if len(positions) < 2:
-        return np.zeros(positions.shape[:-1])
-    return np.linalg.norm(np.gradient(positions, axis=0), axis=-1) * fps
+    """Speed of points ``(F, K, 3)`` per frame ``(F, K)`` in units per second (the core's central
+    differences, :func:`kinema.body.velocities`)."""
+    return np.linalg.norm(velocities(positions, fps, central=True), axis=-1)
 
 
 def detect_contacts(

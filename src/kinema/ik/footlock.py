@@ -34,7 +34,7 @@ from ..motion import Motion
 from ..rotations import matrix_from_quat, quat_mul, quat_normalize, quat_rotate, slerp
 from ._chains import JointRef, encode_rotations, position_columns, require_rotations
 from ._geometry import apply, between_quat, transpose, unit
-from .contacts import RELEASE, Contacts, detect_contacts, find_feet, runs
+from .contacts import RELEASE, Contacts, detect_contacts, find_feet, joint_speeds, runs
 from .metrics import contact_drift
 from .twobone import solve_two_bone
 
@@ -417,7 +417,7 @@ def _settle(
         path = held + (1.0 if heel_first else -1.0) * foot[start : min(land + 1, len(A))]  # on the held foot
         level = contacts.levels[contacts.joints.index(toe if heel_first else ankle)]
         low = (path @ u - level) * mpu < contacts.height
-        slow = np.linalg.norm(np.gradient(path, axis=0), axis=-1) * fps * mpu < contacts.speed if len(path) > 1 else low
+        slow = joint_speeds(path, fps) * mpu < contacts.speed if len(path) > 1 else low
         rest = (low & slow)[: land - start]
         if lands:  # the stretch at rest that runs into its own landing
             moving = np.flatnonzero(~rest)

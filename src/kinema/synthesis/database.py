@@ -27,7 +27,7 @@ from ..editing.sampling import decode_as, encode, joint_order
 from ..editing.timing import resample
 from ..errors import EditError
 from ..figure import UpAxis, guess_units, up_axis
-from ..ik.contacts import detect_contacts
+from ..ik.contacts import detect_contacts, joint_speeds
 from ..io._npz import write_arrays
 from ..kinematics import forward_kinematics
 from ..motion import Motion
@@ -189,7 +189,7 @@ class Database:
         """Every row's joint speeds ``(N, J)`` in its clip, metres per second (central differences)."""
         pos = self.clip_positions
         parts = [pos[a:b] for a, b in zip(self.starts[:-1], self.starts[1:])]
-        return np.concatenate([metrics.joint_speeds(p, self.fps, self.metres_per_unit) for p in parts])
+        return np.concatenate([joint_speeds(p * self.metres_per_unit, self.fps) for p in parts])
 
     @property
     def slowest_speed(self) -> float:
@@ -444,7 +444,7 @@ def _clip_rows(clip: Motion, plan: _Plan) -> dict[str, np.ndarray]:
         "raw": raw,
         "valid": valid,
         "feet": pos[:, list(plan.joints.contacts)],
-        "speed": metrics.joint_speeds(pos, rate, plan.mpu).max(axis=0),
+        "speed": joint_speeds(pos * plan.mpu, rate).max(axis=0),
     }
 
 

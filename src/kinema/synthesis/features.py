@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from ..body.ground import UpAxis, facing_across, ground_axes, headings, on_ground, to_heading_frame
+from ..body.ground import UpAxis, facing_across, ground_axes, headings, on_ground, to_heading_frame, velocities
 from ..body.roles import find_roles
 from ..errors import JointError
 from ..motion import Motion
@@ -150,10 +150,7 @@ def clip_features(
     """
     frames = len(positions)
     feet = positions[:, [joints.left_foot, joints.right_foot]]
-    if frames > 1:
-        velocity = np.gradient(positions[:, [joints.left_foot, joints.right_foot, joints.hips]], axis=0) * fps
-    else:
-        velocity = np.zeros((frames, 3, 3))
+    velocity = velocities(positions[:, [joints.left_foot, joints.right_foot, joints.hips]], fps, central=True)
     foot_pos = to_heading_frame(feet - place[:, None], heading, up) * metres_per_unit
     vel = to_heading_frame(velocity, heading, up) * metres_per_unit
     ahead = horizon_frames(fps, horizons)

@@ -20,9 +20,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..body.ground import on_ground
 from ..figure import UpAxis
 from ..ik import metrics as ik_metrics
-from ..ik.contacts import joint_speeds as _speeds
+from ..ik.contacts import joint_speeds
 from ..motion import Motion
 
 
@@ -46,16 +47,9 @@ def floor_height(clips: Sequence[np.ndarray], up: UpAxis) -> float:
     return float(min(np.min(np.asarray(c) @ up.vector) for c in clips))
 
 
-def joint_speeds(positions: np.ndarray, fps: float, metres_per_unit: float) -> np.ndarray:
-    """Each joint's speed ``(F, J)`` in metres per second (central differences)."""
-    return _speeds(np.asarray(positions, dtype=np.float64), fps) * metres_per_unit
-
-
 def ground_speeds(points: np.ndarray, fps: float, up: UpAxis, metres_per_unit: float) -> np.ndarray:
     """Speeds across the ground (m/s) of points ``(F, ..., 3)`` in file units, by central differences."""
-    points = np.asarray(points, dtype=np.float64)
-    u = up.vector
-    return joint_speeds(points - (points @ u)[..., None] * u, fps, metres_per_unit)
+    return joint_speeds(on_ground(points, up) * metres_per_unit, fps)
 
 
 def root_jumps(path: np.ndarray, metres_per_unit: float) -> np.ndarray:

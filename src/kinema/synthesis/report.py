@@ -17,8 +17,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..body.ground import ground_coordinates, wrap_angle
+from ..body.ground import ground_coordinates, velocities, wrap_angle
 from ..ik import metrics as ik_metrics
+from ..ik.contacts import joint_speeds
 from ..motion import Motion
 from . import metrics
 from .controller import RESPONSE_TIME, STILL_TIME
@@ -36,10 +37,7 @@ def measure(db: Database, motion: Motion) -> tuple[np.ndarray, np.ndarray, np.nd
     and world joint positions ``(F, J, 3)`` of a motion on the database's skeleton."""
     pos = motion.world().positions
     place, heading = ground_frames(pos, db.joints, db.up, motion.fps, db.smoothing)
-    if len(place) > 1:
-        velocity = np.gradient(place, axis=0) * motion.fps * db.metres_per_unit
-    else:
-        velocity = np.zeros_like(place)
+    velocity = velocities(place, motion.fps, central=True) * db.metres_per_unit
     return ground_coordinates(velocity, db.up), np.degrees(heading), pos
 
 
@@ -58,7 +56,7 @@ def _quality(db: Database, motion: Motion, pos: np.ndarray, standing: np.ndarray
     feet = [db.skeleton.names[j] for j in db.joints.contacts]
     skating = ik_metrics.skating_ratio(motion, feet, up=db.up, metres_per_unit=db.metres_per_unit, ground=db.floor)
     jumps = metrics.root_jumps(pos[:, db.joints.hips], db.metres_per_unit)
-    speeds = metrics.joint_speeds(pos, motion.fps, db.metres_per_unit)
+    speeds = joint_speeds(pos * db.metres_per_unit, motion.fps)
     ratio = speeds.max(axis=0, initial=0.0) / np.where(db.peak_speed > 0, db.peak_speed, np.inf)
     slowest = db.slowest_speed
     jitter = metrics.idle_jitter(speeds, standing)
