@@ -233,7 +233,7 @@ def test_camera_keys_follow_views_reset():
     assert np.isclose(cam.azimuth, math.pi / 2) and np.isclose(cam.elevation, 0)
     state.key("r")  # the start view, moved along with the figure
     assert not state.follow and (cam.distance, cam.azimuth) == home[1:]
-    moved = state.anchor() - state.figure.ground_position(None)
+    moved = state.anchor() - state.figure.centre(None)
     assert np.linalg.norm(moved) > 0.3 and np.allclose(cam.target, home[0] + moved)
     assert in_view(state, state.poses()[0][1]).all()
 
@@ -245,19 +245,19 @@ def test_playing_camera_moves_with_the_figure_and_keeps_what_the_user_did():
     offsets = []
     for _ in range(40):  # 4 s of the 4.4 s walk, which crosses 4.6 m
         state.tick(0.1)
-        offsets.append(cam.target - fig.ground_position(state.position_of(fig)))
+        offsets.append(cam.target - fig.centre(state.position_of(fig)))
         assert in_view(state, state.poses()[0][1]).all(), state.playback.frame
     assert np.ptp(offsets, axis=0).max() < 1e-9  # the camera keeps its place relative to the figure
     # the user pans: the figure moves on, the pan stays (no snapping back)
     state.press("right", 400, 300)
     state.move(300, 300)
     state.release("right")
-    panned = cam.target - fig.ground_position(state.position_of(fig))
+    panned = cam.target - fig.centre(state.position_of(fig))
     assert np.linalg.norm(panned - offsets[-1]) > 0.1
     state.wheel(1)
     distance = cam.distance
     state.tick(0.2)
-    assert np.allclose(cam.target - fig.ground_position(state.position_of(fig)), panned)
+    assert np.allclose(cam.target - fig.centre(state.position_of(fig)), panned)
     assert cam.distance == distance  # zoom stays too
     state.key("k")  # the camera stays put
     assert "camera fixed" in state.status_lines()[1]
@@ -272,7 +272,7 @@ def test_playing_camera_moves_with_the_figure_and_keeps_what_the_user_did():
 def test_follow_is_smooth_not_swaying_with_each_step():
     state, _ = make_state(kinema.sample_path())
     fig = state.figure
-    path = np.array([fig.ground_position(p) for p in range(fig.num_frames)])
+    path = fig.centre(np.arange(fig.num_frames))
     hips = fig.frames[:, 0]
     # the hips sway sideways with each step; the path the camera follows does not
     sideways = lambda xz: np.abs(np.diff(xz[:, 0], 2)).max()  # noqa: E731 - the walk goes along z
@@ -457,7 +457,7 @@ def test_with_several_figures_the_camera_moves_with_the_selected_one(corpus):
     state.key("tab")  # select the other: the camera does not jump ...
     assert np.allclose(cam.target, target)
     fig = state.figure
-    before = fig.ground_position(state.position_of(fig))
+    before = fig.centre(state.position_of(fig))
     state.tick(0.5)
-    moved = fig.ground_position(state.position_of(fig)) - before
+    moved = fig.centre(state.position_of(fig)) - before
     assert np.allclose(cam.target - target, moved)  # ... and moves with it from there

@@ -309,7 +309,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     began = time.perf_counter()
     app.run(max_seconds=args.seconds)
     seconds = max(time.perf_counter() - began, 1e-9)
-    x, _, z = state.anchor()
+    x, _, z = state.standing()
     print(
         f"played {state.frames} frames ({state.frames / seconds:.0f} per second), drew {app.frames} "
         f"({app.frames / seconds:.0f} per second); the character stands at x {x:.2f} m, z {z:.2f} m (display)",

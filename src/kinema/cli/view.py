@@ -87,7 +87,9 @@ def _state(args: argparse.Namespace, mode: str) -> tuple[ViewerState, list[Figur
     paths = args.files or [sample_path()]
     if len(paths) > MAX_FIGURES:
         raise CommandError(f"at most {MAX_FIGURES} motions at once, got {len(paths)}")
-    state = ViewerState(up=args.up, scale=args.scale, mode=mode, arrange=args.arrange, offsets=args.offsets)
+    state = ViewerState(
+        up=args.up, scale=args.scale, mode=mode, arrange=args.arrange, offsets=args.offsets, size=args.size
+    )
     figures = [Figure(load(path, args), path, up=args.up, scale=args.scale) for path in paths]
     state.set_figures(figures)
     return state, figures
@@ -113,37 +115,25 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def _aim(state: ViewerState, args: argparse.Namespace, positions: np.ndarray | None) -> None:
-    """Point the render's camera: framed on the drawn poses unless told otherwise."""
-    cam = state.camera
-    cam.azimuth, cam.elevation = math.radians(args.azimuth), math.radians(args.elevation)
-    cam.orbit(0.0, 0.0)  # clamps the elevation
-    cam.ortho = args.ortho
-    if positions is None:
-        pts = np.concatenate([fig.points(None)[fig.body] for fig in state.figures])
-    else:
-        state.animated, state.playback.smooth = True, True
-        poses = []
-        for pos in positions[:: max(len(positions) // 200, 1)]:
-            state.playback.position = float(pos)
-            poses += [p[f.body] for f, p in state.poses()]
-        pts = np.concatenate(poses)
+    """Point the render's camera (:meth:`~kinema.viewer.state.ViewerState.aim`) as the options say."""
+    follow = None
     if args.follow is not None:
         fig = state.figure
         names = fig.motion.skeleton.names
         joint = args.follow or names[0]
         if joint not in names:
             raise CommandError(f"--follow: no joint named {joint!r} in {fig.name}{suggest(joint, names)}")
-        state.follow, state.follow_joint = True, names.index(joint)
-        h = fig.height
-        cam.frame(np.full(3, -h / 2), np.full(3, h / 2), margin=1.0)
-    else:
-        cam.fit(pts, args.size[0] / args.size[1], margin=1.4 if args.hud else 1.15)  # room for the HUD's text
-    if args.target is not None:
-        cam.target = args.target
-    if args.distance is not None:
-        cam.distance = args.distance
-    cam.set_home()
-    state.update_follow()
+        follow = names.index(joint)
+    state.aim(
+        positions,
+        follow=follow,
+        azimuth=args.azimuth,
+        elevation=args.elevation,
+        ortho=args.ortho,
+        margin=1.4 if args.hud else 1.15,  # room for the HUD's text
+        target=args.target,
+        distance=args.distance,
+    )
 
 
 def cmd_render(args: argparse.Namespace) -> int:

@@ -140,46 +140,66 @@ class Camera:
         radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-3)
         self.distance = margin * radius / math.sin(self.fov_y / 2)
 
-    def fit(self, points: np.ndarray, aspect: float, margin: float = 1.1) -> None:
-        """Aim at ``points`` ``(..., 3)`` from the current direction and come as close as they all allow.
+    def fit(
+        self,
+        points: np.ndarray,
+        aspect: float,
+        margin: float = 1.1,
+        *,
+        radius: np.ndarray | float = 0.0,
+        keep_target: bool = False,
+    ) -> None:
+        """Come as close as ``points`` ``(..., 3)`` allow, from the current direction, every one in view.
 
-        The target moves to the middle of the points as the camera sees them (across and
-        up the view); the distance is the smallest at which every point is inside the
-        view, with ``margin`` to spare (1.1: a tenth of the half-view). Orthographic
-        views size their box the same way.
+        Each point is a sphere of ``radius`` (one, or one per point: what is drawn around a
+        joint), and all of it is inside the view, pulled in by ``margin`` (1.1: a tenth of
+        the half-view to spare). The target moves to the middle of the points as the camera
+        sees them (across and up the view; in depth, halfway through them) unless
+        ``keep_target``; the distance is then the smallest that fits. Exact, not iterated:
+        a sphere is in view when it is inside the view's four side planes, which bounds the
+        eye's place along each axis of the view separately (:func:`_fit_axis`).
         """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if len(pts) == 0:
             return
+        r = np.broadcast_to(np.asarray(radius, dtype=np.float64), np.shape(points)[:-1]).reshape(-1)
         right, up, back = self.right, self.up, self.offset
-        x, y = pts @ right, pts @ up
-        centre = pts.mean(axis=0)
-        centre += ((x.max() + x.min()) / 2 - centre @ right) * right + ((y.max() + y.min()) / 2 - centre @ up) * up
-        self.target = centre
-        rel = pts - centre
-        x, y, z = np.abs(rel @ right), np.abs(rel @ up), rel @ back
+        x, y, z = pts @ right, pts @ up, pts @ back
         tan_v = math.tan(self.fov_y / 2)
         tan_h = tan_v * aspect
-        size = max(float(x.max()) / tan_h, float(y.max()) / tan_v, 1e-3)
-        if self.ortho:
-            self.distance = margin * size  # half_height() = distance * tan_v
-            return
-        need = np.maximum(margin * x / tan_h, margin * y / tan_v) + z
-        self.distance = float(max(need.max(), z.max() + 1e-3, 1e-3))
-        # that fits the nearest points; in perspective the farther ones look smaller, so centre
-        # what the camera sees and come closer until the largest extent fills the view
-        for _ in range(6):
-            rel = pts - self.eye
-            depth = rel @ -back
-            if depth.min() <= 1e-6:
-                break
-            ndc = np.stack([(rel @ right) / (depth * tan_h), (rel @ up) / (depth * tan_v)], -1)
-            lo, hi = ndc.min(0), ndc.max(0)
-            mid, extent = (lo + hi) / 2, float(np.max((hi - lo) / 2))
-            half = self.distance * np.array([tan_h, tan_v])
-            self.target = self.target + mid[0] * half[0] * right + mid[1] * half[1] * up
-            nearest = float(((pts - self.target) @ back).max())
-            self.distance = float(max(self.distance * extent * margin, nearest + 1e-3))
+        here = (float(self.target @ right), float(self.target @ up)) if keep_target else None
+        a, e_h = _fit_axis(x, z, r, tan_h / margin, None if here is None else here[0], self.ortho)
+        b, e_v = _fit_axis(y, z, r, tan_v / margin, None if here is None else here[1], self.ortho)
+        depth = float(self.target @ back) if keep_target else float(z.max() + z.min()) / 2
+        self.target = a * right + b * up + depth * back
+        # perspective: e_h, e_v are places of the eye along back; orthographic: distances (the
+        # view's half-height is distance * tan_v)
+        self.distance = max(max(e_h, e_v) - (0.0 if self.ortho else depth), 1e-3)
+
+    def fit_moving(
+        self,
+        points: np.ndarray,
+        anchors: np.ndarray,
+        aspect: float,
+        margin: float = 1.1,
+        *,
+        radius: np.ndarray | float = 0.0,
+        on_anchor: bool = False,
+    ) -> None:
+        """:meth:`fit` for a camera that moves with ``anchors`` ``(K, 3)``: ``points`` ``(K, M, 3)`` at K moments.
+
+        The points are fitted as the moving camera sees them (each moment less its anchor)
+        and the target is placed for the first moment; moving the target by how far the
+        anchor moves then keeps every moment in view. ``on_anchor``: the target is the
+        anchor itself (a followed joint), only the distance is fitted.
+        """
+        pts = np.asarray(points, dtype=np.float64)
+        anchors = np.asarray(anchors, dtype=np.float64).reshape(-1, 1, 3)
+        if on_anchor:
+            self.target = np.zeros(3)
+        r = np.broadcast_to(np.asarray(radius, dtype=np.float64), pts.shape[:-1])
+        self.fit(pts - anchors, aspect, margin, radius=r, keep_target=on_anchor)
+        self.target = self.target + anchors[0, 0]
 
     def set_home(self) -> None:
         """Make the current camera the one ``reset`` returns to."""
@@ -233,3 +253,60 @@ class Camera:
         origin, direction = self.ray(x, y, width, height)
         normal = -self.offset
         return origin + direction * (float((np.asarray(point, float) - origin) @ normal) / float(direction @ normal))
+
+
+def _fit_axis(
+    x: np.ndarray, z: np.ndarray, r: np.ndarray, t: float, at: float | None, ortho: bool
+) -> tuple[float, float]:
+    """The eye's place across one axis of the view and how far back it must be, for spheres to be in view.
+
+    ``x``: the spheres' coordinates along the axis (right or up), ``z``: along the view's back axis,
+    ``r``: radii, ``t``: the tangent of the half-view along the axis less the margin. In perspective
+    a sphere is inside the side plane at ``+t`` when ``t (e - z) - (x - a) >= r sqrt(1 + t^2)`` for an
+    eye at ``a`` across and ``e`` back, and likewise at ``-t``: the two nearest planes give
+    ``e >= (P - a) / t`` and ``e >= (Q + a) / t``, least at ``a = (P - Q) / 2`` (``at``: a given
+    ``a``). Orthographic views are boxes: ``e`` is then the half-width needed, over ``t``.
+    """
+    if ortho:
+        a = float(x.max() + x.min()) / 2 if at is None else at
+        return a, float(np.max(np.abs(x - a) + r)) / t
+    s = r * math.sqrt(1.0 + t * t)
+    p, q = float(np.max(x + t * z + s)), float(np.max(-x + t * z + s))
+    a = (p - q) / 2 if at is None else at
+    return a, max(p - a, q + a) / t
+
+
+def aim(
+    camera: Camera,
+    points: np.ndarray,
+    anchors: np.ndarray,
+    aspect: float,
+    *,
+    azimuth: float = 30.0,
+    elevation: float = 15.0,
+    ortho: bool = False,
+    margin: float = 1.15,
+    radius: np.ndarray | float = 0.0,
+    follow: bool = False,
+    target: np.ndarray | None = None,
+    distance: float | None = None,
+) -> None:
+    """Point a render's camera at what it shows, and make that its home.
+
+    It looks from ``azimuth`` and ``elevation`` (degrees) and fits ``points`` ``(K, M, 3)``
+    (spheres of ``radius``) at the K moments it shows while it moves with ``anchors``
+    ``(K, 3)`` (:meth:`Camera.fit_moving`; ``follow``: the target is the anchor, a joint). A
+    ``target`` holds the camera still there, at the distance that shows every moment; a
+    ``distance`` replaces the fitted one.
+    """
+    camera.azimuth, camera.elevation = math.radians(azimuth), math.radians(elevation)
+    camera.orbit(0.0, 0.0)  # clamps the elevation
+    camera.ortho = ortho
+    if target is not None:
+        camera.target = np.asarray(target, dtype=np.float64)
+        camera.fit(points, aspect, margin, radius=radius, keep_target=True)
+    else:
+        camera.fit_moving(points, anchors, aspect, margin, radius=radius, on_anchor=follow)
+    if distance is not None:
+        camera.distance = float(distance)
+    camera.set_home()

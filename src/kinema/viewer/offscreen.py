@@ -70,13 +70,17 @@ def frame_positions(state: ViewerState, start: int, end: int, fps: float | None)
 
 
 def render_clip(state: ViewerState, offscreen: Offscreen, positions: np.ndarray) -> Iterator[np.ndarray]:
-    """Images of the selected motion at each frame position (slerped between frames)."""
+    """Images of the selected motion at each frame position (slerped between frames).
+
+    The camera moves as the window's does (:meth:`~.state.ViewerState.move_camera`): with the
+    figure, or with the followed joint, unless it was told to hold still.
+    """
     clock = state.playback
     state.animated = True
     clock.smooth = True
     for pos in positions:
         clock.position = float(pos)
-        state.update_follow()
+        state.move_camera()
         yield offscreen.render(state)
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import cached_property
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from ..kinematics import forward_kinematics
 from ..synthesis import MotionMatcher
 from ..synthesis.database import Database
 from ..synthesis.features import ground_axes, group_sizes, heading_vectors
-from .scene import Figure
+from .scene import FOLLOW_SMOOTHING, Figure
 from .state import ViewerState
 
 MOVES = ("w", "a", "s", "d", "up", "left", "down", "right")
@@ -76,6 +77,7 @@ class PlayState(ViewerState):
         figure = Figure(db.template, "character", up=db.up, scale=db.metres_per_unit)
         self.lift = np.array([0.0, -db.floor * db.metres_per_unit, 0.0])  # the database's floor at y = 0
         self._pose = self._previous = self._points()
+        self._lean = np.median(self._pose, axis=0) - self.standing()  # the body's middle from its ground frame
         self.set_figures([figure])
         self.animated = True
 
@@ -90,8 +92,12 @@ class PlayState(ViewerState):
 
     def _display(self, points: np.ndarray) -> np.ndarray:
         """Database world points ``(..., 3)`` in display space (metres, Y up, the floor at 0)."""
-        fig_matrix = self.db.metres_per_unit * self.db.up.rotation_to("y")
-        return points @ fig_matrix.T + self.lift
+        return points @ self._matrix.T + self.lift
+
+    @cached_property
+    def _matrix(self) -> np.ndarray:
+        """Database world directions ``(3, 3)`` to display space: scaled, and the database's up turned to Y."""
+        return self.db.metres_per_unit * self.db.up.rotation_to("y")
 
     @property
     def playing(self) -> bool:
@@ -102,19 +108,41 @@ class PlayState(ViewerState):
         return [(self.figures[0], self._previous + (self._pose - self._previous) * fraction)]
 
     def anchor(self) -> np.ndarray:
-        """Where the character stands: its ground frame, in display space."""
-        here = self._display(self.matcher.place)
-        return np.array([here[0], 0.0, here[2]])
+        """Where the character is: its ground frame, raised to the middle of its body.
+
+        The camera moves with it. The ground frame moves smoothly by construction; how far the
+        body's middle is from it (about the hip height, sideways too for a character read with
+        another up axis than its clips' own, which turns about its ground frame) is smoothed over
+        :data:`FOLLOW_SMOOTHING` seconds, so steps do not shake the camera and it does not lag.
+        """
+        return self.standing() + self._lean
+
+    def standing(self) -> np.ndarray:
+        """Where the character stands: its ground frame ``(3,)``, in display space."""
+        return self._display(self.matcher.place)
 
     def home_camera(self) -> None:
         cam = self.camera
         cam.ortho = False
         cam.elevation = math.radians(28.0)  # from above enough to see the trajectories on the ground
-        pts = self._pose
-        room = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (0.0, 2.0) for z in (-1.0, 1.0)])
-        cam.fit(np.concatenate([pts, self.anchor() + room]), self.aspect, margin=1.3)
+        fig = self.figures[0]
+        points = np.concatenate([self._pose, self.anchor()[None]])
+        reach = np.r_[np.full(len(self._pose), fig.reach), self._reach]
+        cam.fit(points, self.aspect, margin=1.3, radius=reach)
         cam.set_home()
         self._home_anchor = self._anchor = self.anchor()
+
+    @cached_property
+    def _reach(self) -> float:
+        """How far (display metres) any pose of the database reaches from the middle of its body (1 m at least),
+        End Sites and what is drawn around the joints included."""
+        db, skel = self.db, self.db.skeleton
+        pose = forward_kinematics(
+            skel.parents, db.quats, db.trans, end_parents=skel.end_parents, end_offsets=skel.end_offsets
+        )
+        rows = pose.points() @ self._matrix.T
+        middle = np.median(pose.positions @ self._matrix.T, axis=1, keepdims=True)
+        return max(1.0, float(np.linalg.norm(rows - middle, axis=-1).max()) + self.figures[0].reach)
 
     # -- input ---------------------------------------------------------------------------------------
     def hold(self, name: str, down: bool) -> None:
@@ -172,6 +200,8 @@ class PlayState(ViewerState):
             self.matcher.step(self.desired_velocity, self.desired_heading)
             self.frames += 1
             self._previous, self._pose = self._pose, self._points()
+        follow = 1.0 - math.exp(-min(seconds, 0.25) / FOLLOW_SMOOTHING)  # the same smoothing at any frame rate
+        self._lean += follow * (np.median(self._pose, axis=0) - self.standing() - self._lean)
         self.move_camera()
 
     # -- what is drawn ---------------------------------------------------------------------------------

@@ -114,6 +114,7 @@ class Renderer:
             joint = np.empty((len(pts), 7), np.float32)
             joint[:, 0:3], joint[:, 3], joint[:, 4:7] = pts, fig.joint_radius, colour
             joint[~fig.body, 3] = 0.5 * fig.joint_radius  # a root that is not part of the body: a small marker
+            joint[~fig.body, 4:7] = LINK_COLOUR  # in the colour of its link
             if marks is not None and marks.figure == k:  # IK mode: the chain the solver moves
                 bone[:, 7:10][marks.chain_bones[limb]] = CHAIN_COLOUR
                 joint[marks.chain_joints, 4:7] = CHAIN_COLOUR
@@ -136,7 +137,7 @@ class Renderer:
     def _grid(self, state: ViewerState) -> None:
         """The ground and its grid around the camera's target, reaching well past the figures."""
         cam = state.camera
-        tallest = max((f.height for f in state.figures), default=1.7)
+        tallest = max((f.size for f in state.figures), default=1.7)
         radius = max(4.0, 3.0 * tallest, 1.5 * cam.distance)
         step = 0.5 if radius < 15 else 1.0 if radius < 40 else 5.0
         centre = (round(float(cam.target[0]) / step) * step, round(float(cam.target[2]) / step) * step)
@@ -272,6 +273,7 @@ class Renderer:
             seg[fig.links, :, 3:] = LINK_COLOUR
             pt = np.empty((len(pts), 6), np.float32)
             pt[:, :3], pt[:, 3:] = pts, np.minimum(colour * 1.25, 1.0)
+            pt[~fig.body, 3:] = LINK_COLOUR
             if marks is not None and marks.figure == k:  # IK mode: the chain the solver moves
                 seg[marks.chain_bones, :, 3:] = CHAIN_COLOUR
                 pt[marks.chain_joints, 3:] = CHAIN_COLOUR
@@ -306,7 +308,7 @@ class Renderer:
             pts = np.concatenate([p[f.body] for f, p in poses])
             cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
             both = np.concatenate([pts, cast])[:, [0, 2]]
-            margin = 0.3 * max(f.height for f, _ in poses)
+            margin = 0.3 * max(f.size for f, _ in poses)
             (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
             patch = (float(x0), float(z0), float(x1), float(z1))
             blur = 0.04 * margin / 0.3  # metres: a soft edge of about 4% of a figure's height

@@ -8,6 +8,7 @@ frames (playing off the file's rate) the local rotations are slerped and the cor
 
 from __future__ import annotations
 
+import math
 import os
 from functools import cached_property
 
@@ -68,7 +69,8 @@ class Figure:
         self.units = units.name if units.name != "unknown" else "unknown units, shown 1.7 m tall"
         self.scale = float(scale) if scale is not None else units.metres_per_unit
         height = figure_height(motion, self.up)
-        self.height = max(height * self.scale, 1e-3)  # display metres, sizes the bones and the layout
+        self.height = max(height * self.scale, 1e-3)  # display metres
+        self.size = max(self.height, self.scale * _extent(motion) / 4)
         self.colour = colour
         self.shift = np.zeros(3)  # where the layout puts the figure (side by side)
         # display = scale * R @ file (+ the lift that puts the figure on the ground)
@@ -81,17 +83,25 @@ class Figure:
         self.num_points = j + len(skel.end_parents)
 
     # -- sizes ---------------------------------------------------------------
+    # size: display metres that size the bones, the links and the layout: the height, or a quarter
+    # of the largest extent when that is more (a figure flat along the up axis it is given: a test
+    # chain, a wrong --up), so that no figure is drawn too thin to see
     @property
     def num_frames(self) -> int:
         return self.motion.num_frames
 
     @property
     def bone_radius(self) -> float:
-        return 0.022 * self.height
+        return 0.022 * self.size
 
     @property
     def joint_radius(self) -> float:
-        return 0.03 * self.height
+        return 0.03 * self.size
+
+    @property
+    def reach(self) -> float:
+        """How far what is drawn reaches past a joint's centre: a joint's sphere, a box's edge."""
+        return max(self.joint_radius, math.sqrt(2.0) * self.bone_radius)
 
     # -- points --------------------------------------------------------------
     def _display(self, file_points: np.ndarray) -> np.ndarray:
@@ -117,9 +127,9 @@ class Figure:
         skel = self.motion.skeleton
         frames, rest = self._raw_frames, self._raw_rest
         link = np.zeros(len(self.bone_from), bool)
-        reach = LINK_REACH * self.height
+        reach = LINK_REACH * self.size
         for root in skel.roots:
-            if np.ptp(frames[:, root], axis=0).max() > 0.01 * self.height:
+            if np.ptp(frames[:, root], axis=0).max() > 0.01 * self.size:
                 continue  # a root that moves carries the body
             for b in np.flatnonzero(self.bone_from == root):
                 child = self.bone_to[b]
@@ -143,10 +153,12 @@ class Figure:
         """Added to every frame of the motion: lifts the clip's lowest point onto the ground.
 
         The lowest point is the 1st percentile of the per-frame lowest points, so a
-        glitch in a frame or two does not lift the whole clip.
+        glitch in a frame or two does not lift the whole clip; but no frame is left with
+        the middle of its body under the ground (an opaque ground would hide it).
         """
-        lowest = self._raw_frames[:, self.body, 1].min(axis=1)
-        return np.array([0.0, -float(np.percentile(lowest, 1)), 0.0])
+        heights = self._raw_frames[:, self.body, 1]
+        lift = max(-float(np.percentile(heights.min(axis=1), 1)), -float(np.median(heights, axis=1).min()))
+        return np.array([0.0, lift, 0.0])
 
     @cached_property
     def rest_offset(self) -> np.ndarray:
@@ -211,7 +223,7 @@ class Figure:
         """
         if motion.skeleton != self.motion.skeleton or motion.num_frames != self.num_frames:
             raise ValueError("an edit keeps the skeleton and the number of frames")
-        _ = self.offset, self.links, self.body, self._ground_path  # from the motion as loaded
+        _ = self.offset, self.links, self.body, self._path  # from the motion as loaded
         rows = np.arange(self.num_frames) if frames is None else np.asarray(frames, dtype=np.int64)
         shown = self.frames
         shown[rows] = self._display(motion[rows].world().points()) + self.offset
@@ -221,31 +233,35 @@ class Figure:
 
     # -- where the figure is -------------------------------------------------------
     @cached_property
-    def _ground_path(self) -> np.ndarray:
-        """The body's ground position ``(F, 3)`` (``y = 0``) per frame, smoothed over time.
+    def _path(self) -> np.ndarray:
+        """The body's place ``(F, 3)`` per frame, smoothed over time: what the camera moves with.
 
-        The median of the body's points (robust to a joint far from the rest), smoothed
-        with a Gaussian of :data:`FOLLOW_SMOOTHING` seconds: it moves with the figure
-        across the ground but not with each step's sway.
+        The median of the body's points (robust to a joint far from the rest), smoothed with a
+        Gaussian of :data:`FOLLOW_SMOOTHING` seconds: it moves with the figure across the
+        ground (and up and down, as a climb or a figure on its side does) but not with each
+        step's sway.
         """
         centre = np.median(self.frames[:, self.body], axis=1)
-        centre[:, 1] = 0.0
         if len(centre) > 1 and self.motion.frame_time > 0:
             sigma = FOLLOW_SMOOTHING / self.motion.frame_time
             centre = gaussian_filter1d(centre, sigma, axis=0, mode="nearest")
         return centre
 
-    def ground_position(self, position: float | None) -> np.ndarray:
-        """Where the figure stands on the ground ``(3,)`` at a frame position (``None``: the rest pose), smoothed."""
+    def centre(self, position: float | np.ndarray | None) -> np.ndarray:
+        """Where the figure is ``(3,)`` at a frame position, or ``(K, 3)`` at K of them (``None``: the rest pose).
+
+        The smoothed place the camera moves with (:attr:`_path`, linear between frames); for the
+        rest pose, the median of its body.
+        """
         if position is None or self.num_frames == 0:
-            centre = np.median(self._rest[self.body], axis=0)
-            return np.array([centre[0], 0.0, centre[2]]) + self.shift
-        path = self._ground_path
-        position = min(max(float(position), 0.0), float(len(path) - 1))
-        i = min(int(np.floor(position)), len(path) - 1)
-        t = position - i
-        here = path[i] if t < 1e-9 else (1 - t) * path[i] + t * path[i + 1]
-        return here + self.shift
+            rest = np.median(self._rest[self.body], axis=0) + self.shift
+            return rest if position is None else np.broadcast_to(rest, np.shape(position) + (3,)).copy()
+        path = self._path
+        pos = np.clip(np.asarray(position, dtype=np.float64), 0.0, float(len(path) - 1))
+        i = np.minimum(np.floor(pos).astype(np.int64), len(path) - 1)
+        j = np.minimum(i + 1, len(path) - 1)
+        t = (pos - i)[..., None]
+        return (1 - t) * path[i] + t * path[j] + self.shift
 
     @cached_property
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -282,9 +298,17 @@ def layout(figures: list[Figure], mode: str = "side", spacing: float | None = No
         for fig in figures:
             fig.shift = np.zeros(3)
         return
-    spacing = spacing or 1.0 * max(f.height for f in figures)
+    spacing = spacing or 1.0 * max(f.size for f in figures)
     for k, fig in enumerate(figures):
         fig.shift = np.zeros(3)
         centre = np.median(fig.points(0)[fig.body], axis=0)  # robust to a joint far from the body
         slot = (k - (len(figures) - 1) / 2) * spacing
         fig.shift = np.array([slot - centre[0], 0.0, -centre[2]])
+
+
+def _extent(motion: Motion) -> float:
+    """The largest extent (file units) of the rest pose and the first frame, along any axis."""
+    points = [motion.skeleton.rest_world().points()]
+    if motion.num_frames:
+        points.append(motion[0].world().points()[0])
+    return float(max(np.ptp(p, axis=0).max() if len(p) else 0.0 for p in points))

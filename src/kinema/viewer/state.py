@@ -11,13 +11,14 @@ import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..figure import UpAxis
 from ..io.bvh import read_bvh
 from . import overlay
-from .camera import Camera
+from .camera import Camera, aim
 from .ikmode import DEFAULT_RADIUS, IKMode
 from .playback import Playback
 from .scene import COLOURS, MAX_FIGURES, Figure, layout
@@ -90,10 +91,10 @@ class ViewerState:
         self.camera = Camera()
         self.playback = Playback(1, 1 / 30)
         self.animated = False  # False: the rest pose, as on load
-        self.track = True  # the camera moves with the selected figure across the ground
+        self.track = True  # the camera moves with the selected figure
         self.follow = False  # the camera's target is locked to a joint (t, j)
         self.follow_joint = 0
-        self._anchor: np.ndarray | None = None  # the figures' ground position the camera last moved with
+        self._anchor: np.ndarray | None = None  # the selected figure's place the camera last moved with
         self._home_anchor = np.zeros(3)
         self.show_overlay = True
         self.show_labels = False
@@ -209,15 +210,19 @@ class ViewerState:
         return self.size[0] / max(self.size[1], 1)
 
     def home_camera(self) -> None:
-        """The start camera: the figures' rest poses in the middle of the view, with room to move."""
+        """The start camera: the rest poses in the middle of the view, and room for every frame of the clip.
+
+        The camera is fitted to the rest pose and to each frame as the camera moving with the
+        figure will see it when the clip plays, whatever the figure does (stands, lies, travels,
+        in whichever axis it was read): nothing it shows is ever out of view at the start camera.
+        """
         cam = self.camera
         cam.ortho = False
         if self.figures:
-            # the rest pose and room for the figure standing where it is (rest poses may lie down)
-            room = np.array([[x, y, z] for x in (-0.3, 0.3) for y in (0.0, 1.0) for z in (-0.3, 0.3)])
-            pts = [f.points(None)[f.body] for f in self.figures]
-            pts += [f.ground_position(None) + room * f.height for f in self.figures]
-            cam.fit(np.concatenate(pts), self.aspect, margin=1.4)
+            rest, reach, anchor = self.moments(None)
+            clip, _, anchors = self.moments(np.arange(self.playback.num_frames, dtype=np.float64))
+            points, anchors = np.concatenate([rest, clip]), np.concatenate([anchor, anchors])
+            cam.fit_moving(points, anchors, self.aspect, margin=1.4, radius=reach)
         else:
             cam.target, cam.distance = np.array([0.0, 1.0, 0.0]), 5.0
         cam.set_home()
@@ -227,7 +232,34 @@ class ViewerState:
         """Fit the figures as they are now (the shown frame) tightly in the view."""
         self.follow = False
         if self.figures:
-            self.camera.fit(np.concatenate([p[f.body] for f, p in self.poses()]), self.aspect, margin=1.2)
+            poses = self.poses()
+            points = np.concatenate([p[f.body] for f, p in poses])
+            reach = np.concatenate([np.full(int(f.body.sum()), f.reach) for f, _ in poses])
+            self.camera.fit(points, self.aspect, margin=1.2, radius=reach)
+
+    def aim(self, positions: np.ndarray | None, *, follow: int | None = None, **view: Any) -> None:
+        """Aim the camera as a render does, at the selected motion's frame ``positions`` (``None``: the rest pose).
+
+        :func:`.camera.aim` fits every position as the camera sees it while it moves with the
+        figure (``follow``: a joint of it, the target), unless ``view`` holds it still at a
+        ``target``; ``view`` also takes ``azimuth``, ``elevation``, ``ortho``, ``margin``,
+        ``distance``. The clock is left at the first position, the camera's home.
+        """
+        self.follow, self.follow_joint = follow is not None, follow or 0
+        self.track = view.get("target") is None
+        if positions is not None:
+            self.animated, self.playback.smooth = True, True
+            self.playback.position = float(positions[0])
+        points, reach, anchors = self.moments(positions)
+        fig = self.figure
+        if self.follow and fig is not None:  # the camera moves with the joint
+            if positions is None:
+                anchors = fig.rest_points()[None, self.follow_joint]
+            else:
+                anchors = fig.frames[self._frames_of(fig, np.asarray(positions, float)), self.follow_joint] + fig.shift
+        aim(self.camera, points, anchors, self.aspect, radius=reach, follow=self.follow, **view)
+        self._home_anchor = self._anchor = self.anchor()
+        self.update_follow()
 
     def reset_camera(self) -> None:
         """Back to the start camera's view, moved along with the figure since then."""
@@ -238,16 +270,44 @@ class ViewerState:
         self._anchor = None
 
     # -- what is drawn -----------------------------------------------------------
+    def _positions_of(self, fig: Figure, positions: np.ndarray) -> np.ndarray:
+        """The frame positions ``fig`` shows when the selected motion shows ``positions`` (the same time)."""
+        clock = self.playback
+        if fig is self.figure:
+            return positions
+        pos = positions * clock.frame_time / fig.motion.frame_time if fig.motion.frame_time > 0 else 0.0 * positions
+        return pos % fig.num_frames if clock.loop and fig.num_frames else np.minimum(pos, max(fig.num_frames - 1, 0))
+
+    def _frames_of(self, fig: Figure, positions: np.ndarray) -> np.ndarray:
+        """The whole frames (the nearest below) ``fig`` shows at the selected motion's ``positions``."""
+        frames = np.floor(self._positions_of(fig, positions) + 1e-9).astype(np.int64)
+        return np.clip(frames, 0, len(fig.frames) - 1)
+
     def position_of(self, fig: Figure) -> float | None:
         """The frame position a figure shows now (``None``: the rest pose)."""
         if not self.animated:
             return None
         clock = self.playback
-        if fig is self.figure:
-            return clock.shown
-        pos = clock.shown * clock.frame_time / fig.motion.frame_time if fig.motion.frame_time > 0 else 0.0
-        pos = pos % fig.num_frames if clock.loop and fig.num_frames else min(pos, fig.num_frames - 1)
-        return pos if clock.shown != clock.frame else float(np.floor(pos + 1e-9))  # whole frames at 1x
+        pos = float(self._positions_of(fig, np.array(clock.shown)))
+        return pos if fig is self.figure or clock.shown != clock.frame else float(np.floor(pos + 1e-9))  # 1x: whole
+
+    def moments(self, positions: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the camera has to show at the selected motion's frame ``positions`` ``(K,)`` (``None``: the rest pose).
+
+        The body points of every figure ``(K, M, 3)`` at the whole frames they show then,
+        how far what is drawn reaches past each ``(M,)``, and where the camera's anchor (the
+        selected figure's :meth:`~.scene.Figure.centre`) is ``(K, 3)``.
+        """
+        if positions is None:
+            points = np.concatenate([f.rest_points()[f.body] for f in self.figures])[None]
+        else:
+            pos = np.asarray(positions, dtype=np.float64)
+            points = np.concatenate([f.frames[self._frames_of(f, pos)][:, f.body] + f.shift for f in self.figures], 1)
+        reach = np.concatenate([np.full(int(f.body.sum()), f.reach) for f in self.figures])
+        fig = self.figure
+        assert fig is not None
+        anchors = fig.centre(None)[None] if positions is None else fig.centre(np.asarray(positions, float))
+        return points, reach, anchors
 
     def poses(self) -> list[tuple[Figure, np.ndarray]]:
         """Each figure with its joints and End Sites ``(N, 3)`` as shown now."""
@@ -265,18 +325,18 @@ class ViewerState:
         self.move_camera()
 
     def anchor(self) -> np.ndarray:
-        """Where the selected figure stands now: its smoothed ground position ``(3,)``.
+        """Where the selected figure is now: its smoothed place ``(3,)`` (:meth:`~.scene.Figure.centre`).
 
         The camera moves with the selected figure: several figures may walk apart, and a
         camera between them would keep none in view.
         """
         fig = self.figure
-        return np.zeros(3) if fig is None else fig.ground_position(self.position_of(fig))
+        return np.zeros(3) if fig is None else fig.centre(self.position_of(fig))
 
     def move_camera(self) -> None:
         """Keep the figure in view: lock the target to the followed joint, or move it with the selected figure.
 
-        Moving with the figure adds how far its smoothed ground position moved since
+        Moving with the figure adds how far its smoothed place moved since
         the last call to the target, so whatever the user did to the camera (orbit, pan,
         zoom) stays as it is relative to the figure: nothing snaps back.
         """
