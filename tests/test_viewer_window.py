@@ -18,6 +18,7 @@ import pytest
 import kinema
 
 from .conftest import corpus_file
+from .test_viewer_framing import assert_framed, far_away, turned_upright
 from .test_viewer_ik import colour_near
 
 pytest.importorskip("glfw")
@@ -364,3 +365,70 @@ def test_ik_mode_as_a_user_pins_the_feet_drags_a_hand_and_writes_the_clip(displa
     assert np.linalg.norm(now[hand] - expected) < 1e-6 * height
     for foot in ("LeftFoot", "RightFoot"):
         assert np.abs(now[joints[foot]] - before[joints[foot]]).max() < 1e-9 * height
+
+
+# -- the camera frames the figure, in the window too (the renders' cases: tests/test_viewer_framing.py) ----
+
+
+def window_shots(
+    display: str, tmp_path, argv: list[str], title: str, keys: list[tuple[str, float]]
+) -> list[np.ndarray]:
+    """Run a viewer command in a window, hide its overlay (h), then for each key press it (space), hold it
+    or (``""``) none for its time, and take a screenshot after each (one first, before any key)."""
+    env = x_env(display)
+    proc = subprocess.Popen(
+        [*KINEMA, *argv], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=tmp_path
+    )
+    try:
+        window = xdo(env, "search", "--sync", "--name", title).split()[0]
+        time.sleep(1.5)  # the first frames are drawn
+        xdo(env, "key", "--window", window, "h")
+        time.sleep(0.5)
+        shots = [screenshot(env, window)]
+        for key, hold in keys:
+            if key == "space":  # pressed: play
+                xdo(env, "key", "--window", window, key)
+            elif key:  # held: walk
+                xdo(env, "keydown", "--window", window, key)
+            time.sleep(hold)
+            if key and key != "space":
+                xdo(env, "keyup", "--window", window, key)
+            shots.append(screenshot(env, window))
+        xdo(env, "key", "--window", window, "q")
+        assert proc.wait(timeout=60) == 0, proc.stderr.read()[-3000:]
+        return shots
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+needs_x = pytest.mark.skipif(
+    shutil.which("xdotool") is None or shutil.which("import") is None,
+    reason="drives the window with xdotool and takes screenshots with ImageMagick's import",
+)
+
+
+@needs_x
+@pytest.mark.parametrize("case, up", [("turned", "auto"), ("turned", "+z"), ("far", "-y")])
+def test_kinema_view_keeps_the_figure_in_its_window(display, tmp_path, case, up):
+    """The camera frames what the window shows, whatever the up axis: a figure turned upright by its root,
+    a figure 2 km from the origin (millimetres) read upside down."""
+    path = turned_upright(tmp_path) if case == "turned" else far_away(tmp_path)
+    argv = ["view", path, f"--up={up}", "--size", "320x240", "--mode", "capsules"]
+    shots = window_shots(display, tmp_path, argv, "kinema view", [("space", 1.5), ("", 1.5)])
+    for k, shot in enumerate(shots):
+        assert shot.shape[:2] == (240, 320)
+        what = ("the start camera", "playing 1.5 s", "playing 3 s")[k]
+        assert_framed(shot, f"kinema view {case} --up {up}: {what}")
+    assert np.abs(shots[2].astype(int) - shots[1]).max() > 50  # it plays
+
+
+@needs_x
+def test_kinema_play_keeps_the_character_in_its_window_with_another_up_axis(display, mocap_db, tmp_path):
+    from ._synthesis_support import mocap_paths
+
+    argv = ["play", "--db", *mocap_paths(), "--up=+x", "--size", "320x240", "--seconds", "12"]
+    shots = window_shots(display, tmp_path, argv, "kinema play", [("w", 2.0), ("d", 2.0), ("s", 2.0)])
+    for k, shot in enumerate(shots):
+        assert_framed(shot, f"kinema play --up +x: {('at the start', 'after w', 'after d', 'after s')[k]}")
