@@ -200,3 +200,24 @@ def test_a_render_told_its_target_holds_still_and_still_shows_the_figure(tmp_pat
         assert_framed(image, f"kinema render --target 0,1,0, frame {k} of {len(frames)}")
     boxes = [np.nonzero(figure_pixels(f))[1].mean() for f in frames]
     assert np.ptp(boxes) > 0.2 * W  # the figure walks across a camera that stays put
+
+
+@pytest.mark.parametrize("up", UPS)
+def test_kinema_play_keeps_the_character_in_view_with_every_up_axis(offscreen, mocap_db, up):
+    """The live character, steered away, to the right and back, read with each up axis."""
+    from kinema.synthesis import database
+    from kinema.viewer.play import PlayState
+
+    from ._synthesis_support import MOCAP_CLIPS, mocap_paths
+
+    clips = [kinema.read_bvh(p) for p in mocap_paths()]
+    state = PlayState(database.build(clips, list(MOCAP_CLIPS), up=None if up == "auto" else up), size=(W, H))
+    state.show_overlay = False
+    assert_framed(offscreen.render(state), f"kinema play --up {up}: at the start")
+    for key in ("w", "d", "s"):
+        state.hold(key, True)
+        for tick in range(1, 21):
+            state.tick(0.1)
+            if tick % 5 == 0:
+                assert_framed(offscreen.render(state), f"kinema play --up {up}: {key} held {0.1 * tick:.1f} s")
+        state.hold(key, False)
