@@ -46,6 +46,43 @@ def test_cli_is_one_package():
     assert "kinema.cli.main" in _imported_modules(SRC / "__main__.py")
 
 
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """A cycle of ``graph`` (module -> the modules it imports) as a path that ends where it starts, or []."""
+    done: set[str] = set()
+
+    def visit(node: str, path: list[str]) -> list[str]:
+        if node in path:
+            return path[path.index(node) :] + [node]
+        if node in done:
+            return []
+        for nxt in sorted(graph[node]):
+            found = visit(nxt, path + [node])
+            if found:
+                return found
+        done.add(node)
+        return []
+
+    for node in sorted(graph):
+        found = visit(node, [])
+        if found:
+            return found
+    return []
+
+
+def test_the_viewer_has_no_import_cycles():
+    """Every import counts (for type checking and inside functions too): the viewer's modules stack up
+    from the camera and the scene to the window, each readable without the ones above it."""
+    modules = {}
+    for path in sorted((SRC / "viewer").rglob("*.py")):
+        parts = ("kinema",) + path.relative_to(SRC).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    del modules["kinema.viewer"]  # the package itself: every module's parent, importing none of them
+    graph = {name: (_imported_modules(path) & modules.keys()) - {name} for name, path in modules.items()}
+    assert _cycle(graph) == []
+    # the check sees a cycle made of type-checking imports (what the IK mode and the state had)
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+
+
 CORE = ("_blocks.py", "errors.py", "figure.py", "kinematics.py", "motion.py", "rotations.py", "skeleton.py")
 EDGES = ("kinema.io", "kinema.viewer", "kinema.cli", "kinema.editing", "kinema.plotting", "kinema.keyframes")
 

@@ -8,8 +8,9 @@ import pytest
 import kinema
 from kinema import editing
 from kinema.figure import figure_height
+from kinema.viewer.controls import CONTROLS
 from kinema.viewer.ikmode import warp
-from kinema.viewer.state import CONTROLS, ViewerState
+from kinema.viewer.state import ViewerState
 
 from .conftest import corpus_file
 

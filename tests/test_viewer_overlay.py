@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import kinema
-from kinema.viewer import overlay
+from kinema.viewer import controls, overlay
+from kinema.viewer.controls import CONTROLS
 from kinema.viewer.overlay import Rect, Text
-from kinema.viewer.state import CONTROLS, ViewerState
+from kinema.viewer.state import ViewerState
 
 
 class Mono:
@@ -48,7 +49,7 @@ def test_status_lines_stack_inside_their_panel():
 def test_timeline_track_range_handle_and_hit_test():
     state = sample_state()
     clock = state.playback
-    x0, y0, x1, y1 = overlay.timeline_rect(state.size)
+    x0, y0, x1, y1 = controls.timeline_rect(state.size)
     assert 0 < x0 < x1 < 800 and 500 < y0 < y1 < 600  # along the bottom of the window
     state.key("right", shift=True)
     state.key("right", shift=True)  # frame 20
@@ -64,10 +65,10 @@ def test_timeline_track_range_handle_and_hit_test():
     assert texts(items)[f"20/{last}  {20 * clock.frame_time:.2f} s"].y < y0  # frame from 0, above the track
     # where a click lands: the middle of the track is the middle frame; the ends clamp
     mid = ((x0 + x1) / 2, (y0 + y1) / 2)
-    assert overlay.on_timeline(state.size, *mid) and overlay.timeline_frame(state.size, mid[0], 524) in (261, 262)
-    assert overlay.timeline_frame(state.size, x0 - 3, 524) == 0
-    assert overlay.timeline_frame(state.size, x1 + 3, 524) == 523
-    assert not overlay.on_timeline(state.size, mid[0], y0 - 20) and not overlay.on_timeline(state.size, 400, 300)
+    assert controls.on_timeline(state.size, *mid) and controls.timeline_frame(state.size, mid[0], 524) in (261, 262)
+    assert controls.timeline_frame(state.size, x0 - 3, 524) == 0
+    assert controls.timeline_frame(state.size, x1 + 3, 524) == 523
+    assert not controls.on_timeline(state.size, mid[0], y0 - 20) and not controls.on_timeline(state.size, 400, 300)
     state.press("left", *mid)  # the state's click handling uses the same geometry
     state.release("left")
     assert clock.frame in (261, 262)
@@ -77,7 +78,7 @@ def test_high_dpi_framebuffer_draws_the_timeline_where_the_mouse_finds_it():
     state = sample_state(size=(640, 400))
     items = overlay.layout(state, (1280, 800), Mono(), ui_scale=2.0)  # a 2x framebuffer for a 640x400 window
     track = next(i for i in items if isinstance(i, Rect) and i.colour == overlay.TRACK)
-    assert np.allclose([track.x0, track.y0, track.x1, track.y1], 2 * np.array(overlay.timeline_rect((640, 400))))
+    assert np.allclose([track.x0, track.y0, track.x1, track.y1], 2 * np.array(controls.timeline_rect((640, 400))))
 
 
 @pytest.mark.parametrize("size", [(1280, 720), (640, 300)])
@@ -129,7 +130,7 @@ def test_error_message_in_a_panel_above_the_timeline():
     items = overlay.layout(state, (800, 600), Mono())
     msg = texts(items)["error: broken.bvh:3:1: expected ROOT"]
     panel = next(i for i in items if isinstance(i, Rect) and i.colour == overlay.ERROR_PANEL)
-    assert panel.x0 < msg.x and msg.y + Mono.height <= panel.y1 < overlay.timeline_rect(state.size)[1]
+    assert panel.x0 < msg.x and msg.y + Mono.height <= panel.y1 < controls.timeline_rect(state.size)[1]
 
 
 def test_glyph_atlas_quads():

@@ -9,8 +9,9 @@ import pytest
 
 import kinema
 from kinema.figure import UpAxis
+from kinema.viewer.controls import CONTROLS
 from kinema.viewer.scene import Figure
-from kinema.viewer.state import CONTROLS, ViewerState
+from kinema.viewer.state import ViewerState
 
 from .conftest import corpus_file
 

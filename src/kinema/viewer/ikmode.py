@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -32,8 +33,8 @@ from ..io.bvh import write_bvh
 from ..motion import Motion
 
 if TYPE_CHECKING:
+    from .camera import Camera
     from .scene import Figure
-    from .state import ViewerState
 
 DEFAULT_RADIUS = 0.5  # seconds either side of an edited frame that its displacement reaches
 PICK_PIXELS = 12.0  # a press this close to a joint's projected centre (window units) grabs it
@@ -210,11 +211,34 @@ class Pull:
         return self.problem.motion_of(self.values, frame), float(np.nan_to_num(dist[0, 0]))
 
 
-class IKMode:
-    """The viewer's IK mode: handlers the :class:`~.state.ViewerState` calls, edits per figure."""
+class View(Protocol):
+    """What IK mode needs of the viewer (a :class:`~.state.ViewerState` is one): the figure it edits and the
+    frame shown, the camera and window it picks and drags through, and where its messages go."""
 
-    def __init__(self, state: ViewerState, radius: float = DEFAULT_RADIUS) -> None:
-        self.state = state
+    camera: Camera
+    size: tuple[int, int]  # the window, in the units of cursor positions
+    error: str | None  # the message the window shows
+    out: Callable[[str], None]  # what is printed
+
+    @property
+    def figure(self) -> Figure | None: ...  # the selected figure: the one edited
+
+    @property
+    def selected(self) -> int: ...  # its place among the figures shown
+
+    @property
+    def shown_frame(self) -> int | None: ...  # the whole frame shown (None: the rest pose)
+
+    def position_of(self, fig: Figure) -> float | None: ...  # the frame position a figure shows now
+
+    def hold_frame(self, frame: int | None = None) -> int: ...  # pause on a whole frame (default the shown one)
+
+
+class IKMode:
+    """The viewer's IK mode: handlers the viewer calls (:class:`View`), edits per figure."""
+
+    def __init__(self, view: View, radius: float = DEFAULT_RADIUS) -> None:
+        self.view = view
         self.active = False
         self.radius = radius
         self.chain: int | None = None  # None: up to the nearest pinned joint
@@ -226,17 +250,17 @@ class IKMode:
         self._said: str | None = None  # the message IK mode showed last (the next IK action clears it)
 
     def _say(self, message: str) -> None:
-        self.state.error = self._said = message
+        self.view.error = self._said = message
 
     def _clear(self) -> None:
-        if self._said is not None and self.state.error == self._said:
-            self.state.error = None
+        if self._said is not None and self.view.error == self._said:
+            self.view.error = None
         self._said = None
 
     # -- figures and their edits ---------------------------------------------------
     def edits(self, fig: Figure | None = None, *, create: bool = True) -> Edits | None:
         """The edits of ``fig`` (default the selected figure)."""
-        fig = fig or self.state.figure
+        fig = fig or self.view.figure
         if fig is None:
             return None
         found = self._edits.get(fig)
@@ -248,12 +272,12 @@ class IKMode:
         """New figures are shown: those no longer shown take their edits with them; IK mode stays on a frame."""
         self._edits = {f: e for f, e in self._edits.items() if any(f is k for k in keep)}
         self._drag = None
-        if self.active and self.state.figure is not None and self.state.figure.num_frames:
-            self._hold_frame()
+        if self.active and self.view.figure is not None and self.view.figure.num_frames:
+            self.view.hold_frame()
 
     def unsaved(self) -> list[str]:
-        """Names of the figures whose edits are not written yet."""
-        return [f.name for f in self.state.figures if (e := self._edits.get(f)) and e.unsaved]
+        """Names of the figures (those shown: :meth:`forget` drops the others) whose edits are not written yet."""
+        return [f.name for f, e in self._edits.items() if e.unsaved]
 
     def output_for(self, fig: Figure) -> str:
         """Where ``fig``'s edits are written: ``--ik-output``, else NAME_ik.bvh beside the input.
@@ -270,18 +294,11 @@ class IKMode:
     # -- keys ----------------------------------------------------------------------
     def toggle(self) -> None:
         """IK mode on (paused on a whole frame: the one edited) or off."""
-        state = self.state
+        fig = self.view.figure
         self.release()
         self.active = not self.active
-        if self.active and state.figure is not None and state.figure.num_frames:
-            self._hold_frame()
-
-    def _hold_frame(self) -> int:
-        state, clock = self.state, self.state.playback
-        state.animated = True
-        clock.playing = False
-        clock.seek(clock.frame)
-        return clock.frame
+        if self.active and fig is not None and fig.num_frames:
+            self.view.hold_frame()
 
     def key(self, name: str, *, shift: bool = False, ctrl: bool = False) -> bool:
         """IK's keys (``i`` always; Ctrl+S and Ctrl+Z when there are edits; the rest in IK mode)."""
@@ -318,7 +335,7 @@ class IKMode:
 
     def undo(self) -> None:
         """Take back the last drag of the selected figure."""
-        edits, fig = self.edits(), self.state.figure
+        edits, fig = self.edits(), self.view.figure
         if edits is None or fig is None or not edits.history:
             self._say("IK: nothing to undo")
             return
@@ -329,12 +346,11 @@ class IKMode:
         else:
             edits.keys[frame] = before
         self._rebuild(fig, edits)
-        self.state.animated, self.state.playback.playing = True, False
-        self.state.playback.seek(frame)
+        self.view.hold_frame(frame)
 
     def write(self) -> None:
         """Write the selected figure's edited clip as BVH (see :meth:`output_for`)."""
-        state, fig = self.state, self.state.figure
+        fig = self.view.figure
         edits = self.edits(create=False)
         if fig is None or edits is None or not edits.keys:
             self._say("IK: nothing edited to write")
@@ -346,18 +362,18 @@ class IKMode:
             self._say(f"{path}: cannot write: {exc.strerror or exc}")
             return
         edits.written, edits.unsaved = path, False
-        state.out(f"wrote {path} ({len(edits.keys)} edited frames, spread over {self.radius:g} s)")
+        self.view.out(f"wrote {path} ({len(edits.keys)} edited frames, spread over {self.radius:g} s)")
 
     # -- the mouse -------------------------------------------------------------------
     def pick(self, x: float, y: float) -> int | None:
         """The selected figure's joint whose centre shows nearest to window point ``(x, y)``, if close enough."""
-        state, fig = self.state, self.state.figure
+        view, fig = self.view, self.view.figure
         if fig is None or not fig.num_frames:
             return None
-        pts = fig.points(state.position_of(fig))[: fig.motion.skeleton.num_joints]
-        w, h = state.size
-        depth = (pts - state.camera.eye) @ -state.camera.offset
-        px = state.camera.project(pts, w, h)
+        pts = fig.points(view.position_of(fig))[: fig.motion.skeleton.num_joints]
+        w, h = view.size
+        depth = (pts - view.camera.eye) @ -view.camera.offset
+        px = view.camera.project(pts, w, h)
         dist = np.linalg.norm(px - [x, y], axis=-1)
         dist[~fig.body[: len(pts)] | (depth <= 0)] = np.inf
         best = int(np.argmin(dist))
@@ -365,14 +381,14 @@ class IKMode:
 
     def press(self, x: float, y: float) -> bool:
         """A left press at window point ``(x, y)``: grab the joint under it (``False``: none, orbit instead)."""
-        state, fig = self.state, self.state.figure
+        view, fig = self.view, self.view.figure
         joint = self.pick(x, y)
         if joint is None or fig is None:
             return False
         self._clear()
         edits = self.edits()
         assert edits is not None
-        frame = self._hold_frame()
+        frame = view.hold_frame()
         edits.selected = joint
         posture = edits.current[frame : frame + 1]
         try:
@@ -382,7 +398,7 @@ class IKMode:
             self._say(f"IK: {exc}")
             return True
         shown = fig.points(float(frame))[joint]
-        anchor = state.camera.on_plane(x, y, *state.size, shown)
+        anchor = view.camera.on_plane(x, y, *view.size, shown)
         self._drag = _Drag(frame, plan, anchor, shown - anchor, pull, posture)
         return True
 
@@ -404,12 +420,11 @@ class IKMode:
         d = self._drag
         if d is None:
             return
-        state = self.state
-        d.target = state.camera.on_plane(x, y, *state.size, d.anchor) + d.grab
+        d.target = self.view.camera.on_plane(x, y, *self.view.size, d.anchor) + d.grab
 
     def update(self, iterations: int = DRAG_ITERATIONS) -> bool:
         """Solve toward the latest target, once (the window calls this before each frame); ``True`` if it moved."""
-        d, fig = self._drag, self.state.figure
+        d, fig = self._drag, self.view.figure
         if d is None or d.target is None or fig is None:
             return False
         d.last_target, d.target = d.target, None
@@ -426,7 +441,7 @@ class IKMode:
 
     def release(self) -> None:
         """The button is up: solve the last target fully and keep the posture as a key of the clip."""
-        d, fig = self._drag, self.state.figure
+        d, fig = self._drag, self.view.figure
         if d is None:
             return
         if d.target is not None:
@@ -450,14 +465,15 @@ class IKMode:
     # -- what is drawn -----------------------------------------------------------------
     def highlight(self) -> Highlight | None:
         """Markers for the selected figure: its chain, pins and selected joint (in IK mode)."""
-        state, fig = self.state, self.state.figure
+        view, fig = self.view, self.view.figure
         edits = self.edits(create=False)
         if not self.active or fig is None or edits is None:
             return None
         plan = self._drag.plan if self._drag else None
-        if plan is None and edits.selected is not None and state.animated:
+        frame = view.shown_frame
+        if plan is None and edits.selected is not None and frame is not None:
             try:
-                plan = self.plan(edits, state.playback.frame, edits.selected)
+                plan = self.plan(edits, frame, edits.selected)
             except KinemaError:
                 plan = None
         chain = np.array(sorted(plan.moving), dtype=np.int64) if plan else np.zeros(0, np.int64)
@@ -468,7 +484,7 @@ class IKMode:
         if d is not None and d.last_target is not None and d.residual > 1e-3 * fig.height / fig.scale:
             target = d.last_target
         return Highlight(
-            state.selected,
+            view.selected,
             bones,
             chain,
             np.array(sorted(edits.pins), dtype=np.int64),
@@ -478,7 +494,7 @@ class IKMode:
 
     def status_lines(self) -> list[str]:
         """The overlay's IK lines: the keys, the joint and chain, pins, edits and where they go."""
-        fig = self.state.figure
+        fig = self.view.figure
         edits = self.edits(create=False) if fig is not None else None
         if fig is None or (not self.active and not (edits and edits.keys)):
             return []

@@ -1,10 +1,10 @@
 """The overlay's layout, as plain data: text lines, rectangles and the timeline, in pixels.
 
 Nothing here needs OpenGL: :func:`layout` says what goes where for a
-:class:`~.state.ViewerState` (status lines, timeline, help panel, error, joint names),
-:func:`timeline_rect` and :func:`timeline_frame` are the scrubber's geometry and hit
-test (the window's mouse handling uses them too), and :class:`GlyphAtlas` turns text
-into textured quads. The renderer only uploads the result and draws it.
+:class:`~.state.ViewerState` (status lines, timeline, help panel, error, joint names;
+the timeline's geometry and the keys' table are :mod:`.controls`'), and
+:class:`GlyphAtlas` turns text into textured quads. The renderer only uploads the
+result and draws it.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
+
+from .controls import CONTROLS, timeline_rect
 
 if TYPE_CHECKING:
     from .state import ViewerState
@@ -34,10 +36,6 @@ HELP_KEY = (1.0, 0.9, 0.6, 1.0)
 HELP_TEXT = (0.92, 0.92, 0.92, 1.0)
 ERROR_PANEL = (0.5, 0.05, 0.05, 0.85)
 ERROR_TEXT = (1.0, 1.0, 1.0, 1.0)
-
-# the timeline, in window units: a margin either side, its bottom this far above the window's
-TIMELINE_MARGIN, TIMELINE_BOTTOM, TIMELINE_HEIGHT = 16.0, 14.0, 16.0
-TIMELINE_GRAB = (4.0, 6.0)  # a click this close to the timeline (x, y) still grabs it
 
 
 class Text(NamedTuple):
@@ -65,28 +63,6 @@ class Metrics(Protocol):
     height: float
 
     def width(self, text: str) -> float: ...
-
-
-# -- the timeline: geometry and hit test (window units) ----------------------------
-def timeline_rect(size: tuple[float, float]) -> tuple[float, float, float, float]:
-    """The scrubber's ``(x0, y0, x1, y1)`` in a window of ``size`` (y down)."""
-    w, h = size
-    bottom = h - TIMELINE_BOTTOM
-    return TIMELINE_MARGIN, bottom - TIMELINE_HEIGHT, w - TIMELINE_MARGIN, bottom
-
-
-def on_timeline(size: tuple[float, float], x: float, y: float) -> bool:
-    """Whether a click at ``(x, y)`` grabs the timeline (a few units' slack around it)."""
-    x0, y0, x1, y1 = timeline_rect(size)
-    gx, gy = TIMELINE_GRAB
-    return x0 - gx <= x <= x1 + gx and y0 - gy <= y <= y1 + gy
-
-
-def timeline_frame(size: tuple[float, float], x: float, num_frames: int) -> int:
-    """The frame (0-based) under ``x`` on the timeline; beyond its ends, the first or last."""
-    x0, _, x1, _ = timeline_rect(size)
-    t = min(max((x - x0) / max(x1 - x0, 1.0), 0.0), 1.0)
-    return int(round(t * (max(num_frames, 1) - 1)))
 
 
 # -- the whole overlay ---------------------------------------------------------------
@@ -156,8 +132,6 @@ def help_panel(
     ``controls`` are ``(keys, what they do)`` pairs (default: the viewer's).
     """
     if controls is None:
-        from .state import CONTROLS
-
         controls = CONTROLS
     width, height = size
     fit = max(int((height - 2 * pad) // lh) - 1, 1)

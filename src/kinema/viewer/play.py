@@ -23,23 +23,11 @@ from ..kinematics import forward_kinematics
 from ..synthesis import MotionMatcher
 from ..synthesis.database import Database
 from ..synthesis.features import ground_axes, group_sizes, heading_vectors
+from .controls import PLAY_CONTROLS
 from .scene import FOLLOW_SMOOTHING, Figure
 from .state import ViewerState
 
 MOVES = ("w", "a", "s", "d", "up", "left", "down", "right")
-PLAY_CONTROLS = (
-    ("W A S D / arrows", "walk away, left, toward, right (from the camera)"),
-    ("Shift", "run"),
-    ("Gamepad left stick", "walk and run (how far it is pushed)"),
-    ("i", "the feature vectors: the query and the matched frame"),
-    ("Left drag", "orbit around the character"),
-    ("Wheel", "zoom"),
-    ("1 / 2 / 3", "lines / boxes / capsules"),
-    ("g", "ground on / off"),
-    ("h", "hide / show the overlay"),
-    ("? or F1", "this help"),
-    ("Esc or q", "quit"),
-)
 DESIRED = (0.95, 0.9, 0.25)  # the simulation point's trajectory (yellow)
 MATCHED = (0.3, 0.75, 1.0)  # the matched clip's (blue)
 

@@ -17,53 +17,14 @@ import numpy as np
 
 from ..figure import UpAxis
 from ..io.bvh import read_bvh
-from . import overlay
 from .camera import Camera, aim
+from .controls import CONTROLS, on_timeline, timeline_frame, timeline_rect
 from .ikmode import DEFAULT_RADIUS, IKMode
 from .playback import Playback
 from .scene import COLOURS, MAX_FIGURES, Figure, layout
 
 MODES = ("lines", "boxes", "capsules")
 CYCLE_VIEWS = ("front", "side", "top")
-
-# (keys, what they do): the help panel and the README's table.
-CONTROLS = (
-    ("Left drag", "orbit around the target"),
-    ("Right drag", "pan (target and eye together)"),
-    ("Wheel", "zoom (eye toward / away from target)"),
-    ("Drop .bvh", "open, replacing what is shown"),
-    ("Ctrl + drop", "add to what is shown (up to 8)"),
-    ("Click timeline", "scrub to a frame"),
-    ("1 / 2 / 3", "lines / boxes (Phong) / capsules + shadow"),
-    ("Space", "play / pause"),
-    ("Left / Right", "one frame back / forward"),
-    ("Shift + Left/Right", "ten frames back / forward"),
-    ("Home / End", "first / last frame of the range"),
-    ("[ / ]", "slower / faster (0.1x to 4x)"),
-    ("l", "loop on / off"),
-    ("b / e / x", "range begins here / ends here / clear"),
-    ("v", "perspective / orthographic"),
-    ("f", "frame the figures as they are now"),
-    ("k", "camera moves with the figure / stays put"),
-    ("t", "follow a joint (the root at first)"),
-    ("j / Shift + j", "follow the next / previous joint"),
-    ("c", "front, side, top views in turn"),
-    ("Keypad 1 / 3 / 7", "front / side / top view"),
-    ("r", "reset the camera"),
-    ("Tab", "select the next motion"),
-    ("o", "side by side / overlaid"),
-    ("g", "ground on / off"),
-    ("n", "joint names"),
-    ("h", "hide / show the overlay"),
-    ("i", "IK mode on / off (edits the shown frame)"),
-    ("IK: Left drag a joint", "pull it; its chain follows (elsewhere: orbit)"),
-    ("IK: p / Shift + p", "pin / unpin the clicked joint / unpin all"),
-    ("IK: - / =", "chain: up to a pinned joint, or 1, 2, ... parents"),
-    ("IK: u or Ctrl + z", "undo the last drag"),
-    ("Ctrl + s", "write the IK edits to NAME_ik.bvh (or --ik-output)"),
-    ("? or F1", "this help"),
-    ("Esc or q", "quit"),
-)
 
 
 class ViewerState:
@@ -189,6 +150,18 @@ class ViewerState:
     @property
     def figure(self) -> Figure | None:
         return self.figures[self.selected] if self.figures else None
+
+    @property
+    def shown_frame(self) -> int | None:
+        """The selected motion's whole frame shown (the last whose time has come); ``None``: the rest pose."""
+        return self.playback.frame if self.animated else None
+
+    def hold_frame(self, frame: int | None = None) -> int:
+        """Pause on a whole frame of the selected motion (default: the one shown) and show it; that frame."""
+        clock = self.playback
+        self.animated, clock.playing = True, False
+        clock.seek(clock.frame if frame is None else frame)
+        return clock.frame
 
     def select(self, index: int) -> None:
         """Select a figure; the clock follows its frames and Frame Time, keeping the time."""
@@ -441,17 +414,17 @@ class ViewerState:
     # -- mouse -------------------------------------------------------------------
     def timeline_rect(self) -> tuple[float, float, float, float]:
         """The scrubber's ``(x0, y0, x1, y1)`` in window coordinates (y down)."""
-        return overlay.timeline_rect(self.size)
+        return timeline_rect(self.size)
 
     def _scrub(self, x: float) -> None:
         self.animated = True
         self.playback.playing = False
-        self.playback.seek(overlay.timeline_frame(self.size, x, self.playback.num_frames))
+        self.playback.seek(timeline_frame(self.size, x, self.playback.num_frames))
         self.move_camera()
 
     def on_timeline(self, x: float, y: float) -> bool:
         """Whether a click at window coordinates grabs the timeline (shown only with the overlay)."""
-        return self.show_overlay and bool(self.figures) and overlay.on_timeline(self.size, x, y)
+        return self.show_overlay and bool(self.figures) and on_timeline(self.size, x, y)
 
     def press(self, button: str, x: float, y: float) -> None:
         """Mouse button ``"left"``/``"right"``/``"middle"`` pressed at window coordinates."""
