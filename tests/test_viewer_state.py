@@ -427,24 +427,33 @@ def test_a_static_root_far_from_the_hips_is_a_link_not_a_limb(corpus):
         assert not fig.links.any() and fig.body.all(), name
 
 
-def test_the_viewer_agrees_with_kinema_info_on_every_corpus_file(corpus, capsys):
-    """One up-axis and unit guess: what the window shows upright and at size is what `kinema info` reports."""
-    import json
-    import warnings
+@pytest.mark.filterwarnings("ignore::kinema.BVHWarning")  # the corpus's odd files say what is odd
+def test_a_file_is_drawn_upright_with_its_up_axis_and_head_down_with_the_opposite(corpus):
+    """The viewer shows a file's up axis as the screen's up: tests/data/corpus_axes.tsv says which axis that is
+    for every corpus file (read off renders by eye). Given it, the head is above the feet in the drawn poses
+    (most of the clip, and all the way up in some pose: clips kneel, lie down, tumble); given its opposite,
+    the same figure hangs head down. The drawn poses are display space, what the renderer draws."""
+    from .test_figure_guess import READABLE, ROWS, _motion
 
-    from kinema.cli import main
-
-    paths = sorted(p for p in corpus.glob("*") if p.suffix.lower() == ".bvh" and "MALFORMED" not in p.name)
-    assert len(paths) > 40
-    for path in paths:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            fig = Figure(kinema.read_bvh(path), str(path))
-            assert main(["info", "--json", str(path)]) == 0
-        info = json.loads(capsys.readouterr().out)
-        assert info["up_axis"] == str(fig.up), path.name
-        assert np.isclose(info["metres_per_unit"], fig.scale), path.name
-        assert np.allclose(fig.matrix @ fig.up.vector, [0, fig.scale, 0]), path.name  # the file's up is shown up
+    checked = []
+    for name in READABLE:
+        row = ROWS[name]
+        if row["figure"] != "human":  # chains, a crab, parts of a body: no head above feet to look for
+            continue
+        lowered = [n.lower() for n in _motion(name).skeleton.names]
+        head = next((j for word in ("head", "neck") for j, n in enumerate(lowered) if word in n), None)
+        feet = [j for j, n in enumerate(lowered) if any(w in n for w in ("foot", "toe", "ankle"))]
+        if head is None or not feet:
+            continue
+        opposite = ("-" if row["up"][0] == "+" else "+") + row["up"][1]
+        for up, upright in ((row["up"], True), (opposite, False)):
+            fig = Figure(_motion(name), name, up=up)
+            poses = np.concatenate([fig.rest_points()[None], fig.frames])
+            rise = (poses[:, head, 1] - poses[:, feet, 1].mean(axis=1)) / fig.height
+            shown = f"{name} --up {up}: head over feet by {np.median(rise):.2f} (median), {rise.max():.2f} (most)"
+            assert (np.median(rise) > 0.1 and rise.max() > 0.6) == upright, shown
+        checked.append(name)
+    assert len(checked) >= 45, checked
 
 
 def test_with_several_figures_the_camera_moves_with_the_selected_one(corpus):
