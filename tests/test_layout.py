@@ -110,3 +110,15 @@ def test_the_library_never_forks_and_starts_processes_only_for_batches():
         if hits:
             offenders.append((str(rel), hits))
     assert offenders == []
+
+
+def test_no_function_of_the_viewer_is_over_100_lines():
+    """Long functions are split into named phases (the viewer and its commands; decorators and docstring count)."""
+    long = []
+    for path in sorted((SRC / "viewer").rglob("*.py")) + [SRC / "cli" / "view.py"]:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if node.end_lineno - first + 1 > 100:
+                    long.append(f"{path.relative_to(SRC)}:{node.lineno} {node.name}")
+    assert long == []
