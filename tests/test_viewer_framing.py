@@ -89,7 +89,7 @@ def in_renders(offscreen: Offscreen, fig: Figure, what: str) -> None:
     middle = fig.num_frames // 2
     state.aim(np.array([float(middle)]))
     assert_framed(offscreen.render(state), f"kinema render {what} --frame {middle}", fills=0.5)
-    step = max(fig.motion.fps / 60.0, 1.0)  # an MP4's frames: at most 60 per second
+    step = max(fig.motion.fps / 30.0, 1.0)  # a video's frames: at most 30 per second
     positions = np.arange(0.0, fig.num_frames - 1 + 1e-9, step)
     state.aim(positions)
     for pos in positions[[0, -1]]:

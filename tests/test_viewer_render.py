@@ -227,7 +227,7 @@ def test_render_cli_png_gif_mp4(tmp_path, corpus):
         == 0
     )
     frames = _ffmpeg_frames(mp4)
-    assert len(frames) == 20 and frames[0].shape[:2] == (96, 128)
+    assert len(frames) == 10 and frames[0].shape[:2] == (96, 128)  # 20 frames of a 60 fps file at 30 fps
 
 
 def _ffmpeg_frames(path) -> list:

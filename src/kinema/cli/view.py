@@ -23,6 +23,9 @@ if TYPE_CHECKING:  # the viewer's modules stay unimported until a command runs
     from ..viewer.state import ViewerState
 
 MODES = ("lines", "boxes", "capsules")
+# a video's frame rate at most, unless --fps says otherwise: a faster clip (CMU's are 120 fps) is
+# shown at this rate, every other or fourth frame, and renders at 1280x720 keep up with real time
+VIDEO_FPS = 30.0
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -149,13 +152,15 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise CommandError(f"{given}: a PNG shows one frame: choose it with --frame N")
     if not png and args.frame is not None:
         raise CommandError(f"--frame {args.frame}: {ext[1:].upper()} shows a range: choose it with --start and --end")
+    if ext == ".mp4" and (args.size[0] % 2 or args.size[1] % 2):
+        raise CommandError(f"--size {args.size[0]}x{args.size[1]}: an MP4's width and height are even numbers")
     _need_extra()
     state, _ = _state(args, args.mode)
     state.show_overlay = args.hud
     state.show_labels = args.labels
     state.show_ground = args.ground
     fig = state.figure
-    from ..viewer.offscreen import Offscreen, frame_positions, render_clip, write_images, write_png
+    from ..viewer.offscreen import Offscreen, frame_positions, render_clip, write_png, write_video
 
     last = max(fig.num_frames - 1, 0)
     if png:
@@ -182,13 +187,13 @@ def cmd_render(args: argparse.Namespace) -> int:
     if not 0 <= start <= end <= last:
         raise CommandError(f"--start {start} --end {end}: {fig.name} has frames 0..{last}")
     native = fig.motion.fps if math.isfinite(fig.motion.fps) else 30.0
-    fps = args.fps or min(native, 60.0 if ext == ".mp4" else 30.0)
+    fps = args.fps or min(native, VIDEO_FPS)
     positions = frame_positions(state, start, end, None if abs(fps - native) < 1e-6 else fps)
     _aim(state, args, positions)
     offscreen = Offscreen(args.size)
     try:
         with writing(args.output), Progress(len(positions), os.path.basename(args.output)) as bar:
-            write_images(args.output, render_clip(state, offscreen, positions), fps, bar.update)
+            write_video(args.output, state, offscreen, positions, fps, bar.update)
     finally:
         offscreen.release()
     print(
@@ -249,7 +254,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         help="GIF/MP4 frame rate; other than the file's rate, poses are slerped "
-        "(default: the file's, at most 60 for MP4 and 30 for GIF)",
+        f"(default: the file's, at most {VIDEO_FPS:g})",
     )
     p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
     p.add_argument("--mode", choices=MODES, default="capsules", help="drawing mode (default capsules)")

@@ -38,6 +38,7 @@ IMPOSTOR_QUAD = np.array([[-1, -1], [1, -1], [-1, 1], [-1, 1], [1, -1], [1, 1]],
 
 
 GRID_COLOUR = (0.34, 0.35, 0.38)
+GROUND_Y = -1e-3  # the checker ground, just under the grid's lines at y = 0
 AXIS_COLOUR = (0.55, 0.55, 0.58)  # the lines through the origin (x = 0, z = 0)
 
 
@@ -64,5 +65,5 @@ def ground_grid(centre: tuple[float, float], radius: float, step: float) -> tupl
     lines[:, :, 3:] = np.where(on_axis[:, None, None], AXIS_COLOUR, GRID_COLOUR)
     ang = np.linspace(0, 2 * np.pi, 49)
     ring = np.stack([np.cos(ang), np.zeros_like(ang), np.sin(ang)], -1) * (e / np.cos(np.pi / 48))
-    fan = np.stack([np.zeros((48, 3)), ring[:-1], ring[1:]], 1).reshape(-1, 3) + [cx, -1e-3, cz]
+    fan = np.stack([np.zeros((48, 3)), ring[:-1], ring[1:]], 1).reshape(-1, 3) + [cx, GROUND_Y, cz]
     return lines.reshape(-1, 6), fan.astype(np.float32)

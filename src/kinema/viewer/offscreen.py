@@ -2,6 +2,8 @@
 
 The same :class:`~.renderer.Renderer` as the window draws into an offscreen
 framebuffer; Mesa's software rasterizer (llvmpipe) serves machines without a GPU.
+An MP4's frames go to ffmpeg as GL reads them back (bottom row first; ffmpeg turns them
+over and into YUV 4:2:0 faster than a software rasterizer or NumPy would).
 """
 
 from __future__ import annotations
@@ -16,6 +18,11 @@ from ..errors import RenderError
 from ..io._output import output_path
 from .renderer import Renderer
 from .state import ViewerState
+
+# H.264 through ffmpeg: x264's "superfast" preset at a constant quality (CRF 18, as near the source as
+# "veryfast" at CRF 15 by SSIM) costs half the CPU time of "veryfast" for files 1.6 times larger;
+# the cores are left to the software rasterizer.
+X264 = ["-preset", "superfast", "-crf", "18"]
 
 
 def create_context() -> moderngl.Context:
@@ -48,11 +55,15 @@ class Offscreen:
         The overlay (when ``state.show_overlay``) is a render's: no ``? help`` hint and no
         playing or paused, unless ``interactive`` asks for the window's.
         """
+        raw = self.render_rows(state, fps, interactive=interactive)
+        return np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+
+    def render_rows(self, state: ViewerState, fps: float | None = None, *, interactive: bool = False) -> bytes:
+        """The state drawn, as GL reads it back: RGB rows of pixels, the bottom row first."""
         state.resize(*self.size)
         with self.ctx:  # draw into this context's framebuffer whichever context was current
             self.renderer.draw(state, self.fbo, self.size, fps, interactive=interactive)
-            raw = self.fbo.read(components=3, alignment=1)
-        return np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+            return self.fbo.read(components=3, alignment=1)
 
     def release(self) -> None:
         with self.ctx:
@@ -75,47 +86,68 @@ def render_clip(state: ViewerState, offscreen: Offscreen, positions: np.ndarray)
     The camera moves as the window's does (:meth:`~.state.ViewerState.move_camera`): with the
     figure, or with the followed joint, unless it was told to hold still.
     """
+    for _ in _clip(state, positions):
+        yield offscreen.render(state)
+
+
+def _clip(state: ViewerState, positions: np.ndarray) -> Iterator[float]:
+    """Show each frame position in turn (the camera moving as in the window)."""
     clock = state.playback
     state.animated = True
     clock.smooth = True
     for pos in positions:
         clock.position = float(pos)
         state.move_camera()
-        yield offscreen.render(state)
+        yield clock.position
 
 
-def write_images(
-    path: str, images: Iterator[np.ndarray], fps: float, progress: Callable[[int], None] | None = None
+def write_video(
+    path: str,
+    state: ViewerState,
+    offscreen: Offscreen,
+    positions: np.ndarray,
+    fps: float,
+    progress: Callable[[int], None] | None = None,
 ) -> None:
-    """Write frames to ``.gif`` or ``.mp4`` (H.264 through imageio-ffmpeg); ``progress(1)`` after each.
+    """Render the selected motion at each frame position into ``.gif`` or ``.mp4``; ``progress(1)`` after each.
 
-    The file is written whole or not at all: stopped midway, it leaves the old file or none.
+    MP4 is H.264 through imageio-ffmpeg (:data:`X264`), fed the rows as GL reads them (ffmpeg
+    turns them over); a GIF takes the RGB images. The file is written whole or not at all: stopped midway, it leaves
+    the old file or none.
     """
-    import imageio.v2 as imageio
-
     ext = os.path.splitext(path)[1].lower()
     if ext not in (".gif", ".mp4"):
         raise RenderError(f"{path}: expected a video ending in .gif or .mp4")
     with output_path(path) as tmp:
-        if ext == ".mp4":
-            # x264's "veryfast" preset leaves the cores to the software rasterizer
-            writer = imageio.get_writer(
-                tmp,
-                fps=fps,
-                codec="libx264",
-                quality=7,
-                macro_block_size=8,
-                pixelformat="yuv420p",
-                ffmpeg_log_level="error",
-                ffmpeg_params=["-preset", "veryfast"],
-            )
-        else:
-            writer = imageio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0)
-        with writer:
-            for image in images:
-                writer.append_data(image)
+        if ext == ".gif":
+            import imageio.v2 as imageio
+
+            with imageio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0) as writer:
+                for image in render_clip(state, offscreen, positions):
+                    writer.append_data(image)
+                    if progress is not None:
+                        progress(1)
+            return
+        import imageio_ffmpeg
+
+        writer = imageio_ffmpeg.write_frames(
+            tmp,
+            offscreen.size,
+            fps=fps,
+            codec="libx264",
+            quality=None,
+            macro_block_size=1,  # the sizes are even: no scaling
+            ffmpeg_log_level="error",
+            output_params=["-vf", "vflip", *X264],
+        )
+        writer.send(None)  # start ffmpeg
+        try:
+            for _ in _clip(state, positions):
+                writer.send(offscreen.render_rows(state))
                 if progress is not None:
                     progress(1)
+        finally:
+            writer.close()
 
 
 def write_png(path: str, image: np.ndarray) -> None:

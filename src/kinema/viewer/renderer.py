@@ -17,7 +17,7 @@ import numpy as np
 
 from . import overlay
 from .ikmode import CHAIN_COLOUR, PIN_COLOUR, SELECTED_COLOUR, TARGET_COLOUR, Highlight
-from .meshes import IMPOSTOR_QUAD, box_mesh, cylinder_strip, ground_grid
+from .meshes import GROUND_Y, IMPOSTOR_QUAD, box_mesh, cylinder_strip, ground_grid
 from .shaders import source
 from .state import ViewerState
 
@@ -53,6 +53,7 @@ class Renderer:
         self.sphere_depth = prog("sphere.vert", "sphere.frag", ("DEPTH_ONLY",))
         self.line_prog = prog("line.vert", "line.frag")
         self.ground_prog = prog("ground.vert", "ground.frag")
+        self.shadow_prog = prog("ground.vert", "ground.frag", ("SHADOW",))
         self.ui_prog = prog("ui.vert", "ui.frag")
 
         self.box_vbo = ctx.buffer(box_mesh().tobytes())
@@ -64,6 +65,7 @@ class Renderer:
         self.line_buf = ctx.buffer(reserve=64 * 24, dynamic=True)
         self.grid_buf = ctx.buffer(reserve=24 * 2, dynamic=True)
         self.ground_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
+        self.patch_buf = ctx.buffer(reserve=12 * 6, dynamic=True)
         self.ui_buf = ctx.buffer(reserve=32 * 6, dynamic=True)
 
         inst = (self.bone_buf, "3f 3f 1f 3f/i", "a", "b", "radius", "color")
@@ -79,13 +81,14 @@ class Renderer:
         self.line_vao = va(self.line_prog, [(self.line_buf, "3f 3f", "in_pos", "in_color")])
         self.grid_vao = va(self.line_prog, [(self.grid_buf, "3f 3f", "in_pos", "in_color")])
         self.ground_vao = va(self.ground_prog, [(self.ground_buf, "3f", "in_pos")])
+        self.patch_vao = va(self.shadow_prog, [(self.patch_buf, "3f", "in_pos")])
         self.ui_vao = va(self.ui_prog, [(self.ui_buf, "2f 2f 4f", "in_pos", "in_uv", "in_color")])
 
         # soft shadow: the figures cast along the light onto the ground plane into a low-resolution mask
         self.mask_tex = [ctx.texture((SHADOW_SIZE, SHADOW_SIZE), 1)]
         for tex in self.mask_tex:
             tex.build_mipmaps()
-            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            tex.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)  # one level, bilinear
             tex.repeat_x = tex.repeat_y = False
         self.mask_fbo = [ctx.framebuffer(color_attachments=[tex]) for tex in self.mask_tex]
         self.font = overlay.GlyphAtlas(size=max(int(round(14 * ui_scale)), 8))
@@ -194,7 +197,7 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST | moderngl.PROGRAM_POINT_SIZE)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         self._grid(state)
-        for p in (self.line_prog, self.ground_prog):
+        for p in (self.line_prog, self.ground_prog, self.shadow_prog):
             p["vp"].write(_f4(vp))
         self.line_prog["fade"].value = 0.0
         self.line_prog["centre"].value = self._ground[2]
@@ -296,57 +299,77 @@ class Renderer:
     ) -> None:
         """Checker ground with a soft shadow.
 
-        The figures are drawn cast along the light direction onto the ground plane, into a
-        low-resolution mask over the patch of ground they can shade; the ground reads it
-        with four bilinear taps, which soften its edge into a penumbra.
+        The disc of ground is drawn plain; the patch of it the figures can shade is drawn again
+        over it (the same plane, no depth test), darkened by their shadow: reading the shadow's
+        mask costs the most per pixel, and most of the ground is far from any shadow.
         """
         ctx = self.ctx
-        g = self.ground_prog
         extent, step, centre = self._ground
-        patch, lod = (0.0, 0.0, 1.0, 1.0), 0.0
-        if poses:
-            pts = np.concatenate([p[f.body] for f, p in poses])
-            cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
-            both = np.concatenate([pts, cast])[:, [0, 2]]
-            margin = 0.3 * max(f.size for f, _ in poses)
-            (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
-            patch = (float(x0), float(z0), float(x1), float(z1))
-            blur = 0.04 * margin / 0.3  # metres: a soft edge of about 4% of a figure's height
-            lod = max(math.log2(blur / (max(x1 - x0, z1 - z0) / SHADOW_SIZE)), 0.0)
-            # world -> ground along the light -> the patch as clip space (z = 0)
-            cast_m = np.eye(4)
-            cast_m[0, 1], cast_m[2, 1], cast_m[1, 1] = -LIGHT[0] / LIGHT[1], -LIGHT[2] / LIGHT[1], 0.0
-            to_clip = np.array(
-                [
-                    [2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
-                    [0, 0, 2 / (z1 - z0), -(z1 + z0) / (z1 - z0)],
-                    [0, 0, 0, 0],
-                    [0, 0, 0, 1.0],
-                ]
-            )
-            mvp = to_clip @ cast_m
-            ctx.disable(moderngl.DEPTH_TEST)
-            self.mask_fbo[0].use()
-            ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
-            self.mask_fbo[0].clear(0.0, 0.0, 0.0, 0.0)
-            self.bone_depth["vp"].write(_f4(mvp))
-            self.cyl_depth_vao.render(moderngl.TRIANGLE_STRIP, instances=len(bones))
-            up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
-            self._set_view(self.sphere_depth, mvp, np.zeros(3), -LIGHT, up / np.linalg.norm(up), True)
-            self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
-            self.mask_tex[0].build_mipmaps()
-            ctx.enable(moderngl.DEPTH_TEST)
+        shadow = self._shadow_mask(poses, bones, joints) if poses else None
         fbo.use()
         ctx.viewport = (0, 0, *size)
-        g["patch"].value = patch
+        for g in (self.ground_prog, self.shadow_prog):
+            g["cell"].value = step
+            g["centre"].value = centre
+            g["fade"].value = extent
+            g["background"].value = BACKGROUND
+        self.ground_vao.render(moderngl.TRIANGLES, vertices=self._ground_count)
+        if shadow is None:
+            return
+        (x0, z0, x1, z1), lod = shadow
+        g = self.shadow_prog
+        g["patch"].value = (x0, z0, x1, z1)
         g["lod"].value = lod
-        g["cell"].value = step
-        g["centre"].value = centre
-        g["fade"].value = extent
-        g["background"].value = BACKGROUND
         g["shadow_mask"].value = 0
         self.mask_tex[0].use(0)
-        self.ground_vao.render(moderngl.TRIANGLES, vertices=self._ground_count)
+        y = GROUND_Y
+        quad = [[x0, y, z0], [x1, y, z0], [x0, y, z1], [x0, y, z1], [x1, y, z0], [x1, y, z1]]
+        self._write(self.patch_buf, np.array(quad, np.float32))
+        ctx.disable(moderngl.DEPTH_TEST)  # on the disc, which has its depth written already
+        self.patch_vao.render(moderngl.TRIANGLES, vertices=6)
+        ctx.enable(moderngl.DEPTH_TEST)
+
+    def _shadow_mask(
+        self, poses: list, bones: np.ndarray | None, joints: np.ndarray | None
+    ) -> tuple[tuple[float, float, float, float], float]:
+        """Draw the figures cast along the light onto the ground into the shadow's mask; the patch of
+        ground it covers ``(x0, z0, x1, z1)`` and the mipmap level to read it at.
+
+        The mask is low-resolution; one bilinear read of the mipmap level whose texels are about as
+        wide as the penumbra (the nearest power of two) softens its edge.
+        """
+        ctx = self.ctx
+        pts = np.concatenate([p[f.body] for f, p in poses])
+        cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
+        both = np.concatenate([pts, cast])[:, [0, 2]]
+        margin = 0.3 * max(f.size for f, _ in poses)
+        (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
+        blur = 0.04 * margin / 0.3  # metres: a soft edge of about 4% of a figure's height
+        lod = float(max(round(math.log2(blur / (max(x1 - x0, z1 - z0) / SHADOW_SIZE))), 0))
+        # world -> ground along the light -> the patch as clip space (z = 0)
+        cast_m = np.eye(4)
+        cast_m[0, 1], cast_m[2, 1], cast_m[1, 1] = -LIGHT[0] / LIGHT[1], -LIGHT[2] / LIGHT[1], 0.0
+        to_clip = np.array(
+            [
+                [2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
+                [0, 0, 2 / (z1 - z0), -(z1 + z0) / (z1 - z0)],
+                [0, 0, 0, 0],
+                [0, 0, 0, 1.0],
+            ]
+        )
+        mvp = to_clip @ cast_m
+        ctx.disable(moderngl.DEPTH_TEST)
+        self.mask_fbo[0].use()
+        ctx.viewport = (0, 0, SHADOW_SIZE, SHADOW_SIZE)
+        self.mask_fbo[0].clear(0.0, 0.0, 0.0, 0.0)
+        self.bone_depth["vp"].write(_f4(mvp))
+        self.cyl_depth_vao.render(moderngl.TRIANGLE_STRIP, instances=len(bones))
+        up = np.cross(np.cross(-LIGHT, [0.0, 1.0, 0.0]), -LIGHT)
+        self._set_view(self.sphere_depth, mvp, np.zeros(3), -LIGHT, up / np.linalg.norm(up), True)
+        self.sph_depth_vao.render(moderngl.TRIANGLES, instances=len(joints))
+        self.mask_tex[0].build_mipmaps(0, int(lod))  # the levels up to the one read
+        ctx.enable(moderngl.DEPTH_TEST)
+        return (float(x0), float(z0), float(x1), float(z1)), lod
 
     # -- overlay ---------------------------------------------------------------------
     def _draw_overlay(self, state: ViewerState, size: tuple[int, int], fps: float | None, interactive: bool) -> None:
