@@ -2,7 +2,11 @@
 
 1. Interactive frame rate: 6 motions of about 60 joints in capsule mode at 1280x720,
    drawn offscreen by the same Renderer the window uses (no read-back, glFinish per frame).
-2. ``kinema render`` of a 1,000-frame clip to MP4, against the clip's real-time length.
+2. ``kinema render`` to MP4 at 1280x720 (capsules, the defaults) against the clip's real-time
+   length: the bundled 120 fps CMU walk (at the default 30 frames/s and at --fps 60) and a
+   1,000-frame 30 fps clip; best of 3, each in a fresh process, with the CPU time of kinema and
+   of ffmpeg (what real time needs of the cores, whatever else runs: the wall-clock rate is the
+   load's as much as the renderer's).
 
 3. The same scene in a real glfw window (Xvfb when there is no display), buffer swaps included.
 
@@ -126,22 +130,64 @@ def bench_window(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> f
         return fps
 
 
-def bench_render(frames: int = 1000) -> float:
-    from kinema.cli import main
+RENDERS = [  # (name, file, frames, extra options)
+    ("CMU 12_01, 120 fps, 4.4 s (the bundled sample)", None, None, []),
+    ("CMU 12_01, 120 fps, 4.4 s, --fps 60", None, None, ["--fps", "60"]),
+    ("Bandai dance, 30 fps, first 1,000 frames", "bandai1_dance-short_normal_001.bvh", 1000, []),
+]
 
-    path = CORPUS / "bandai1_dance-short_normal_001.bvh"  # 30 fps, 1901 frames
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "clip.mp4"
-        began = time.perf_counter()
-        status = main(["render", str(path), "-o", str(out), "--start", "0", "--end", str(frames - 1)])
-        elapsed = time.perf_counter() - began
-        assert status == 0 and out.stat().st_size > 0
-    real = frames / 30.0
-    print(
-        f"render: {frames} frames at 30 fps to MP4 (1280x720, capsules): {elapsed:.1f} s for a {real:.1f} s clip "
-        f"= {real / elapsed:.2f}x real time, {frames / elapsed:.1f} frames/s  (goal >= 1x)"
+
+def render_once(argv: list[str]) -> tuple[float, float, float]:
+    """``kinema render`` in a fresh process: wall-clock seconds, and the CPU seconds of kinema and of its ffmpeg."""
+    import resource
+    import subprocess
+
+    code = (  # the child reports its ffmpeg's CPU time (a process it waited for)
+        "import resource, sys; from kinema.cli import main; status = main(sys.argv[1:]); "
+        "c = resource.getrusage(resource.RUSAGE_CHILDREN); print(c.ru_utime + c.ru_stime); sys.exit(status)"
     )
-    return real / elapsed
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    began = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - began
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    total = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    ffmpeg = float(proc.stdout.strip().splitlines()[-1])
+    return wall, total - ffmpeg, ffmpeg
+
+
+def bench_render(runs: int = 3) -> float:
+    """Best of ``runs`` fresh processes per clip; the real-time factor of the first (the 120 fps clip)."""
+    import os
+
+    import kinema
+    from kinema.io.bvh import read_bvh
+
+    first = None
+    for name, file, frames, extra in RENDERS:
+        path = str(CORPUS / file) if file else kinema.sample_path()
+        motion = read_bvh(path)
+        count = frames or motion.num_frames
+        seconds = count * motion.frame_time
+        best = None
+        for _ in range(runs):
+            with tempfile.TemporaryDirectory() as tmp:
+                out = str(Path(tmp) / "clip.mp4")
+                argv = ["render", path, "-o", out, "--start", "0", "--end", str(count - 1), *extra]
+                load = os.getloadavg()[0]
+                wall, own, ffmpeg = render_once(argv)
+                size = Path(out).stat().st_size
+            if best is None or wall < best[0]:
+                best = (wall, own, ffmpeg, load, size)
+        wall, own, ffmpeg, load, size = best
+        factor = seconds / wall
+        first = factor if first is None else first
+        print(
+            f"render {name} to MP4 (1280x720, capsules): {wall:.1f} s for {seconds:.1f} s = {factor:.2f}x real time "
+            f"at a load average of {load:.1f}; CPU {own:.1f} s kinema + {ffmpeg:.1f} s ffmpeg = "
+            f"{(own + ffmpeg) / seconds:.2f} CPU-seconds per second of video; {size / 1e6:.1f} MB  (goal >= 1x)"
+        )
+    return first
 
 
 if __name__ == "__main__":

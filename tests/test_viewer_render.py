@@ -230,6 +230,26 @@ def test_render_cli_png_gif_mp4(tmp_path, corpus):
     assert len(frames) == 10 and frames[0].shape[:2] == (96, 128)  # 20 frames of a 60 fps file at 30 fps
 
 
+def test_an_mp4_shows_the_pictures_the_renderer_draws_top_up(offscreen, tmp_path):
+    """The video's frames are the offscreen renders of the same frames (less what H.264 loses), not turned over."""
+    from kinema.viewer.offscreen import frame_positions, render_clip
+
+    mp4 = tmp_path / "walk.mp4"
+    assert main(["render", "-o", str(mp4), "--size", f"{W}x{H}", "--start", "100", "--end", "140"]) == 0
+    frames = _ffmpeg_frames(mp4)
+    state = ViewerState(mode="capsules", size=(W, H), out=lambda text: None)
+    state.open([kinema.sample_path()])
+    state.show_overlay = False
+    positions = frame_positions(state, 100, 140, 30.0)  # the 120 fps sample at a video's 30
+    state.aim(positions)
+    drawn = list(render_clip(state, offscreen, positions))
+    assert len(frames) == len(drawn) == 11
+    for video, image in zip(frames, drawn, strict=True):
+        error = np.abs(video.astype(int) - image).mean()
+        assert error < 3.0, error  # the same picture
+        assert np.abs(video.astype(int) - image[::-1]).mean() > 5 * error  # and not upside down
+
+
 def _ffmpeg_frames(path) -> list:
     import imageio.v2 as imageio
 
@@ -252,6 +272,7 @@ def _ffmpeg_frames(path) -> list:
         (["render", "-o", "out.gif", "--frame", "0"], "--frame 0: GIF shows a range"),
         (["render", "-o", "out.png", "--start", "30"], "--start: a PNG shows one frame: choose it with --frame N"),
         (["render", "-o", "out.png", "--end", "9", "--fps", "24"], "--end, --fps: a PNG shows one frame"),
+        (["render", "-o", "out.mp4", "--size", "321x240"], "--size 321x240: an MP4's width and height are even"),
     ],
 )
 def test_render_cli_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, argv, message):

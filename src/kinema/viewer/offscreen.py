@@ -19,10 +19,10 @@ from ..io._output import output_path
 from .renderer import Renderer
 from .state import ViewerState
 
-# H.264 through ffmpeg: x264's "superfast" preset at a constant quality (CRF 18, as near the source as
-# "veryfast" at CRF 15 by SSIM) costs half the CPU time of "veryfast" for files 1.6 times larger;
-# the cores are left to the software rasterizer.
-X264 = ["-preset", "superfast", "-crf", "18"]
+# H.264 through ffmpeg. x264's "ultrafast" preset at a constant quality of CRF 18 is as near the
+# source (by SSIM) as "veryfast" at CRF 15 and costs a quarter of its CPU time, for files 2 to 3
+# times larger: a render's cores go to the software rasterizer, not to the encoder.
+X264 = ["-preset", "ultrafast", "-crf", "18"]
 
 
 def create_context() -> moderngl.Context:
@@ -72,12 +72,16 @@ class Offscreen:
 
 
 def frame_positions(state: ViewerState, start: int, end: int, fps: float | None) -> np.ndarray:
-    """The selected motion's frame positions from ``start`` to ``end`` sampled at ``fps`` (its own rate if ``None``)."""
+    """The selected motion's frame positions from ``start`` to ``end`` sampled at ``fps`` (its own rate if ``None``).
+
+    A rate that is the file's divided by a whole number (to the rounding of its Frame Time:
+    0.0083333 s is 120 fps) takes every so many frames exactly; others fall between frames.
+    """
     clock = state.playback
-    if fps is None or abs(fps * clock.frame_time - 1) < 1e-6:
-        return np.arange(start, end + 1, dtype=np.float64)
-    step = 1.0 / (fps * clock.frame_time)
-    return np.arange(start, end + 1e-9, step)
+    step = 1.0 if fps is None else 1.0 / (fps * clock.frame_time)
+    if abs(step - round(step)) < 1e-4 * step:
+        step = float(round(step))
+    return np.arange(start, end + 1e-6 * step, step)
 
 
 def render_clip(state: ViewerState, offscreen: Offscreen, positions: np.ndarray) -> Iterator[np.ndarray]:
