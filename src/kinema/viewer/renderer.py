@@ -342,9 +342,9 @@ class Renderer:
         pts = np.concatenate([p[f.body] for f, p in poses])
         cast = pts - LIGHT * (pts[:, 1:2] / LIGHT[1])
         both = np.concatenate([pts, cast])[:, [0, 2]]
-        margin = 0.3 * max(f.size for f, _ in poses)
+        margin = 0.12 * max(f.size for f, _ in poses)  # three times the penumbra: the patch holds it
         (x0, z0), (x1, z1) = both.min(0) - margin, both.max(0) + margin
-        blur = 0.04 * margin / 0.3  # metres: a soft edge of about 4% of a figure's height
+        blur = margin / 3  # metres: a soft edge of about 4% of a figure's height
         lod = float(max(round(math.log2(blur / (max(x1 - x0, z1 - z0) / SHADOW_SIZE))), 0))
         # world -> ground along the light -> the patch as clip space (z = 0)
         cast_m = np.eye(4)
