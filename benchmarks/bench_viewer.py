@@ -73,8 +73,9 @@ def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) 
 
     def step(elapsed: float) -> None:
         state.tick(elapsed)
-        off.renderer.draw(state, off.fbo, size, 60.0)
-        off.ctx.finish()  # wait for the rasterizer, as a buffer swap would
+        with off.ctx:  # Offscreen leaves no context current: draw into its own
+            off.renderer.draw(state, off.fbo, size, 60.0)
+            off.ctx.finish()  # wait for the rasterizer, as a buffer swap would
 
     fps = frames_per_second(step, seconds)
     print(
