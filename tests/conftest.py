@@ -146,3 +146,17 @@ def mesa_cache(tmp_path_factory):
         os.environ.pop("MESA_SHADER_CACHE_DIR", None)
     else:
         os.environ["MESA_SHADER_CACHE_DIR"] = old
+
+
+def offscreen_fixture(size: tuple[int, int]):  # noqa: ANN201 - a pytest fixture
+    """A module's offscreen renderer of ``size`` (EGL), made once and released after its tests."""
+
+    @pytest.fixture(scope="module")
+    def offscreen(mesa_cache):
+        from kinema.viewer.offscreen import Offscreen
+
+        off = Offscreen(size)
+        yield off
+        off.release()
+
+    return offscreen

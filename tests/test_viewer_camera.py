@@ -127,3 +127,70 @@ def test_fit_puts_every_point_in_view_and_fills_it(ortho, azimuth, elevation):
     assert 0.85 < fill <= 1 / 1.1 + 1e-6, fill  # tight: the larger extent fills the view, less the margin
     centre = (lo + hi) / 2
     assert np.all(np.abs(centre - [W / 2, H / 2]) < 0.06 * np.array([W, H])), centre
+
+
+def sphere_surfaces(centres: np.ndarray, radii: np.ndarray, n: int = 400) -> np.ndarray:
+    """Points ``(C * n, 3)`` spread over the surfaces of spheres (a Fibonacci lattice on each)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = k * math.pi * (3 - math.sqrt(5))
+    unit = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], -1)
+    return (centres[:, None] + radii[:, None, None] * unit).reshape(-1, 3)
+
+
+def view_extent(cam: Camera, points: np.ndarray) -> np.ndarray:
+    """How far out ``points`` reach in the view ``(2,)``: the largest |x| and |y| in normalised device coordinates."""
+    px = cam.project(points, W, H)
+    ndc = np.stack([2 * px[:, 0] / W - 1, 1 - 2 * px[:, 1] / H], -1)
+    return np.abs(ndc).max(0)
+
+
+@pytest.mark.parametrize("ortho", [False, True])
+@pytest.mark.parametrize("azimuth, elevation", [(30.0, 15.0), (120.0, -40.0), (250.0, 70.0)])
+def test_fit_puts_whole_spheres_in_view_and_fills_it(ortho, azimuth, elevation):
+    """Joints drawn as spheres: the spheres' surfaces, projected, reach the view's edge less the margin, not past it."""
+    rng = np.random.default_rng(5)
+    centres = rng.normal(size=(30, 3)) * [0.3, 0.8, 0.2] + [300.0, 0.9, -70.0]  # off the origin
+    radii = rng.uniform(0.02, 0.3, size=30)
+    cam = Camera(azimuth=math.radians(azimuth), elevation=math.radians(elevation), ortho=ortho)
+    cam.fit(centres, W / H, margin=1.2, radius=radii)
+    extent = view_extent(cam, sphere_surfaces(centres, radii))
+    assert extent.max() == pytest.approx(1 / 1.2, rel=0.01)  # tight: the view's edge less the margin
+    assert np.all(extent <= 1 / 1.2 + 1e-3)
+    without = Camera(azimuth=cam.azimuth, elevation=cam.elevation, ortho=ortho)
+    without.fit(centres, W / H, margin=1.2)  # centres only: the spheres stick out
+    assert view_extent(without, sphere_surfaces(centres, radii)).max() > 1 / 1.2 + 0.01
+
+
+@pytest.mark.parametrize("ortho", [False, True])
+def test_fit_keeping_the_target_only_backs_off(ortho):
+    rng = np.random.default_rng(6)
+    points = rng.normal(size=(100, 3)) + [2.0, 1.0, 0.0]
+    target = np.array([0.0, 1.0, 0.0])  # beside the points, not among them
+    cam = Camera(target=target, ortho=ortho)
+    cam.fit(points, W / H, margin=1.1, keep_target=True)
+    assert np.allclose(cam.target, target)
+    extent = view_extent(cam, points)
+    assert extent.max() == pytest.approx(1 / 1.1, rel=1e-6) and np.all(extent <= 1 / 1.1 + 1e-9)
+
+
+def test_a_camera_fitted_to_what_moves_with_it_keeps_every_moment_in_view():
+    """A figure walking 20 m and turning: the camera moving with its anchor shows every moment."""
+    t = np.linspace(0, 1, 50)
+    anchors = np.stack([20 * t, np.zeros_like(t), 3 * np.sin(4 * t)], -1)
+    rng = np.random.default_rng(7)
+    body = rng.normal(size=(12, 3)) * [0.3, 0.5, 0.3] + [0, 0.9, 0]
+    turn = np.stack([np.cos(3 * t), np.zeros_like(t), np.sin(3 * t)], -1)  # the body turns as it goes
+    points = anchors[:, None] + body[None] + 0.5 * turn[:, None]
+    cam = Camera()
+    cam.fit_moving(points, anchors, W / H, margin=1.15, radius=0.05)
+    home = cam.target - anchors[0]
+    fills = []
+    for moment, anchor in zip(points, anchors, strict=True):
+        cam.target = anchor + home  # as the viewer moves it
+        extent = view_extent(cam, sphere_surfaces(moment, np.full(len(moment), 0.05), 60))
+        assert np.all(extent <= 1 / 1.15 + 1e-3)
+        fills.append(extent.max())
+    assert max(fills) > 0.95 / 1.15  # and no farther than that needs
+    cam.fit_moving(points, anchors, W / H, on_anchor=True)
+    assert np.allclose(cam.target, anchors[0])  # a followed joint is the target

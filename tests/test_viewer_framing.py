@@ -18,7 +18,7 @@ import kinema
 from kinema import editing
 from kinema.errors import BVHError
 
-from .conftest import bvh_files, corpus_file
+from .conftest import bvh_files, corpus_file, offscreen_fixture
 
 pytest.importorskip("moderngl")
 from kinema.viewer.offscreen import Offscreen  # noqa: E402
@@ -31,11 +31,7 @@ UPS = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
 pytestmark = pytest.mark.usefixtures("mesa_cache")
 
 
-@pytest.fixture(scope="module")
-def offscreen(mesa_cache):
-    off = Offscreen((W, H))
-    yield off
-    off.release()
+offscreen = offscreen_fixture((W, H))
 
 
 def figure_pixels(image: np.ndarray) -> np.ndarray:

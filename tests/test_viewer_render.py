@@ -13,10 +13,9 @@ import kinema
 from kinema.cli import main
 from kinema.figure import figure_height
 
-from .conftest import corpus_file, shipped_files
+from .conftest import corpus_file, offscreen_fixture, shipped_files
 
 pytest.importorskip("moderngl")
-from kinema.viewer.offscreen import Offscreen  # noqa: E402
 from kinema.viewer.state import ViewerState  # noqa: E402
 
 W, H = 320, 240
@@ -25,11 +24,7 @@ KINEMA = [sys.executable, "-c", "import sys; from kinema.cli import main; sys.ex
 pytestmark = pytest.mark.usefixtures("mesa_cache")
 
 
-@pytest.fixture(scope="module")
-def offscreen(mesa_cache):
-    off = Offscreen((W, H))
-    yield off
-    off.release()
+offscreen = offscreen_fixture((W, H))
 
 
 def scene(*paths, mode="lines", overlay=False) -> ViewerState:
