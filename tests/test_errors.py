@@ -66,10 +66,10 @@ def test_the_library_raises_its_own_types(tmp_path):
 
 def test_a_bad_video_format_is_a_render_error(tmp_path):
     pytest.importorskip("moderngl")
-    from kinema.viewer.offscreen import write_images
+    from kinema.viewer.offscreen import write_video
 
-    with pytest.raises(RenderError, match="expected a video ending in .gif or .mp4"):
-        write_images(str(tmp_path / "clip.avi"), iter([]), 30.0)
+    with pytest.raises(RenderError, match="expected a video ending in .gif or .mp4"):  # before any drawing
+        write_video(str(tmp_path / "clip.avi"), None, None, np.zeros(1), 30.0)
     assert os.listdir(tmp_path) == []
 
 

@@ -100,7 +100,10 @@ class ViewerApp:
         glfw.swap_interval(0)
         self.ctx = moderngl.create_context(require=330)
         self.state = state
-        state.resize(*glfw.get_window_size(self.window))
+        size = tuple(glfw.get_window_size(self.window))
+        if size != tuple(state.size):  # not the window the start camera was fitted to (a window manager's choice)
+            state.resize(*size)
+            state.home_camera()
         fb_w, _ = glfw.get_framebuffer_size(self.window)
         self.renderer = Renderer(self.ctx, ui_scale=fb_w / max(state.size[0], 1))
         self.frames = 0
