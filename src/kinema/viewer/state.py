@@ -11,58 +11,20 @@ import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..figure import UpAxis
 from ..io.bvh import read_bvh
-from . import overlay
-from .camera import Camera
+from .camera import Camera, aim
+from .controls import CONTROLS, on_timeline, timeline_frame, timeline_rect
 from .ikmode import DEFAULT_RADIUS, IKMode
 from .playback import Playback
 from .scene import COLOURS, MAX_FIGURES, Figure, layout
 
 MODES = ("lines", "boxes", "capsules")
 CYCLE_VIEWS = ("front", "side", "top")
-
-# (keys, what they do): the help panel and the README's table.
-CONTROLS = (
-    ("Left drag", "orbit around the target"),
-    ("Right drag", "pan (target and eye together)"),
-    ("Wheel", "zoom (eye toward / away from target)"),
-    ("Drop .bvh", "open, replacing what is shown"),
-    ("Ctrl + drop", "add to what is shown (up to 8)"),
-    ("Click timeline", "scrub to a frame"),
-    ("1 / 2 / 3", "lines / boxes (Phong) / capsules + shadow"),
-    ("Space", "play / pause"),
-    ("Left / Right", "one frame back / forward"),
-    ("Shift + Left/Right", "ten frames back / forward"),
-    ("Home / End", "first / last frame of the range"),
-    ("[ / ]", "slower / faster (0.1x to 4x)"),
-    ("l", "loop on / off"),
-    ("b / e / x", "range begins here / ends here / clear"),
-    ("v", "perspective / orthographic"),
-    ("f", "frame the figures as they are now"),
-    ("k", "camera moves with the figure / stays put"),
-    ("t", "follow a joint (the root at first)"),
-    ("j / Shift + j", "follow the next / previous joint"),
-    ("c", "front, side, top views in turn"),
-    ("Keypad 1 / 3 / 7", "front / side / top view"),
-    ("r", "reset the camera"),
-    ("Tab", "select the next motion"),
-    ("o", "side by side / overlaid"),
-    ("g", "ground on / off"),
-    ("n", "joint names"),
-    ("h", "hide / show the overlay"),
-    ("i", "IK mode on / off (edits the shown frame)"),
-    ("IK: Left drag a joint", "pull it; its chain follows (elsewhere: orbit)"),
-    ("IK: p / Shift + p", "pin / unpin the clicked joint / unpin all"),
-    ("IK: - / =", "chain: up to a pinned joint, or 1, 2, ... parents"),
-    ("IK: u or Ctrl + z", "undo the last drag"),
-    ("Ctrl + s", "write the IK edits to NAME_ik.bvh (or --ik-output)"),
-    ("? or F1", "this help"),
-    ("Esc or q", "quit"),
-)
 
 
 class ViewerState:
@@ -90,10 +52,10 @@ class ViewerState:
         self.camera = Camera()
         self.playback = Playback(1, 1 / 30)
         self.animated = False  # False: the rest pose, as on load
-        self.track = True  # the camera moves with the selected figure across the ground
+        self.track = True  # the camera moves with the selected figure
         self.follow = False  # the camera's target is locked to a joint (t, j)
         self.follow_joint = 0
-        self._anchor: np.ndarray | None = None  # the figures' ground position the camera last moved with
+        self._anchor: np.ndarray | None = None  # the selected figure's place the camera last moved with
         self._home_anchor = np.zeros(3)
         self.show_overlay = True
         self.show_labels = False
@@ -189,6 +151,18 @@ class ViewerState:
     def figure(self) -> Figure | None:
         return self.figures[self.selected] if self.figures else None
 
+    @property
+    def shown_frame(self) -> int | None:
+        """The selected motion's whole frame shown (the last whose time has come); ``None``: the rest pose."""
+        return self.playback.frame if self.animated else None
+
+    def hold_frame(self, frame: int | None = None) -> int:
+        """Pause on a whole frame of the selected motion (default: the one shown) and show it; that frame."""
+        clock = self.playback
+        self.animated, clock.playing = True, False
+        clock.seek(clock.frame if frame is None else frame)
+        return clock.frame
+
     def select(self, index: int) -> None:
         """Select a figure; the clock follows its frames and Frame Time, keeping the time."""
         if not self.figures:
@@ -209,15 +183,19 @@ class ViewerState:
         return self.size[0] / max(self.size[1], 1)
 
     def home_camera(self) -> None:
-        """The start camera: the figures' rest poses in the middle of the view, with room to move."""
+        """The start camera: the rest poses in the middle of the view, and room for every frame of the clip.
+
+        The camera is fitted to the rest pose and to each frame as the camera moving with the
+        figure will see it when the clip plays, whatever the figure does (stands, lies, travels,
+        in whichever axis it was read): nothing it shows is ever out of view at the start camera.
+        """
         cam = self.camera
         cam.ortho = False
         if self.figures:
-            # the rest pose and room for the figure standing where it is (rest poses may lie down)
-            room = np.array([[x, y, z] for x in (-0.3, 0.3) for y in (0.0, 1.0) for z in (-0.3, 0.3)])
-            pts = [f.points(None)[f.body] for f in self.figures]
-            pts += [f.ground_position(None) + room * f.height for f in self.figures]
-            cam.fit(np.concatenate(pts), self.aspect, margin=1.4)
+            rest, reach, anchor = self.moments(None)
+            clip, _, anchors = self.moments(np.arange(self.playback.num_frames, dtype=np.float64))
+            points, anchors = np.concatenate([rest, clip]), np.concatenate([anchor, anchors])
+            cam.fit_moving(points, anchors, self.aspect, margin=1.4, radius=reach)
         else:
             cam.target, cam.distance = np.array([0.0, 1.0, 0.0]), 5.0
         cam.set_home()
@@ -227,7 +205,34 @@ class ViewerState:
         """Fit the figures as they are now (the shown frame) tightly in the view."""
         self.follow = False
         if self.figures:
-            self.camera.fit(np.concatenate([p[f.body] for f, p in self.poses()]), self.aspect, margin=1.2)
+            poses = self.poses()
+            points = np.concatenate([p[f.body] for f, p in poses])
+            reach = np.concatenate([np.full(int(f.body.sum()), f.reach) for f, _ in poses])
+            self.camera.fit(points, self.aspect, margin=1.2, radius=reach)
+
+    def aim(self, positions: np.ndarray | None, *, follow: int | None = None, **view: Any) -> None:
+        """Aim the camera as a render does, at the selected motion's frame ``positions`` (``None``: the rest pose).
+
+        :func:`.camera.aim` fits every position as the camera sees it while it moves with the
+        figure (``follow``: a joint of it, the target), unless ``view`` holds it still at a
+        ``target``; ``view`` also takes ``azimuth``, ``elevation``, ``ortho``, ``margin``,
+        ``distance``. The clock is left at the first position, the camera's home.
+        """
+        self.follow, self.follow_joint = follow is not None, follow or 0
+        self.track = view.get("target") is None
+        if positions is not None:
+            self.animated, self.playback.smooth = True, True
+            self.playback.position = float(positions[0])
+        points, reach, anchors = self.moments(positions)
+        fig = self.figure
+        if self.follow and fig is not None:  # the camera moves with the joint
+            if positions is None:
+                anchors = fig.rest_points()[None, self.follow_joint]
+            else:
+                anchors = fig.frames[self._frames_of(fig, np.asarray(positions, float)), self.follow_joint] + fig.shift
+        aim(self.camera, points, anchors, self.aspect, radius=reach, follow=self.follow, **view)
+        self._home_anchor = self._anchor = self.anchor()
+        self.update_follow()
 
     def reset_camera(self) -> None:
         """Back to the start camera's view, moved along with the figure since then."""
@@ -238,16 +243,44 @@ class ViewerState:
         self._anchor = None
 
     # -- what is drawn -----------------------------------------------------------
+    def _positions_of(self, fig: Figure, positions: np.ndarray) -> np.ndarray:
+        """The frame positions ``fig`` shows when the selected motion shows ``positions`` (the same time)."""
+        clock = self.playback
+        if fig is self.figure:
+            return positions
+        pos = positions * clock.frame_time / fig.motion.frame_time if fig.motion.frame_time > 0 else 0.0 * positions
+        return pos % fig.num_frames if clock.loop and fig.num_frames else np.minimum(pos, max(fig.num_frames - 1, 0))
+
+    def _frames_of(self, fig: Figure, positions: np.ndarray) -> np.ndarray:
+        """The whole frames (the nearest below) ``fig`` shows at the selected motion's ``positions``."""
+        frames = np.floor(self._positions_of(fig, positions) + 1e-9).astype(np.int64)
+        return np.clip(frames, 0, len(fig.frames) - 1)
+
     def position_of(self, fig: Figure) -> float | None:
         """The frame position a figure shows now (``None``: the rest pose)."""
         if not self.animated:
             return None
         clock = self.playback
-        if fig is self.figure:
-            return clock.shown
-        pos = clock.shown * clock.frame_time / fig.motion.frame_time if fig.motion.frame_time > 0 else 0.0
-        pos = pos % fig.num_frames if clock.loop and fig.num_frames else min(pos, fig.num_frames - 1)
-        return pos if clock.shown != clock.frame else float(np.floor(pos + 1e-9))  # whole frames at 1x
+        pos = float(self._positions_of(fig, np.array(clock.shown)))
+        return pos if fig is self.figure or clock.shown != clock.frame else float(np.floor(pos + 1e-9))  # 1x: whole
+
+    def moments(self, positions: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the camera has to show at the selected motion's frame ``positions`` ``(K,)`` (``None``: the rest pose).
+
+        The body points of every figure ``(K, M, 3)`` at the whole frames they show then,
+        how far what is drawn reaches past each ``(M,)``, and where the camera's anchor (the
+        selected figure's :meth:`~.scene.Figure.centre`) is ``(K, 3)``.
+        """
+        if positions is None:
+            points = np.concatenate([f.rest_points()[f.body] for f in self.figures])[None]
+        else:
+            pos = np.asarray(positions, dtype=np.float64)
+            points = np.concatenate([f.frames[self._frames_of(f, pos)][:, f.body] + f.shift for f in self.figures], 1)
+        reach = np.concatenate([np.full(int(f.body.sum()), f.reach) for f in self.figures])
+        fig = self.figure
+        assert fig is not None
+        anchors = fig.centre(None)[None] if positions is None else fig.centre(np.asarray(positions, float))
+        return points, reach, anchors
 
     def poses(self) -> list[tuple[Figure, np.ndarray]]:
         """Each figure with its joints and End Sites ``(N, 3)`` as shown now."""
@@ -265,18 +298,18 @@ class ViewerState:
         self.move_camera()
 
     def anchor(self) -> np.ndarray:
-        """Where the selected figure stands now: its smoothed ground position ``(3,)``.
+        """Where the selected figure is now: its smoothed place ``(3,)`` (:meth:`~.scene.Figure.centre`).
 
         The camera moves with the selected figure: several figures may walk apart, and a
         camera between them would keep none in view.
         """
         fig = self.figure
-        return np.zeros(3) if fig is None else fig.ground_position(self.position_of(fig))
+        return np.zeros(3) if fig is None else fig.centre(self.position_of(fig))
 
     def move_camera(self) -> None:
         """Keep the figure in view: lock the target to the followed joint, or move it with the selected figure.
 
-        Moving with the figure adds how far its smoothed ground position moved since
+        Moving with the figure adds how far its smoothed place moved since
         the last call to the target, so whatever the user did to the camera (orbit, pan,
         zoom) stays as it is relative to the figure: nothing snaps back.
         """
@@ -381,17 +414,17 @@ class ViewerState:
     # -- mouse -------------------------------------------------------------------
     def timeline_rect(self) -> tuple[float, float, float, float]:
         """The scrubber's ``(x0, y0, x1, y1)`` in window coordinates (y down)."""
-        return overlay.timeline_rect(self.size)
+        return timeline_rect(self.size)
 
     def _scrub(self, x: float) -> None:
         self.animated = True
         self.playback.playing = False
-        self.playback.seek(overlay.timeline_frame(self.size, x, self.playback.num_frames))
+        self.playback.seek(timeline_frame(self.size, x, self.playback.num_frames))
         self.move_camera()
 
     def on_timeline(self, x: float, y: float) -> bool:
         """Whether a click at window coordinates grabs the timeline (shown only with the overlay)."""
-        return self.show_overlay and bool(self.figures) and overlay.on_timeline(self.size, x, y)
+        return self.show_overlay and bool(self.figures) and on_timeline(self.size, x, y)
 
     def press(self, button: str, x: float, y: float) -> None:
         """Mouse button ``"left"``/``"right"``/``"middle"`` pressed at window coordinates."""
