@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import kinema  # noqa: E402
+from kinema.body.ground import ground_coordinates  # noqa: E402
 from kinema.synthesis import Control, ControlKey, build_database, synthesize  # noqa: E402
-from kinema.synthesis.controller import ground_components  # noqa: E402
 from kinema.synthesis.features import ground_frames  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -65,7 +65,7 @@ def paths(dbs: dict) -> dict:
         velocity, _ = control.at(result.motion.times)
         desired = np.concatenate([[[0.0, 0.0]], np.cumsum(velocity, axis=0)[:-1] * db.frame_time])
         place, _ = ground_frames(result.motion.world().positions, db.joints, db.up, db.fps, db.smoothing)
-        actual = ground_components(place * db.metres_per_unit, db.up)
+        actual = ground_coordinates(place * db.metres_per_unit, db.up)
         ax.plot(desired[:, 0], desired[:, 1], "--", color="0.45", lw=1.5, label="desired (velocities integrated)")
         ax.plot(actual[:, 0], actual[:, 1], color="#1f77b4", lw=1.8, label="root of the synthesized motion")
         for k in control.keys[1:]:

@@ -5,8 +5,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import numpy as np
-
 import kinema
 
 SRC = Path(kinema.__file__).parent
@@ -64,29 +62,73 @@ def _module(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def test_no_module_imports_itself_through_others():
-    """The modules' imports (at the top or in a function) form no cycle: each package's layers
-    go one way. Found with scipy's strongly connected components of the import graph."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    paths = sorted(SRC.rglob("*.py"))
-    names = [_module(p) for p in paths]
-    index = {n: k for k, n in enumerate(names)}
-    edges = set()
-    for k, path in enumerate(paths):
+def _import_graph() -> dict[str, set[str]]:
+    """Every module of kinema and the kinema modules it imports (at the top, inside a function or for
+    type checking), a package's ``__init__`` left out of its own modules' imports (it imports them)."""
+    paths = {_module(p): p for p in sorted(SRC.rglob("*.py"))}
+    graph = {}
+    for name, path in paths.items():
+        targets = set()
         for m in _imported_modules(path):
-            # "from . import x" names x; "from .a import b" names a (b may be a module or a name)
-            while m and m not in index:
+            while m and m not in paths:  # "from .a import b": b may be a name in a
                 m = m.rpartition(".")[0]
-            target = index.get(m)
-            if target is not None and target != k and not names[target] == names[k].rpartition(".")[0]:
-                edges.add((k, target))
-    rows, cols = zip(*edges)
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(names), len(names)))
-    count, labels = connected_components(graph, directed=True, connection="strong")
-    cycles = [sorted(n for n, label in zip(names, labels) if label == c) for c in range(count)]
-    assert [c for c in cycles if len(c) > 1] == []
+            if m and m != name and m != name.rpartition(".")[0]:
+                targets.add(m)
+        graph[name] = targets
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of ``graph`` (module -> the modules it imports) as a path that ends where it starts, or []."""
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    path: list[str] = []
+
+    def visit(m: str) -> list[str]:
+        state[m] = 1
+        path.append(m)
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == 1:
+                return path[path.index(n) :] + [n]
+            if n not in state and (found := visit(n)):
+                return found
+        state[m] = 2
+        path.pop()
+        return []
+
+    for m in sorted(graph):
+        if m not in state and (found := visit(m)):
+            return found
+    return []
+
+
+def test_no_module_imports_itself_through_others():
+    """kinema's imports form no cycle: each package's layers go one way."""
+    assert _cycle(_import_graph()) == []
+    # the check sees the cycles that were there (contacts <-> metrics in ik; ikmode -> state -> overlay -> ikmode)
+    assert _cycle({"ik.contacts": {"ik.metrics"}, "ik.metrics": {"ik.contacts"}}) == [
+        "ik.contacts",
+        "ik.metrics",
+        "ik.contacts",
+    ]
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+
+
+# the parsers' state machines: one loop over a file's tokens, read in one place
+LONG_ALLOWED = {"io/bvh.py"}
+
+
+def test_no_function_is_over_100_lines():
+    """Long functions are split into named phases (decorators and docstrings count)."""
+    long = []
+    for path in sorted(SRC.rglob("*.py")):
+        if str(path.relative_to(SRC)) in LONG_ALLOWED:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if node.end_lineno - first + 1 > 100:
+                    long.append(f"{path.relative_to(SRC)}:{node.lineno} {node.name} ({node.end_lineno - first + 1})")
+    assert long == []
 
 
 def test_the_library_never_forks_and_starts_processes_only_for_batches():
@@ -106,41 +148,3 @@ def test_the_library_never_forks_and_starts_processes_only_for_batches():
         if hits:
             offenders.append((str(rel), hits))
     assert offenders == []
-
-
-def _module_graph(package: str) -> dict[str, set[str]]:
-    """Which of ``package``'s modules each of them imports (at the top or inside a function), the package's
-    ``__init__`` left out (it imports them all)."""
-    root = SRC.joinpath(*package.split(".")[1:])
-    mods = {f"{package}.{p.stem}": p for p in root.glob("*.py") if p.name != "__init__.py"}
-    return {m: {x for x in _imported_modules(p) if x in mods and x != m} for m, p in mods.items()}
-
-
-def _cycle(graph: dict[str, set[str]]) -> list[str]:
-    """One import cycle of ``graph`` (a depth-first search), or ``[]``."""
-    state: dict[str, int] = {}  # 1 on the path, 2 done
-    path: list[str] = []
-
-    def visit(m: str) -> list[str]:
-        state[m] = 1
-        path.append(m)
-        for n in sorted(graph[m]):
-            if state.get(n) == 1:
-                return path[path.index(n) :] + [n]
-            if n not in state and (found := visit(n)):
-                return found
-        state[m] = 2
-        path.pop()
-        return []
-
-    for m in sorted(graph):
-        if m not in state and (found := visit(m)):
-            return found
-    return []
-
-
-def test_the_ik_package_has_no_import_cycle():
-    assert _cycle(_module_graph("kinema.ik")) == []
-    # the check sees a cycle where there is one: contacts and metrics before foot locking had its own module
-    old = {"a.contacts": {"a.metrics"}, "a.metrics": {"a.contacts"}, "a.twobone": set()}
-    assert _cycle(old) == ["a.contacts", "a.metrics", "a.contacts"]

@@ -9,8 +9,9 @@ import pytest
 
 import kinema
 from kinema.figure import UpAxis
+from kinema.viewer.controls import CONTROLS
 from kinema.viewer.scene import Figure
-from kinema.viewer.state import CONTROLS, ViewerState
+from kinema.viewer.state import ViewerState
 
 from .conftest import corpus_file
 
@@ -233,7 +234,7 @@ def test_camera_keys_follow_views_reset():
     assert np.isclose(cam.azimuth, math.pi / 2) and np.isclose(cam.elevation, 0)
     state.key("r")  # the start view, moved along with the figure
     assert not state.follow and (cam.distance, cam.azimuth) == home[1:]
-    moved = state.anchor() - state.figure.ground_position(None)
+    moved = state.anchor() - state.figure.centre(None)
     assert np.linalg.norm(moved) > 0.3 and np.allclose(cam.target, home[0] + moved)
     assert in_view(state, state.poses()[0][1]).all()
 
@@ -245,19 +246,19 @@ def test_playing_camera_moves_with_the_figure_and_keeps_what_the_user_did():
     offsets = []
     for _ in range(40):  # 4 s of the 4.4 s walk, which crosses 4.6 m
         state.tick(0.1)
-        offsets.append(cam.target - fig.ground_position(state.position_of(fig)))
+        offsets.append(cam.target - fig.centre(state.position_of(fig)))
         assert in_view(state, state.poses()[0][1]).all(), state.playback.frame
     assert np.ptp(offsets, axis=0).max() < 1e-9  # the camera keeps its place relative to the figure
     # the user pans: the figure moves on, the pan stays (no snapping back)
     state.press("right", 400, 300)
     state.move(300, 300)
     state.release("right")
-    panned = cam.target - fig.ground_position(state.position_of(fig))
+    panned = cam.target - fig.centre(state.position_of(fig))
     assert np.linalg.norm(panned - offsets[-1]) > 0.1
     state.wheel(1)
     distance = cam.distance
     state.tick(0.2)
-    assert np.allclose(cam.target - fig.ground_position(state.position_of(fig)), panned)
+    assert np.allclose(cam.target - fig.centre(state.position_of(fig)), panned)
     assert cam.distance == distance  # zoom stays too
     state.key("k")  # the camera stays put
     assert "camera fixed" in state.status_lines()[1]
@@ -272,7 +273,7 @@ def test_playing_camera_moves_with_the_figure_and_keeps_what_the_user_did():
 def test_follow_is_smooth_not_swaying_with_each_step():
     state, _ = make_state(kinema.sample_path())
     fig = state.figure
-    path = np.array([fig.ground_position(p) for p in range(fig.num_frames)])
+    path = fig.centre(np.arange(fig.num_frames))
     hips = fig.frames[:, 0]
     # the hips sway sideways with each step; the path the camera follows does not
     sideways = lambda xz: np.abs(np.diff(xz[:, 0], 2)).max()  # noqa: E731 - the walk goes along z
@@ -426,24 +427,33 @@ def test_a_static_root_far_from_the_hips_is_a_link_not_a_limb(corpus):
         assert not fig.links.any() and fig.body.all(), name
 
 
-def test_the_viewer_agrees_with_kinema_info_on_every_corpus_file(corpus, capsys):
-    """One up-axis and unit guess: what the window shows upright and at size is what `kinema info` reports."""
-    import json
-    import warnings
+@pytest.mark.filterwarnings("ignore::kinema.BVHWarning")  # the corpus's odd files say what is odd
+def test_a_file_is_drawn_upright_with_its_up_axis_and_head_down_with_the_opposite(corpus):
+    """The viewer shows a file's up axis as the screen's up: tests/data/corpus_axes.tsv says which axis that is
+    for every corpus file (read off renders by eye). Given it, the head is above the feet in the drawn poses
+    (most of the clip, and all the way up in some pose: clips kneel, lie down, tumble); given its opposite,
+    the same figure hangs head down. The drawn poses are display space, what the renderer draws."""
+    from .test_figure_guess import READABLE, ROWS, _motion
 
-    from kinema.cli import main
-
-    paths = sorted(p for p in corpus.glob("*") if p.suffix.lower() == ".bvh" and "MALFORMED" not in p.name)
-    assert len(paths) > 40
-    for path in paths:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            fig = Figure(kinema.read_bvh(path), str(path))
-            assert main(["info", "--json", str(path)]) == 0
-        info = json.loads(capsys.readouterr().out)
-        assert info["up_axis"] == str(fig.up), path.name
-        assert np.isclose(info["metres_per_unit"], fig.scale), path.name
-        assert np.allclose(fig.matrix @ fig.up.vector, [0, fig.scale, 0]), path.name  # the file's up is shown up
+    checked = []
+    for name in READABLE:
+        row = ROWS[name]
+        if row["figure"] != "human":  # chains, a crab, parts of a body: no head above feet to look for
+            continue
+        lowered = [n.lower() for n in _motion(name).skeleton.names]
+        head = next((j for word in ("head", "neck") for j, n in enumerate(lowered) if word in n), None)
+        feet = [j for j, n in enumerate(lowered) if any(w in n for w in ("foot", "toe", "ankle"))]
+        if head is None or not feet:
+            continue
+        opposite = ("-" if row["up"][0] == "+" else "+") + row["up"][1]
+        for up, upright in ((row["up"], True), (opposite, False)):
+            fig = Figure(_motion(name), name, up=up)
+            poses = np.concatenate([fig.rest_points()[None], fig.frames])
+            rise = (poses[:, head, 1] - poses[:, feet, 1].mean(axis=1)) / fig.height
+            shown = f"{name} --up {up}: head over feet by {np.median(rise):.2f} (median), {rise.max():.2f} (most)"
+            assert (np.median(rise) > 0.1 and rise.max() > 0.6) == upright, shown
+        checked.append(name)
+    assert len(checked) >= 45, checked
 
 
 def test_with_several_figures_the_camera_moves_with_the_selected_one(corpus):
@@ -457,7 +467,7 @@ def test_with_several_figures_the_camera_moves_with_the_selected_one(corpus):
     state.key("tab")  # select the other: the camera does not jump ...
     assert np.allclose(cam.target, target)
     fig = state.figure
-    before = fig.ground_position(state.position_of(fig))
+    before = fig.centre(state.position_of(fig))
     state.tick(0.5)
-    moved = fig.ground_position(state.position_of(fig)) - before
+    moved = fig.centre(state.position_of(fig)) - before
     assert np.allclose(cam.target - target, moved)  # ... and moves with it from there

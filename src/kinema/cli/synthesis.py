@@ -109,6 +109,7 @@ def _ground_point(vector: np.ndarray, up) -> np.ndarray:  # noqa: ANN001
 # -- kinema synth ----------------------------------------------------------------------------------------
 def cmd_synth(args: argparse.Namespace) -> int:
     from ..synthesis import controller
+    from ..synthesis.control import read_control
     from ..synthesis.database import write_database
 
     check_output(args.output)
@@ -116,7 +117,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
         if extra:
             check_output(extra)
     try:
-        control = controller.read_control(args.control)
+        control = read_control(args.control)
     except OSError as exc:
         raise CommandError(f"{args.control}: cannot read: {exc.strerror or exc}") from None
     db = _database(args.db, args, require_future=args.method == "matching")
@@ -145,7 +146,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
 def _synth_graph(db, control, args: argparse.Namespace) -> tuple[Motion, dict]:  # noqa: ANN001
     """Follow the control's path (its desired velocities, integrated, in time) through a motion graph."""
     from ..synthesis import graph
-    from ..synthesis.controller import Synthesis, resolve_facing
+    from ..synthesis.control import resolve_facing
+    from ..synthesis.report import Synthesis
 
     g = graph.build_graph(db, threshold=args.threshold)
     control = resolve_facing(control, db.up)
@@ -303,7 +305,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     began = time.perf_counter()
     app.run(max_seconds=args.seconds)
     seconds = max(time.perf_counter() - began, 1e-9)
-    x, _, z = state.anchor()
+    x, _, z = state.standing()
     print(
         f"played {state.frames} frames ({state.frames / seconds:.0f} per second), drew {app.frames} "
         f"({app.frames / seconds:.0f} per second); the character stands at x {x:.2f} m, z {z:.2f} m (display)",

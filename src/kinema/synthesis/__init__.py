@@ -17,10 +17,12 @@ Playback is sequential by nature (each frame continues the last); building datab
 whole-array. Mistakes are :class:`SynthesisError`; a clip left out of a database is a :class:`SynthesisWarning`.
 """
 
-from .controller import Control, ControlKey, MotionMatcher, Settings, Synthesis, read_control, synthesize
+from .control import Control, ControlKey, read_control
+from .controller import MotionMatcher, Settings, synthesize
 from .database import Database, build_database, read_database, write_database
 from .errors import SynthesisError, SynthesisWarning
 from .graph import MotionGraph, build_graph, read_graph, write_graph
+from .report import Synthesis
 
 __all__ = [
     "Control",

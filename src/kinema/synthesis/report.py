@@ -1,19 +1,19 @@
-"""What a synthesized motion did against what was asked: :meth:`.controller.Synthesis.summary`,
-the numbers ``kinema synth --report`` writes.
+"""What a synthesized motion did against what was asked: :class:`Synthesis` and its
+:meth:`~Synthesis.summary`, the numbers ``kinema synth --report`` writes.
 
 Everything is measured on the output motion itself, the way the database measures its clips:
 its ground frames (:func:`.features.ground_frames`, same joints and smoothing) give the actual
 root velocity (central differences) and facing; the foot-skating ratio is
 :func:`kinema.ik.metrics.skating_ratio` from the database's floor; a root jump is a second
 difference of the body joint's path; idle jitter is :func:`.metrics.idle_jitter` over the frames
-the control has stood still for a second (:meth:`.controller.Control.standing`), against the
+the control has stood still for a second (:meth:`.control.Control.standing`), against the
 database's slowest frames (:func:`.metrics.slowest_frames`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,12 +22,9 @@ from ..ik import metrics as ik_metrics
 from ..ik.contacts import joint_speeds
 from ..motion import Motion
 from . import metrics
-from .controller import RESPONSE_TIME, STILL_TIME
+from .control import RESPONSE_TIME, STILL_TIME, Control
 from .database import Database
 from .features import ground_frames
-
-if TYPE_CHECKING:
-    from .controller import Synthesis
 
 JITTER_GOAL = 2.0  # idle jitter within this many times the database's slowest frames
 
@@ -108,7 +105,7 @@ def _per_frame(result: Synthesis, want: tuple[np.ndarray, np.ndarray], actual: t
 
 
 def summary(result: Synthesis, *, frames: bool = False) -> dict:
-    """:meth:`.controller.Synthesis.summary`: errors count from :data:`.controller.RESPONSE_TIME`
+    """:meth:`Synthesis.summary`: errors count from :data:`.control.RESPONSE_TIME`
     after each key on; ``frames`` adds ``per_frame``: the desired and actual root velocity and facing,
     the database row shown (clip and frame) and the search time."""
     db, motion, control = result.db, result.motion, result.control
@@ -135,3 +132,27 @@ def summary(result: Synthesis, *, frames: bool = False) -> dict:
     if frames:
         out["per_frame"] = _per_frame(result, (want_v, want_f), (velocity, facing))
     return out
+
+
+@dataclass(eq=False)
+class Synthesis:
+    """A synthesized motion, the database and control that made it, and what happened per frame.
+
+    ``rows (F,)`` is the database row shown at each frame; ``searched (F,)`` marks the frames that
+    searched and ``search_ms (F,)`` how long each took (None where nothing searched per frame: a
+    motion-graph walk plans instead); ``method`` says how it was made. The control's left-out
+    facings are filled in (:func:`resolve_facing`). :meth:`summary` measures it.
+    """
+
+    db: Database
+    control: Control
+    motion: Motion
+    rows: np.ndarray
+    searched: np.ndarray | None = None
+    search_ms: np.ndarray | None = None
+    method: str = "matching"
+
+    def summary(self, *, frames: bool = False) -> dict:
+        """What the motion did against the control, as plain data (JSON-ready; see :mod:`.report`):
+        errors, foot skating, root jumps, joint speeds, idle jitter; ``frames`` adds ``per_frame``."""
+        return summary(self, frames=frames)
