@@ -221,7 +221,7 @@ def test_the_foot_rolls_at_toe_off_on_its_planted_toe():
 def test_report_says_what_changed():
     m = kinema.read_bvh(kinema.sample_path())
     fl = ik.foot_lock(m)
-    rep = fl.report()
+    rep = fl.summary()
     assert rep["units"] == "metres" and rep["thresholds"]["height_m"] == 0.05
     # the drift it reports before locking is the drift of the original over the lock's own contacts,
     # measured here again from positions

@@ -202,7 +202,7 @@ def _footlock(args: argparse.Namespace) -> Motion:
         metres_per_unit=args.metres_per_unit,
     )
     if args.report:
-        write_report(args.report, {"file": args.file, "output": args.output, **result.report()})
+        write_report(args.report, {"file": args.file, "output": args.output, **result.summary()})
     return result.motion
 
 

@@ -126,7 +126,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
     with writing(args.output):
         write_bvh(result.motion, args.output, precision=args.precision)
     if args.report:
-        report = {"file": args.file, "output": args.output, "units": "file units", **result.report()}
+        report = {"file": args.file, "output": args.output, "units": "file units", **result.summary()}
         write_report(args.report, report)
     worst = np.nanmax(result.residuals) if np.isfinite(result.residuals).any() else 0.0
     print(

@@ -80,7 +80,7 @@ class IKResult:
         r = self.residuals[:, self.effectors.index(effector)]
         return self.frames[np.nan_to_num(r, nan=0.0) > self.tolerance]
 
-    def report(self) -> dict:
+    def summary(self) -> dict:
         """Per target: residual mean and max (file units) and the frames that could not reach."""
         out: dict = {
             "method": self.method,

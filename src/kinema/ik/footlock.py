@@ -60,7 +60,7 @@ class FootLock:
     unreached: np.ndarray  # (F, feet) True where a leg could not reach its plant
     ground: float
 
-    def report(self) -> dict:
+    def summary(self) -> dict:
         """Contacts, drift during contacts before and after (metres), root lowering and lifting."""
         mpu = self.contacts.metres_per_unit
         before = contact_drift(self.original, self.contacts)
