@@ -7,6 +7,7 @@ import pytest
 
 from kinema import editing
 from kinema.editing.root import body_transform, ground, heading, up_vector
+from kinema.errors import EditError
 
 from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
 
@@ -182,5 +183,7 @@ def test_same_rig_with_another_joint_order_and_frame_rate():
     own = max(_seam_report(m, 0, None, 0)[0].max() for m in (walk, run))
     assert travel[walk.num_frames - 20 : walk.num_frames + 2].max() <= own * (1 + 1e-9)
     assert_written_cleanly(tr)
-    aligned = editing.dtw_align(walk, fwd)
+    with pytest.raises(EditError, match="needs a speed-up of 0.328, beyond the slope limit of 2"):
+        editing.dtw_align(walk, fwd)  # 3.02 s onto 0.99 s: slower than half speed
+    aligned = editing.dtw_align(walk, fwd, slope_limit=3.5)
     assert aligned.aligned.num_frames == walk.num_frames

@@ -7,6 +7,7 @@ import pytest
 
 import kinema
 from kinema import editing
+from kinema.errors import EditError
 
 from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
 from .conftest import corpus_file
@@ -141,3 +142,63 @@ def test_dtw_refuses_tables_too_large_to_hold():
     m = clip("cmu_06_13.bvh")  # 4906 frames
     with pytest.raises(ValueError, match="resample"):
         editing.dtw_align(m, editing.concatenate([m, m]))
+
+
+def _sakoe_chiba_paths(n: int, m: int, runs: int, diagonals: int) -> list[list[tuple[int, int]]]:
+    """Every path from (0, 0) to (n - 1, m - 1) that keeps to Sakoe and Chiba's slope constraint P = diagonals / runs,
+    enumerated: steps (1, 0), (0, 1), (1, 1); a step along an axis either continues a run along that axis shorter
+    than ``runs``, or follows a diagonal step with ``diagonals`` diagonal steps since the last run (or no run yet)."""
+    paths = []
+
+    def walk(path, last_axis, run_length, since_run):  # a test's brute force: recursion over every step
+        i, j = path[-1]
+        if (i, j) == (n - 1, m - 1):
+            paths.append(path)
+            return
+        if i + 1 < n and j + 1 < m:
+            walk([*path, (i + 1, j + 1)], None, 0, since_run + 1)
+        for axis, (di, dj) in enumerate([(1, 0), (0, 1)]):
+            if i + di >= n or j + dj >= m:
+                continue
+            if last_axis == axis and run_length < runs:
+                walk([*path, (i + di, j + dj)], axis, run_length + 1, 0)
+            elif last_axis is None and since_run >= diagonals:
+                walk([*path, (i + di, j + dj)], axis, 1, 0)
+
+    walk([(0, 0)], None, 0, diagonals)  # free at the start
+    return paths
+
+
+@pytest.mark.parametrize("steps", [(1, 1), (2, 1), (1, 2), (3, 2)])
+def test_dtw_with_a_slope_constraint_finds_the_cheapest_allowed_path(steps):
+    """On small random cost matrices the DP's path is the cheapest of all the paths the constraint allows."""
+    from kinema.editing.timing import dtw_path
+
+    rng = np.random.default_rng(sum(steps))
+    checked = refused = 0
+    for _ in range(60):
+        n, m = rng.integers(2, 8, size=2)
+        cost = rng.random((n, m))
+        allowed = _sakoe_chiba_paths(n, m, *steps)
+        if not allowed:
+            with pytest.raises(EditError, match="slope limit"):
+                dtw_path(cost, steps)
+            refused += 1
+            continue
+        costs = [sum(cost[c] for c in p) for p in allowed]
+        path, total = dtw_path(cost, steps)
+        assert total == pytest.approx(min(costs), rel=1e-12)
+        assert [tuple(c) for c in path.tolist()] in allowed
+        assert cost[tuple(path.T)].sum() == pytest.approx(total, rel=1e-12)
+        checked += 1
+    assert checked > 30 and refused > 0
+
+
+@pytest.mark.parametrize("limit,steps", [(2.0, (1, 1)), (3.0, (2, 1)), (1.5, (1, 2)), (2.5, (3, 2)), (2.2, (1, 1))])
+def test_slope_limits_as_sakoe_chiba_constraints(limit, steps):
+    """P = n / m: at most m steps along one clip, then n diagonal ones; the largest slope 1 + m / n within the limit."""
+    from kinema.editing.timing import slope_steps
+
+    assert slope_steps(limit) == steps
+    with pytest.raises(EditError, match="at least 1.25"):
+        slope_steps(1.1)

@@ -20,7 +20,7 @@ from ..motion import Motion
 from ..rotations import quat_normalize, quat_rotate, slerp
 from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
 from .sampling import by_blocks, decode, decode_as, encode, frame_positions, interpolate, require_frames
-from .timing import dtw_align
+from .timing import SLOPE_LIMIT, dtw_align
 
 BLEND_METHODS = ("slerp", "average")
 ALIGN_METHODS = ("none", "duration", "dtw")
@@ -57,13 +57,13 @@ def mix(
     return quat_normalize(np.einsum("kf,kfjc->fjc", w, quats * sign)), t
 
 
-def _source_times(ref: Motion, other: Motion, align: str, times: np.ndarray) -> np.ndarray:
-    if align == "none":
+def _source_times(ref: Motion, other: Motion, align: str, times: np.ndarray, slope_limit: float) -> np.ndarray:
+    if align == "none" or other is ref:
         return times
     if align == "duration":
         span_ref = max((ref.num_frames - 1) * ref.frame_time, 1e-12)
         return times * ((other.num_frames - 1) * other.frame_time / span_ref)
-    return dtw_align(ref, other).source_times
+    return dtw_align(ref, other, slope_limit=slope_limit).source_times
 
 
 def blend(
@@ -75,6 +75,7 @@ def blend(
     align_root: bool = False,
     translation: str = "linear",
     up: UpAxis | str | None = None,
+    slope_limit: float = SLOPE_LIMIT,
 ) -> Motion:
     """Weighted blend of two or more motions of one skeleton, at the first motion's frame rate.
 
@@ -85,7 +86,8 @@ def blend(
     ``align``: ``"none"`` mixes postures at equal times (the output ends with the
     shortest clip); ``"duration"`` stretches every clip to the first one's length;
     ``"dtw"`` warps every clip onto the first by dynamic time warping (a smooth,
-    strictly increasing warp, see :func:`~kinema.editing.dtw_align`).
+    strictly increasing warp that plays a clip at most ``slope_limit`` times faster
+    or slower, see :func:`~kinema.editing.dtw_align`).
 
     The clips are mixed in the body's ground frame (see :func:`mix_on_ground`): each
     frame's posture is moved on the ground so the body stands over the origin facing
@@ -117,7 +119,7 @@ def blend(
     qs, ts = [], []
     for m in motions:  # a loop over inputs, not frames
         q, t = decode_as(ref, m)
-        q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times)), translation)
+        q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times, slope_limit)), translation)
         qs.append(q)
         ts.append(t)
     q, t = mix_on_ground(ref, np.stack(qs), np.stack(ts), w, method, start=0 if align_root else None, up=up)

@@ -16,7 +16,7 @@ from ..figure import UpAxis, figure_height, up_axis
 from ..motion import Motion, frozen
 from ..rotations import quat_rotate
 from .root import body_transform, ground, heading, yaw_quat
-from .sampling import joint_order, require_frames, sample
+from .sampling import frame_positions, joint_order, require_frames, sample
 
 
 def slice_frames(motion: Motion, start: int | None = None, stop: int | None = None, step: int = 1) -> Motion:
@@ -133,17 +133,25 @@ def pose_features(motion: Motion, *, up: UpAxis | str | None = None) -> np.ndarr
     return rel.reshape(len(rel), -1) / height
 
 
-MAX_DTW_CELLS = 40_000_000  # frame pairs (about 400 MB of cost and path tables)
+MAX_DTW_CELLS = 40_000_000  # frame pairs (about 400 MB: the cost table and the path's back-pointers)
 
 
 @dataclass(frozen=True)
 class Alignment:
     """Result of :func:`dtw_align`: the warping path, the time map and ``b`` aligned to ``a``."""
 
-    path: np.ndarray  # (K, 2) matched frame pairs (i in a, j in b), both non-decreasing
+    path: np.ndarray  # (K, 2) matched frame pairs (i in a, j in b on a's frame rate), both non-decreasing
     source_times: np.ndarray  # (Fa,) time in b matched to each frame of a, seconds
     aligned: Motion  # b sampled at source_times, on a's frame rate
     cost: float  # total cost of the path
+
+    @property
+    def slopes(self) -> tuple[float, float]:
+        """The warp's smallest and largest slope between output frames: how much slower and faster ``b`` plays."""
+        if len(self.source_times) < 2:
+            return 1.0, 1.0
+        slope = np.diff(self.source_times) / self.aligned.frame_time
+        return float(slope.min()), float(slope.max())
 
 
 def _check_size(n: int, m: int) -> None:
@@ -154,38 +162,103 @@ def _check_size(n: int, m: int) -> None:
         )
 
 
-def dtw_path(cost: np.ndarray) -> tuple[np.ndarray, float]:
-    """Minimum-cost monotone path through a cost matrix ``(n, m)`` with steps (1,0), (0,1), (1,1).
+def slope_steps(slope_limit: float) -> tuple[int, int]:
+    """Sakoe and Chiba's slope constraint ``P = n / m`` for a slope limit: ``(m, n)``, ``n <= 4``.
 
-    The dynamic programme sweeps anti-diagonals ``i + j = k``: every cell on one
-    diagonal depends only on the two before it, so each sweep step is one
-    vectorized NumPy operation (``n + m`` steps). Backtracking follows stored moves
-    (a Python loop over the path's at most ``n + m`` cells). The tables are
-    ``n x m``; more than ``MAX_DTW_CELLS`` cells is refused.
+    At most ``m`` steps in a row along one clip, then ``n`` diagonal steps: the path's
+    slope stays within ``[1 / (1 + m / n), 1 + m / n]``, the largest such range within
+    ``[1 / slope_limit, slope_limit]``.
+    """
+    if not slope_limit >= 1.25:
+        raise EditError(f"the slope limit must be at least 1.25, got {slope_limit}")
+    return max(((int(np.floor((slope_limit - 1.0) * n + 1e-9)), n) for n in range(1, 5)), key=lambda r: r[0] / r[1])
+
+
+def dtw_path(cost: np.ndarray, steps: tuple[int, int] = (1, 1)) -> tuple[np.ndarray, float]:
+    """Minimum-cost monotone path through a cost matrix ``(n, m)`` from ``(0, 0)`` to ``(n - 1, m - 1)``.
+
+    Steps are (1, 0), (0, 1) and (1, 1); the cost of a path is the sum of its cells.
+    ``steps = (M, N)`` adds Sakoe and Chiba's (1978) slope constraint ``P = N / M``: a
+    run of steps along one axis is at most ``M`` long, and after a run the path goes
+    ``N`` steps diagonally before it steps along either axis again (their step patterns;
+    the path starts free); the default ``(1, 1)`` keeps slopes within [1/2, 2]. The dynamic programme's states are
+    the cell and how the path came in (``D_1 .. D_N``: ``k`` diagonal steps since a run,
+    ``D_N`` free; ``A_1 .. A_M``, ``B_1 .. B_M``: ``k`` steps along one axis); it sweeps
+    anti-diagonals ``i + j = k``, whose cells depend only on the two before, each sweep
+    step a few vectorized NumPy operations (``n + m`` steps). Backtracking follows
+    stored choices (a loop over the path's at most ``n + m`` cells). Raises
+    :class:`~kinema.errors.EditError` when no path keeps to the constraint.
     """
     n, m = cost.shape
     _check_size(n, m)
-    acc = np.full((n + 1, m + 1), np.inf)
-    acc[0, 0] = 0.0
-    move = np.zeros((n + 1, m + 1), np.int8)
-    for k in range(2, n + m + 1):
-        i = np.arange(max(1, k - m), min(n, k - 1) + 1)
-        j = k - i
-        options = np.stack([acc[i - 1, j - 1], acc[i - 1, j], acc[i, j - 1]])
+    runs, diagonals = steps
+    acc, came_diag, came_free = _dtw_sweep(np.asarray(cost, dtype=np.float64), runs, diagonals)
+    total = float(acc.min())
+    if not np.isfinite(total):
+        raise EditError(f"no warp of {n} frames onto {m} keeps within the slope limit of {1 + runs / diagonals:g}")
+    return _dtw_backtrack(came_diag, came_free, int(np.argmin(acc)), runs, diagonals), total
+
+
+def _dtw_sweep(cost: np.ndarray, runs: int, diagonals: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The DP of :func:`dtw_path`: the last cell's cost per state, and every cell's stored choices.
+
+    States ``0 .. N-1`` are ``D_1 .. D_N``, then ``A_1 .. A_M`` (steps in ``j``), then
+    ``B_1 .. B_M`` (steps in ``i``). ``came_diag[i, j]``: the state ``D_1`` came from;
+    ``came_free[i, j]``: ``D_N`` came from ``D_N`` (not ``D_{N-1}``).
+    """
+    n, m = cost.shape
+    free, a0, b0 = diagonals - 1, diagonals, diagonals + runs
+    states = diagonals + 2 * runs
+    came_diag = np.zeros((n, m), np.int8 if states < 128 else np.int16)
+    came_free = np.zeros((n, m), bool)
+    # accumulated costs on the last two anti-diagonals, by state and by i + 1 (index 0: i = -1, never reached)
+    prev2, prev1 = np.full((states, n + 1), np.inf), np.full((states, n + 1), np.inf)
+    prev1[free, 1] = cost[0, 0]
+    ends_run = np.r_[a0:states] if diagonals > 1 else np.r_[free, a0:states]
+    for k in range(1, n + m - 1):
+        i = np.arange(max(0, k - m + 1), min(n - 1, k) + 1)
+        along_j, along_i, diag = prev1[:, i + 1], prev1[:, i], prev2[:, i]  # from (i, j-1), (i-1, j), (i-1, j-1)
+        new = np.empty((states, len(i)))
+        new[a0], new[a0 + 1 : b0] = along_j[free], along_j[a0 : b0 - 1]
+        new[b0], new[b0 + 1 :] = along_i[free], along_i[b0 : states - 1]
+        options = diag[ends_run]
         best = np.argmin(options, axis=0)
-        acc[i, j] = cost[i - 1, j - 1] + options[best, np.arange(len(i))]
-        move[i, j] = best
-    path = []
-    i, j = n, m
-    steps = np.array([[-1, -1], [-1, 0], [0, -1]])
-    while i > 0 and j > 0:  # one step per path cell; the path has at most n + m cells
-        path.append((i - 1, j - 1))
-        di, dj = steps[move[i, j]]
-        i, j = i + di, j + dj
-    return np.array(path[::-1], dtype=np.int64), float(acc[n, m])
+        new[0] = options[best, np.arange(len(i))]
+        came_diag[i, k - i] = ends_run[best]
+        if diagonals > 1:
+            new[1:free] = diag[: free - 1]
+            stay = diag[free] < diag[free - 1]
+            new[free] = np.where(stay, diag[free], diag[free - 1])
+            came_free[i, k - i] = stay
+        new += cost[i, k - i]
+        prev2, prev1 = prev1, np.full((states, n + 1), np.inf)
+        prev1[:, i + 1] = new
+    return prev1[:, n], came_diag, came_free
 
 
-SLOPE_LIMIT = 3.0  # a DTW time warp's slope stays within [1 / SLOPE_LIMIT, SLOPE_LIMIT]
+def _dtw_backtrack(came_diag: np.ndarray, came_free: np.ndarray, state: int, runs: int, diagonals: int) -> np.ndarray:
+    """The path of :func:`_dtw_sweep`'s choices back from the last cell in ``state`` (a loop over path cells)."""
+    free, a0, b0 = diagonals - 1, diagonals, diagonals + runs
+    i, j = came_diag.shape[0] - 1, came_diag.shape[1] - 1
+    path = [(i, j)]
+    while i or j:
+        if state >= b0:  # B_k: a step in i
+            i, state = i - 1, (free if state == b0 else state - 1)
+        elif state >= a0:  # A_k: a step in j
+            j, state = j - 1, (free if state == a0 else state - 1)
+        else:  # D_k: a diagonal step
+            if state == 0:
+                state = int(came_diag[i, j])
+            elif state == free and came_free[i, j]:
+                pass
+            else:
+                state -= 1
+            i, j = i - 1, j - 1
+        path.append((i, j))
+    return np.array(path[::-1], dtype=np.int64)
+
+
+SLOPE_LIMIT = 2.0  # a DTW time warp's slope stays within [1 / SLOPE_LIMIT, SLOPE_LIMIT]
 KNOT_SPACING = 0.1  # seconds of the reference between the knots of a DTW time warp's spline
 SMOOTHING = 10.0  # weight of the slope's changes against the fit to the path (see fit_time_warp)
 MAX_KNOT_INTERVALS = 400  # longer clips get wider knot spacing (the fit's cost grows as the cube of this)
@@ -312,31 +385,58 @@ def dtw_align(
 
     Features are joint positions in the body's ground frame (see
     :func:`pose_features`), with ``features="positions+velocities"`` adding their
-    per-second velocities. Frames are matched by time, so the clips may have
-    different frame rates. The DTW path is a staircase (it may match many frames
-    of one clip to one of the other); the time map is a smooth, strictly increasing
-    spline fit to it (:func:`fit_time_warp`) whose slope, the speed-up of ``b``,
-    stays within ``[1 / slope_limit, slope_limit]``, with both clips' first and last
-    frames matched. The aligned motion has ``a``'s frames and rate.
+    per-second velocities. ``b``'s features are sampled at ``a``'s frame rate first,
+    so frames are matched by time and the slope of the DTW path is a speed-up. The
+    path keeps to Sakoe and Chiba's slope constraint for ``slope_limit`` (see
+    :func:`slope_steps`, :func:`dtw_path`); the time map is a smooth, strictly
+    increasing spline fit to it (:func:`fit_time_warp`) whose slope, the speed-up of
+    ``b``, stays within ``[1 / slope_limit, slope_limit]`` (registration curves, Kovar
+    and Gleicher 2003), with both clips' first and last frames matched. Clips whose
+    lengths differ by more than that are refused. The aligned motion has ``a``'s
+    frames and rate; :attr:`Alignment.slopes` is the slope range used.
     """
     require_frames(a, b, what="dtw_align")
     perm = joint_order(a, b)
-    _check_size(a.num_frames, b.num_frames)
     if features not in ("positions", "positions+velocities"):
         raise EditError("features must be 'positions' or 'positions+velocities'")
-    if not slope_limit > 1:
-        raise EditError(f"slope_limit must be greater than 1, got {slope_limit}")
+    steps = slope_steps(slope_limit)
+    span_a, span_b = (a.num_frames - 1) * a.frame_time, (b.num_frames - 1) * b.frame_time
+    frames_b = int(round(span_b / a.frame_time)) + 1  # b's span on a's frame rate
+    step_b = span_b / max(frames_b - 1, 1)
+    _check_size(a.num_frames, frames_b)
+    if span_a > 0 and span_b > 0 and not 1 / slope_limit <= span_b / span_a <= slope_limit:
+        raise EditError(
+            f"the clips last {span_a:.3g} s and {span_b:.3g} s: matching their ends needs a speed-up of "
+            f"{span_b / span_a:.3g}, beyond the slope limit of {slope_limit:g} (raise it, or slice the clips)"
+        )
     up = up_axis(a)
     fa = pose_features(a, up=up)
     fb = pose_features(b, up=up).reshape(b.num_frames, -1, 3)[:, perm].reshape(b.num_frames, -1)
+    fb = _lerp_rows(fb, frame_positions(b, np.arange(frames_b) * step_b))
     if features == "positions+velocities":
-        fa = np.hstack([fa, np.gradient(fa, a.frame_time, axis=0) * 0.1])
-        fb = np.hstack([fb, np.gradient(fb, b.frame_time, axis=0) * 0.1])
+        fa, fb = _with_velocities(fa, a.frame_time), _with_velocities(fb, step_b)
     from scipy.spatial.distance import cdist
 
-    path, total = dtw_path(cdist(fa, fb, "sqeuclidean"))
-    span_a, span_b = (a.num_frames - 1) * a.frame_time, (b.num_frames - 1) * b.frame_time
-    x, y = path[:, 0] * a.frame_time, path[:, 1] * b.frame_time
+    cost = cdist(fa, fb, "sqeuclidean")
+    if min(cost.shape) > 1:
+        path, total = dtw_path(cost, steps)
+    else:  # one frame on a side: the only path matches every frame to it
+        path, total = np.argwhere(np.ones(cost.shape, bool)), float(cost.sum())
+    x, y = path[:, 0] * a.frame_time, path[:, 1] * step_b
     source_times = fit_time_warp(x, y, span_a, span_b, a.times, slope_limit=slope_limit)
     aligned = sample(b, source_times, frame_time=a.frame_time, translation=translation)
     return Alignment(path, source_times, aligned, total)
+
+
+def _with_velocities(features: np.ndarray, dt: float) -> np.ndarray:
+    """Features ``(F, D)`` with their per-second velocities appended, a tenth as heavy ``(F, 2D)``."""
+    velocities = np.gradient(features, dt, axis=0) if len(features) > 1 else np.zeros_like(features)
+    return np.hstack([features, 0.1 * velocities])
+
+
+def _lerp_rows(rows: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Rows ``(F, D)`` linearly interpolated at fractional row indices ``u``."""
+    i0 = np.minimum(np.floor(u).astype(np.int64), max(len(rows) - 2, 0))
+    i1 = np.minimum(i0 + 1, len(rows) - 1)
+    f = (u - i0)[:, None]
+    return rows[i0] * (1.0 - f) + rows[i1] * f
