@@ -8,6 +8,7 @@ import pytest
 from kinema import Skeleton, editing
 from kinema.editing.mirror import lateral_axis, mirror_pairs
 from kinema.editing.root import body_joint, body_transform, ground, heading, up_vector
+from kinema.errors import EditError
 from kinema.figure import figure_height, guess_up_axis
 
 from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height
@@ -96,6 +97,31 @@ def test_mirror_plane_can_be_given():
     root = m.world().positions[:, 0]
     np.testing.assert_allclose(out.world().positions[:, 0, 2], 10.0 - root[:, 2], atol=1e-9)
     assert_same_motion(editing.mirror(out, normal=[0, 0, 1], point=[0, 0, 5.0]), m)
+
+
+@pytest.mark.parametrize(
+    "name,normal,tilt",
+    [
+        ("cmu_12_01.bvh", "Y", 90.0),  # +Y up: a mirror in the ground plane stands the figure on its head
+        ("cmu_12_01.bvh", [0.0, 1.0, 1.0], 45.0),
+        ("cmu_12_01.bvh", [1.0, 0.01, 0.0], np.degrees(np.arctan(0.01))),
+        ("pybvh_bvh_test1.bvh", "-Z", 90.0),  # +Z up
+    ],
+)
+def test_a_mirror_plane_that_is_not_upright_is_refused(name, normal, tilt):
+    """A left-right mirror in a plane whose normal leans off the ground turns the figure over or tilts it:
+    refused, saying by how much (the angle here from the normal's own numbers)."""
+    m = clip(name, 50)
+    with pytest.raises(EditError) as error:
+        editing.mirror(m, normal=normal)
+    message = str(error.value)
+    assert "\n" not in message and f"{tilt:.3g} degrees from horizontal" in message
+    assert f"the up axis is {guess_up_axis(m).name}" in message
+    # upright planes are fine; the up axis can be given when the guess is not wanted
+    horizontal = [1.0, 0.0, 0.0] if isinstance(normal, list) else "X"
+    assert_written_cleanly(editing.mirror(m, normal=horizontal))
+    up = "z" if normal == [1.0, 0.01, 0.0] else "x"  # told this is up, the plane is upright
+    assert_same_motion(editing.mirror(editing.mirror(m, normal=normal, up=up), normal=normal, up=up), m)
 
 
 @pytest.mark.parametrize("name", CLIPS)

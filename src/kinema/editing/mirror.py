@@ -4,9 +4,12 @@ Joint pairs come from names (``Left``/``Right``, ``L``/``R`` tokens such as
 ``LHipJoint`` or ``L_Hip``, ``_l``/``_r`` and ``.L``/``.R`` suffixes, CMU's
 ``lhumerus``/``rhumerus``) or are given. The mirror plane's normal defaults to
 the skeleton's lateral axis, the world axis along which paired joints sit apart
-in the rest pose. BVH joint frames are aligned with the world in the rest pose,
-so reflecting the world motion in a plane with normal ``n`` (``S = I - 2 n n^T``)
-is, joint by joint, ``R_j -> S R_pair(j) S`` and ``t_j -> S t_pair(j)``.
+in the rest pose. The normal must be horizontal (perpendicular to the up axis): a
+mirror swaps left and right, and a plane that is not upright would also turn the
+figure over or tilt it, which is never what a left-right mirror is for, so it is
+refused. BVH joint frames are aligned with the world in the rest pose, so
+reflecting the world motion in a plane with normal ``n`` (``S = I - 2 n n^T``) is,
+joint by joint, ``R_j -> S R_pair(j) S`` and ``t_j -> S t_pair(j)``.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import EditError, suggest
-from ..figure import UpAxis
+from ..figure import UpAxis, up_axis
 from ..motion import Motion
 from ..skeleton import Skeleton
 from .sampling import decode, encode
@@ -98,21 +101,37 @@ def _normal(normal: str | Sequence[float]) -> np.ndarray:
     return n / length
 
 
+def _require_horizontal(normal: np.ndarray, up: UpAxis) -> None:
+    """Refuse a mirror plane that is not upright: it would turn the figure over (or tilt it)."""
+    along_up = float(normal @ up.vector)
+    if abs(along_up) > 1e-6:
+        tilt = np.degrees(np.arcsin(min(abs(along_up), 1.0)))
+        raise EditError(
+            f"the mirror plane's normal {np.round(normal, 6).tolist()} is {tilt:.3g} degrees from horizontal "
+            f"(the up axis is {up.name}): mirroring in it would turn the figure over; give a normal "
+            "perpendicular to the up axis, or the right up axis"
+        )
+
+
 def mirror(
     motion: Motion,
     *,
     pairs: Sequence[tuple[str, str]] = (),
     normal: str | Sequence[float] | None = None,
     point: Sequence[float] = (0.0, 0.0, 0.0),
+    up: UpAxis | str | None = None,
 ) -> Motion:
     """The motion reflected left to right: pairs swap, and the root's path reflects in the plane.
 
     The plane passes through ``point`` with ``normal`` (an axis name such as ``"X"``
-    or a vector; default the skeleton's lateral axis). Mirroring twice returns the input.
+    or a vector; default the skeleton's lateral axis), which must be horizontal:
+    perpendicular to ``up`` (default: guessed, see :func:`kinema.figure.up_axis`).
+    Mirroring twice returns the input.
     """
     skel = motion.skeleton
     perm = mirror_pairs(skel, pairs)
     n = lateral_axis(skel, perm) if normal is None else _normal(normal)
+    _require_horizontal(n, up_axis(motion, up))
     origin = np.asarray(point, dtype=np.float64)
     quats, trans = decode(motion)
     q = quats[:, perm]
