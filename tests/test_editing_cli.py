@@ -148,12 +148,9 @@ def test_mirror_and_root_edits(tmp_path):
         ["concat", WALK, "/no/such/file.bvh"],
         ["timewarp", WALK, "--keys", "0,0;2,1;1,2"],
         ["timewarp", WALK],
-        ["resample", WALK, "--fps", "-3"],
         ["slice", WALK, "--start", "3", "--start-time", "1"],
         ["mirror", WALK, "--pair", "LeftArm"],
         ["mirror", WALK, "--normal", "1,0"],
-        ["blend", WALK, WALK, "--weights", "a,b"],
-        ["timewarp", WALK, "--keys", "0,0;1"],
         ["transition", WALK, WALK, "--frames", "100000"],
         ["translate", "bvhio_test_bandai-rewritten.bvh", "--by", "1,0,0"],
         ["resample", "jalderson_kick_MALFORMED.bvh", "--fps", "30"],
@@ -168,9 +165,25 @@ def test_errors_are_one_line_and_exit_2(tmp_path, capsys, args):
     assert not out.exists()
 
 
-def test_malformed_option_values_are_usage_errors(tmp_path, capsys):
-    """Values argparse itself checks end as its usage errors: status 2, the error on the last line."""
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["translate", WALK, "--by", "1,2"], "argument --by: expected 3 comma-separated numbers, got '1,2'"),
+        (["resample", WALK, "--fps", "-3"], "argument --fps: expected a positive number, got '-3'"),
+        (["blend", WALK, WALK, "--weights", "a,b"], "argument --weights: expected comma-separated numbers, got 'a,b'"),
+        (["timewarp", WALK, "--keys", "0,0;1"], "argument --keys: expected 2 comma-separated numbers, got '1'"),
+        (
+            ["transition", WALK, WALK, "--frames", "-1"],
+            "argument --frames: expected a whole number of at least 0, got '-1'",
+        ),
+        (["align", WALK, WALK, "--slope-limit", "0"], "argument --slope-limit: expected a positive number, got '0'"),
+    ],
+)
+def test_malformed_option_values_are_usage_errors(tmp_path, capsys, args, message):
+    """Values the shared option parsers check end as argparse's usage errors: status 2, the error on the last line."""
     with pytest.raises(SystemExit) as exit_:
-        main(["edit", *cli_args("translate", WALK, "--by", "1,2"), "-o", str(tmp_path / "out.bvh")])
+        main(["edit", *cli_args(*args), "-o", str(tmp_path / "out.bvh")])
     assert exit_.value.code == 2
-    assert "expected 3 comma-separated numbers" in capsys.readouterr().err.strip().splitlines()[-1]
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines()[-1] == f"kinema edit {args[0]}: error: {message}"
+    assert "Traceback" not in err

@@ -174,26 +174,36 @@ def _is_below(parents: np.ndarray, k: int, j: int) -> bool:
     return False
 
 
+def _limit(a: str, b: str) -> float:
+    """The slope limit the clips are aligned with: the default, or 3 where their lengths differ more (a walk onto
+    a run cycle), which the default refuses."""
+    span_a, span_b = ((clip(n).num_frames - 1) * clip(n).frame_time for n in (a, b))
+    return SLOPE_LIMIT if 1 / SLOPE_LIMIT <= span_b / span_a <= SLOPE_LIMIT else 3.0
+
+
 @cache
 def _aligned(a: str, b: str) -> editing.Alignment:
-    return editing.dtw_align(clip(a), clip(b))
+    return editing.dtw_align(clip(a), clip(b), slope_limit=_limit(a, b))
 
 
 @pytest.mark.parametrize("a,b", PAIRS)
 def test_dtw_alignment_is_smooth_and_keeps_to_its_slope(a, b):
-    """The issue's case: align jumped wherever the DTW path moved several frames of b at once (70 m/s)."""
+    """The issue's case: align jumped wherever the DTW path moved several frames of b at once (70 m/s), then
+    fast-forwarded at the old slope limit of 3 (4.0 m/s at the body from a 1.4 m/s walk)."""
     ma, mb = clip(a), clip(b)
     result = _aligned(a, b)
+    limit = _limit(a, b)
     slope = np.diff(result.source_times) / ma.frame_time
     assert slope.min() > 0  # strictly increasing
-    assert 1 / SLOPE_LIMIT - 1e-9 <= slope.min() and slope.max() <= SLOPE_LIMIT + 1e-9
+    assert 1 / limit - 1e-9 <= slope.min() and slope.max() <= limit + 1e-9
+    assert result.slopes == pytest.approx((slope.min(), slope.max()), rel=1e-12)
     assert result.source_times[0] == 0.0
     assert result.source_times[-1] == pytest.approx((mb.num_frames - 1) * mb.frame_time, abs=1e-9)
     # smooth: the slope is a quadratic B-spline, knots KNOT_SPACING apart or more, coefficients within the
-    # bounds, so it changes by at most 2 (3 - 1/3) / KNOT_SPACING per second (a staircase jumps by ~1 / frame)
-    assert np.abs(np.diff(slope)).max() <= 2 * (SLOPE_LIMIT - 1 / SLOPE_LIMIT) / KNOT_SPACING * ma.frame_time + 1e-9
+    # bounds, so it changes by at most 2 (limit - 1/limit) / KNOT_SPACING per second (a staircase jumps by ~1 / frame)
+    assert np.abs(np.diff(slope)).max() <= 2 * (limit - 1 / limit) / KNOT_SPACING * ma.frame_time + 1e-9
     root, joints, _ = _peaks(b)
-    assert_within(result.aligned, metres_per_unit(ma), slope.max() * root, slope.max() * joints, SAMPLED)
+    assert_within(result.aligned, metres_per_unit(ma), limit * root, limit * joints, SAMPLED)
 
 
 def _slope(a: str, b: str, align: str) -> float:
@@ -203,9 +213,7 @@ def _slope(a: str, b: str, align: str) -> float:
         return 1.0
     if align == "duration":
         return (mb.num_frames - 1) * mb.frame_time / ((ma.num_frames - 1) * ma.frame_time)
-    slope = float(np.diff(_aligned(a, b).source_times).max() / ma.frame_time)
-    assert slope <= SLOPE_LIMIT + 1e-9  # the warp's own promise
-    return slope
+    return _limit(a, b)
 
 
 @pytest.mark.parametrize(
@@ -224,7 +232,9 @@ def _slope(a: str, b: str, align: str) -> float:
 def test_blend_moves_no_faster_than_its_aligned_inputs(a, b, align, align_root, method):
     """Blends of walks in other directions slid (averaged positions) and flipped (averaged headings);
     with DTW they jumped as the warp did (34 to 60 m/s on the mocap-db walks)."""
-    out = editing.blend([clip(a), clip(b)], [0.5, 0.5], align=align, align_root=align_root, method=method)
+    out = editing.blend(
+        [clip(a), clip(b)], [0.5, 0.5], align=align, align_root=align_root, method=method, slope_limit=_limit(a, b)
+    )
     (ra, ja, _), (rb, jb, _) = _peaks(a), _peaks(b)
     s = _slope(a, b, align)
     assert_within(out, metres_per_unit(clip(a)), max(ra, s * rb), max(ja, s * jb), SAMPLED)
@@ -274,6 +284,15 @@ def test_a_cut_steps_as_the_first_clip_last_stepped(a, b):
         assert on_ground <= bound_here + 1e-9
 
 
+def _read_back_peaks(path) -> tuple[float, float]:
+    """Peak speeds (m/s) of a GAMES-105 file (metres; its root joint is the pelvis) read back from disk, by numpy
+    finite differences of the joint positions: the root's, and any joint's."""
+    m = kinema.read_bvh(path)
+    speed = np.linalg.norm(np.diff(m.world().positions, axis=0), axis=-1) / m.frame_time
+    return float(speed[:, 0].max()), float(speed.max())
+
+
+@pytest.mark.parametrize("limit", [None, "1.5", "3"])
 @pytest.mark.parametrize(
     "args",
     [
@@ -283,19 +302,27 @@ def test_a_cut_steps_as_the_first_clip_last_stepped(a, b):
     ],
     ids=["align", "blend-dtw", "blend-dtw-align-root"],
 )
-def test_the_issue_commands_on_whole_mocap_db_walks(tmp_path, args):
-    """``kinema edit align|blend games105_walkF.bvh games105_walk_and_turn_left.bvh``: the re-timed clip
-    reached 70 m/s at the body and 79 m/s at a joint, the blends 35 and 42 (inputs: 1.5 and 4.6)."""
+def test_the_issue_commands_on_whole_mocap_db_walks(tmp_path, capsys, args, limit):
+    """``kinema edit align|blend games105_walkF.bvh games105_walk_and_turn_left.bvh``: the re-timed clip reached
+    70 m/s at the body and 79 m/s at a joint, the blends 35 and 42, before the warp was smoothed; then 4.0 and
+    13.7 m/s (align) and 2.6 and 8.8 (blend) at the old slope limit of 3 (inputs: 1.5 and 1.4, 3.9 and 4.6). Now
+    the speeds stay within the inputs' times the slope limit (slerp's arcs aside)."""
     from kinema.cli import main
 
     files = [mocap_file("games105_walkF.bvh"), mocap_file("games105_walk_and_turn_left.bvh")]
-    out = tmp_path / "out.bvh"
-    assert main(["edit", args[0], *map(str, files), *args[1:], "-o", str(out)]) == 0
-    a, b, got = (kinema.read_bvh(p) for p in (*files, out))
-    metres = metres_per_unit(a)
-    slope = float(np.diff(editing.dtw_align(a, b).source_times).max() / a.frame_time)
-    assert slope <= SLOPE_LIMIT + 1e-9
-    (ra, ja), (rb, jb) = peak_speeds(a, metres), peak_speeds(b, metres)
+    out, warp = tmp_path / "out.bvh", tmp_path / "warp.csv"
+    extra = ["--warp", str(warp)] if args[0] == "align" else []
+    options = [] if limit is None else ["--slope-limit", limit]
+    assert main(["edit", args[0], *map(str, files), *args[1:], *options, *extra, "-o", str(out)]) == 0
+    bound = 2.0 if limit is None else float(limit)
+    (ra, ja), (rb, jb), (root, joints) = (_read_back_peaks(p) for p in (*files, out))
     if args[0] == "align":
         ra = ja = 0.0  # the aligned clip is b alone
-    assert_within(got, metres, max(ra, slope * rb), max(ja, slope * jb), SAMPLED)
+    assert root <= max(ra, bound * rb) * SAMPLED, (root, ra, rb)
+    assert joints <= max(ja, bound * jb) * SAMPLED, (joints, ja, jb)
+    if args[0] == "align":  # the slopes reported are the warp's, as written
+        table = np.loadtxt(warp, delimiter=",", skiprows=1)
+        slope = np.diff(table[:, 1]) / np.diff(table[:, 0])
+        assert 1 / bound - 1e-9 <= slope.min() and slope.max() <= bound + 1e-9
+        line = capsys.readouterr().err.strip().splitlines()[-1]
+        assert line.endswith(f", warp slope {slope.min():.3g} to {slope.max():.3g}, limit {bound:g})"), line

@@ -125,14 +125,15 @@ def test_a_bug_inside_an_edit_shows_its_traceback(tmp_path, module, name, error,
 
 
 def test_a_users_mistake_in_an_edit_is_one_line_exit_2(tmp_path):
+    out = str(tmp_path / "o.bvh")
     proc = subprocess.run(
-        [sys.executable, "-m", "kinema", "edit", "slice", SAMPLE, "--step", "0", "-o", str(tmp_path / "o.bvh")],
+        [sys.executable, "-m", "kinema", "edit", "transition", SAMPLE, SAMPLE, "--frames", "600", "-o", out],
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert proc.returncode == 2
-    assert proc.stderr == "kinema edit slice: step must be a positive integer\n"
+    assert proc.stderr == "kinema edit transition: the blend window must be 0 to 524 frames, got 600\n"
 
 
 @pytest.mark.parametrize(
@@ -143,7 +144,16 @@ def test_a_users_mistake_in_an_edit_is_one_line_exit_2(tmp_path):
         (["warp", SAMPLE, "--pose", "10=100000"], "--pose '10=100000': source frame outside the motion's 524 frames"),
         (["mirror", SAMPLE, "--normal", "0,0,0"], "kinema edit mirror: the mirror plane's normal must be a non-zero"),
         (["transition", SAMPLE, SAMPLE, "--frames", "100000"], "kinema edit transition: the blend window must be"),
-        (["resample", SAMPLE, "--fps", "-5"], "kinema edit resample: fps must be positive"),
+        (["timewarp", SAMPLE, "--keys", "0,0;2,1;1,2"], "kinema edit timewarp: time keys need two or more"),
+        (
+            ["mirror", SAMPLE, "--normal", "Y"],
+            "kinema edit mirror: the mirror plane's normal [0.0, 1.0, 0.0] is 90 degrees from horizontal "
+            "(the up axis is +Y): mirroring in it would turn the figure over",
+        ),
+        (
+            ["align", SAMPLE, SAMPLE, "--slope-limit", "1.1"],
+            "kinema edit align: the slope limit must be at least 1.25, got 1.1",
+        ),
     ],
 )
 def test_edit_mistakes_are_one_line(tmp_path, capsys, argv, message):

@@ -12,10 +12,18 @@ from collections.abc import Callable
 from .. import sample_path
 from ..errors import KinemaError
 from ..figure import figure_height, guess_units, guess_up_axis
-from ..io.bvh import write_bvh
 from ..io.export import write_csv, write_npz
 from ..motion import Motion
-from .options import CommandError, add_precision_option, add_read_options, check_output, load, writing
+from .options import (
+    CommandError,
+    add_precision_option,
+    add_read_options,
+    check_output,
+    load,
+    report_written,
+    write_motion,
+    writing,
+)
 
 
 def describe(motion: Motion, path: str) -> dict:
@@ -87,12 +95,13 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.output}: expected an output ending in .npz, .csv or .bvh")
     check_output(args.output)
     motion = load(args.file, args)
+    joints = f", {motion.skeleton.num_joints} joints"
+    if ext == ".bvh":
+        write_motion(motion, args, joints)
+        return 0
     with writing(args.output):
-        if ext == ".bvh":
-            write_bvh(motion, args.output, precision=args.precision)
-        else:
-            _EXPORTERS[ext](motion, args.output)
-    print(f"wrote {args.output} ({motion.num_frames} frames, {motion.skeleton.num_joints} joints)", file=sys.stderr)
+        _EXPORTERS[ext](motion, args.output)
+    report_written(args.output, motion, joints)
     return 0
 
 

@@ -8,44 +8,37 @@ import sys
 
 import numpy as np
 
-from ..errors import KeyframeError, suggest
+from ..errors import suggest
 from ..io._output import output_path
-from ..io.bvh import write_bvh
 from ..io.keyframe_file import read_keyframes
 from ..keyframes import Keyframes
 from ..motion import Motion
-from .options import CommandError, add_precision_option, add_read_options, check_output, load, writing
+from .options import (
+    CommandError,
+    add_bvh_output_options,
+    add_read_options,
+    check_output,
+    load,
+    user_errors,
+    write_motion,
+    writing,
+)
 
 _KEYFRAME_SUFFIXES = (".toml", ".json")
 
 
-def _read_keyframes(path: str) -> Keyframes:
-    try:
-        return read_keyframes(path)
-    except KeyframeError as exc:
-        raise CommandError(str(exc)) from None
-
-
 def _bake(kf: Keyframes, args: argparse.Namespace, start: float = 0.0) -> Motion:
-    try:
+    with user_errors(args.file):
         return kf.bake(args.fps, start=start, end=args.end)
-    except KeyframeError as exc:
-        raise CommandError(f"{args.file}: {exc}") from None
 
 
 def cmd_keyframes(args: argparse.Namespace) -> int:
     if not args.output.lower().endswith(".bvh"):
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
     check_output(args.output)
-    kf = _read_keyframes(args.file)
+    kf = read_keyframes(args.file)
     motion = _bake(kf, args)
-    with writing(args.output):
-        write_bvh(motion, args.output, precision=args.precision)
-    print(
-        f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:g} fps, {len(kf.times)} key times, "
-        f"{len(kf.keyed_joints)} joints keyed)",
-        file=sys.stderr,
-    )
+    write_motion(motion, args, f", {len(kf.times)} key times, {len(kf.keyed_joints)} joints keyed")
     return 0
 
 
@@ -59,7 +52,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     key_times = None
     start = max(args.start, 0.0)
     if args.file.lower().endswith(_KEYFRAME_SUFFIXES):
-        kf = _read_keyframes(args.file)
+        kf = read_keyframes(args.file)
         motion = _bake(kf, args, start=start)
         key_times = {name: kf.key_times(name) for name in kf.keyed_joints}
         root = motion.skeleton.names[motion.skeleton.roots[0]]
@@ -127,9 +120,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="example: kinema keyframes examples/wave.toml -o wave.bvh --fps 60",
     )
     p.add_argument("file", metavar="KEYS.toml", help="keyframe file: TOML, or JSON when it ends in .json")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
+    add_bvh_output_options(p)
     _add_bake_options(p)
-    add_precision_option(p)
     p.set_defaults(run=cmd_keyframes)
 
     p = sub.add_parser(

@@ -1,9 +1,11 @@
 """Options shared by the ``kinema`` commands: one parser per kind of flag, and the one-line error.
 
 Every command that reads BVH takes ``--offsets``/``--strict`` from here, every command that
-writes BVH ``--precision``, every command with an up axis ``--up``; numbers such as ``X,Y,Z``
-are parsed by :func:`floats`. Input and output paths go through :func:`load`,
-:func:`check_output` and :func:`writing`, so a bad path is one line in every command.
+writes BVH ``-o``/``--precision``, every command with an up axis ``--up``; numbers such as
+``X,Y,Z`` are parsed by :func:`floats`, counts by :func:`count` and :func:`whole`, sizes by
+:func:`positive`. Input and output paths go through :func:`load`, :func:`check_output` and
+:func:`writing` (:func:`write_motion` for a BVH result), so a bad path is one line in every
+command; :func:`user_errors` puts the command's name before the library's errors.
 Nothing here imports a heavy extra (GL, matplotlib).
 """
 
@@ -12,13 +14,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import sys
 from collections.abc import Iterator
 
 import numpy as np
 
+from ..errors import BVHError, KinemaError
 from ..figure import UpAxis
 from ..io._output import check_writable, output_path
-from ..io.bvh import read_bvh
+from ..io.bvh import read_bvh, write_bvh
 from ..motion import Motion
 
 
@@ -50,6 +54,12 @@ def add_precision_option(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="decimals for BVH output (default: the shortest text that reads back exactly)",
     )
+
+
+def add_bvh_output_options(parser: argparse.ArgumentParser) -> None:
+    """``-o OUT.bvh`` (required) and ``--precision``, for every command whose result is a BVH file."""
+    parser.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
+    add_precision_option(parser)
 
 
 def up_axis(text: str) -> UpAxis | None:
@@ -101,12 +111,15 @@ def _cannot_write(path: str, exc: OSError) -> CommandError:
     return CommandError(f"{path}: cannot write: {exc.strerror or exc}")
 
 
-def check_output(path: str) -> None:
-    """Fail now, in one line, if the output ``path`` cannot be written: before the work that makes it."""
-    try:
-        check_writable(path)
-    except OSError as exc:
-        raise _cannot_write(path, exc) from None
+def check_output(*paths: str | None) -> None:
+    """Fail now, in one line, if an output path cannot be written: before the work that makes it (``None``: none)."""
+    for path in paths:
+        if path is None:
+            continue
+        try:
+            check_writable(path)
+        except OSError as exc:
+            raise _cannot_write(path, exc) from None
 
 
 @contextlib.contextmanager
@@ -122,6 +135,35 @@ def writing(path: str) -> Iterator[None]:
         raise _cannot_write(path, exc) from None
 
 
+def report_written(path: str, motion: Motion, details: str = "") -> None:
+    """``wrote PATH (N frames at F fps...)`` on stderr: the line every command that writes a motion ends with."""
+    print(f"wrote {path} ({motion.num_frames} frames at {motion.fps:g} fps{details})", file=sys.stderr)
+
+
+def write_motion(motion: Motion, args: argparse.Namespace, details: str = "") -> None:
+    """``motion`` as BVH at ``args.output`` with ``args.precision``, whole or not at all, and the line saying so."""
+    with writing(args.output):
+        write_bvh(motion, args.output, precision=args.precision)
+    report_written(args.output, motion, details)
+
+
+@contextlib.contextmanager
+def user_errors(what: str) -> Iterator[None]:
+    """The block's user mistakes become one line ``WHAT: message`` (a command's or a file's name), exit status 2.
+
+    The library's errors (:class:`~kinema.errors.KinemaError`) and an option value's
+    (``argparse.ArgumentTypeError``, from the parsers here) are a user's; a BVH file that
+    cannot be read keeps its own ``FILE:LINE:COL`` message; anything else is a bug and
+    shows its traceback.
+    """
+    try:
+        yield
+    except BVHError:
+        raise
+    except (KinemaError, argparse.ArgumentTypeError) as exc:
+        raise CommandError(f"{what}: {exc}") from None
+
+
 def positive(text: str) -> float:
     """A number greater than zero (``--metres-per-unit``, thresholds)."""
     try:
@@ -133,15 +175,24 @@ def positive(text: str) -> float:
     return value
 
 
-def count(text: str) -> int:
-    """A whole number of at least 1 (``--chain``, ``--iterations``)."""
+def _whole_number(text: str, least: int) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least {least}, got {text!r}")
     return value
+
+
+def count(text: str) -> int:
+    """A whole number of at least 1 (``--chain``, ``--iterations``, ``--step``)."""
+    return _whole_number(text, 1)
+
+
+def whole(text: str) -> int:
+    """A whole number of at least 0 (a frame count such as ``--frames``, ``--blend``)."""
+    return _whole_number(text, 0)
 
 
 def write_report(path: str, report: dict) -> None:
