@@ -235,7 +235,7 @@ def _parse_decimals(buf: bytearray, text: np.ndarray, starts: np.ndarray, ends: 
     if longest > _MAX_LENGTH:
         return False
     words = 1 if longest <= 8 else 2  # one word holds most files' numbers (CMU's -177.0070)
-    windows = np.ndarray((len(buf) - _PAD,), f"V{8 * words}", buf, _PAD - 8 * words, (1,))
+    windows: np.ndarray = np.ndarray((len(buf) - _PAD,), f"V{8 * words}", buf, _PAD - 8 * words, (1,))
     w = windows.take(ends, mode="wrap").view(_U).reshape(-1, words)  # the token's last bytes
     w ^= _ZEROS  # digits become 0..9, '.' becomes 0x1E
     w &= _KEEP[words].take(length, axis=0, mode="wrap")  # bytes before the token (or its sign): digit 0

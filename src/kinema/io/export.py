@@ -28,7 +28,7 @@ def write_npz(motion: Motion, path: str | os.PathLike) -> None:
         {
             "names": np.array(skeleton.names, dtype=str),
             "parents": skeleton.parents,
-            "frame_time": np.float64(motion.frame_time),
+            "frame_time": np.array(motion.frame_time, dtype=np.float64),
             "positions": pose.positions,
             "rotations": pose.rotations,
             "end_parents": skeleton.end_parents,
