@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tracemalloc
 import warnings
 
@@ -50,9 +51,7 @@ def parse_or_error(data: bytes, **kw):
         try:
             motion = parse(data, **kw)
         except BVHError as exc:
-            assert str(exc).startswith("t.bvh:")
-            line, col = exc.line, exc.col
-            assert line >= 1 and col >= 1
+            assert str(exc) == f"t.bvh:{exc.line}:{exc.col}: {exc.message}"
             return exc
     for w in caught:
         assert issubclass(w.category, BVHWarning), w
@@ -66,10 +65,41 @@ def _error(data: bytes, **kw) -> BVHError:
     return info.value
 
 
-def test_small_file_reads():
-    m = parse(SMALL)
-    assert m.num_frames == 3 and m.skeleton.names == ("Hips", "Chest")
-    np.testing.assert_array_equal(m.values[2], [0, 1, 2, 12, 22, 32, 1, 2, 3])
+# -- where an error must point, computed from the bytes alone (the format's rules: tokens are runs of
+# non-space characters, braces apart; lines end at LF here, columns count from 1) ----------------------------------
+
+_TOKEN = re.compile(rb"[{}]|[^\s{}]+")
+
+
+def line_col(data: bytes, offset: int) -> tuple[int, int]:
+    """1-based line and column of byte ``offset`` of an ASCII text with LF line ends."""
+    return data.count(b"\n", 0, offset) + 1, offset - (data.rfind(b"\n", 0, offset) + 1) + 1
+
+
+def assert_truncation_error(data: bytes, exc: BVHError) -> None:
+    """A file cut short fails at its end: end of file at the end, or the cut last token where it starts, or
+    (a frame row) a row short of values where its last value ends."""
+    tokens = list(_TOKEN.finditer(data))
+    last = tokens[-1] if tokens else None
+    where = (exc.line, exc.col)
+    if exc.message in ("expected 'Frames:', found end of file", "expected 'Frame Time:', found end of file"):
+        # the MOTION header is read by lines: a missing one is where it would start, on the line after the last
+        assert where == (data.count(b"\n") + 1 + (not data.endswith(b"\n")), 1), exc
+    elif exc.message.endswith(("found end of file", "found 'nothing'")):
+        assert where == line_col(data, len(data)), exc
+    elif exc.message.startswith(("expected 'Frames:', found ", "expected 'Frame Time:', found ")):
+        line_start = data.rfind(b"\n") + 1  # a header word cut short: the line is shown, from where it starts
+        line = data[line_start:]
+        assert exc.message.endswith(f"found {line.strip().decode()!r}"), exc
+        assert where == line_col(data, line_start + len(line) - len(line.lstrip())), exc
+    elif " frame row, found " in exc.message:
+        row = data[data.rfind(b"\n") + 1 :].split()
+        assert exc.message.endswith(f"values in this frame row, found {len(row)}"), exc
+        assert where == line_col(data, last.end()), exc
+    else:
+        text = last.group().decode()
+        assert exc.message.endswith((f"found {text!r}", f"found {text}")), exc
+        assert where == line_col(data, last.start()), exc
 
 
 def test_every_truncation_is_an_error_or_a_valid_motion():
@@ -79,27 +109,76 @@ def test_every_truncation_is_an_error_or_a_valid_motion():
             # a cut file keeps only complete rows, never invents values
             assert result.num_frames <= 3
             np.testing.assert_array_equal(result.values, parse(SMALL).values[: result.num_frames])
+        else:
+            assert_truncation_error(SMALL[:cut], result)
 
 
 def test_every_truncation_of_a_real_file(corpus):
-    data = corpus_file("jalderson_oneFrame.bvh").read_bytes()
+    data = corpus_file("jalderson_oneFrame.bvh").read_bytes().replace(b"\r\n", b"\n")
+    assert b"\r" not in data
+    errors = 0
     for cut in range(len(data) + 1):
-        parse_or_error(data[:cut])
+        result = parse_or_error(data[:cut])
+        if isinstance(result, BVHError):
+            assert_truncation_error(data[:cut], result)
+            errors += 1
+    assert errors > len(data) // 2
+
+
+# tokens of SMALL a corrupted byte makes invalid wherever it falls: not braces, not joint names (any name will
+# do), not the last frame row (a damaged last row is dropped as a torn one, with a warning)
+_CORRUPTIBLE = [m for m in _TOKEN.finditer(SMALL) if m.group() not in (b"{", b"}", b"Hips", b"Chest")]
+_CORRUPTIBLE = [m for m in _CORRUPTIBLE if m.start() < SMALL.rindex(b"\n", 0, len(SMALL) - 1)]
+_HEADER_WORDS = (b"Frames:", b"Frame", b"Time:")  # the MOTION header is read a line at a time
+_FOREIGN = "qQkKvVwW"  # letters in no BVH keyword, channel name or number
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(st.integers(0, len(SMALL) - 1), st.integers(0, 255)), min_size=1, max_size=6))
-def test_random_byte_changes(changes):
+@given(
+    st.lists(
+        st.tuples(st.integers(0, len(_CORRUPTIBLE) - 1), st.integers(0, 100), st.sampled_from(_FOREIGN)),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_a_corrupted_token_is_named_where_it_starts(changes):
+    """Letters foreign to BVH written into tokens: the error names the first corrupted token, at its line and
+    column (the line, for the MOTION header's words), as the bytes say."""
     data = bytearray(SMALL)
-    for pos, byte in changes:
-        data[pos] = byte
-    parse_or_error(bytes(data))
+    for k, at, letter in changes:
+        token = _CORRUPTIBLE[k]
+        data[token.start() + at % len(token.group())] = ord(letter)
+    data = bytes(data)
+    first = min((_CORRUPTIBLE[k] for k, _, _ in changes), key=lambda m: m.start())
+    exc = parse_or_error(data)
+    assert isinstance(exc, BVHError)
+    if first.group() in _HEADER_WORDS:
+        line_start = data.rfind(b"\n", 0, first.start()) + 1
+        found, offset = data[line_start : data.index(b"\n", first.start())].strip(), line_start
+    else:
+        found, offset = data[first.start() : first.end()], first.start()
+    assert (exc.line, exc.col) == line_col(data, offset), exc
+    assert exc.message.endswith(f"found {found.decode()!r}"), exc
 
 
 @settings(max_examples=150, deadline=None)
 @given(st.binary(max_size=300))
 def test_random_bytes(data):
-    parse_or_error(data)
+    """Bytes that are no BVH file fail at their first token (or at the end when there is none), as text decodes
+    (UTF-8 after any byte order mark, else Latin-1; CRLF and CR end lines like LF)."""
+    exc = parse_or_error(data)
+    assert isinstance(exc, BVHError)
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a byte order mark is skipped
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    first = re.search(r"[{}]|[^\s{}]+", text)
+    offset = first.start() if first else len(text)
+    where = (text.count("\n", 0, offset) + 1, offset - (text.rfind("\n", 0, offset) + 1) + 1)
+    found = repr(first.group()) if first else "end of file"
+    assert str(exc) == f"t.bvh:{where[0]}:{where[1]}: expected 'HIERARCHY', found {found}"
 
 
 def test_stray_token_names_line_and_column():
@@ -169,8 +248,9 @@ def test_missing_motion_section_warns_and_gives_a_skeleton():
     with pytest.warns(BVHWarning, match="expected a MOTION section"):
         m = parse(data)
     assert m.num_frames == 0 and m.skeleton.num_joints == 2
-    with pytest.raises(BVHError):
-        parse(data, strict=True)
+    err = _error(data, strict=True)
+    assert (err.line, err.col) == line_col(data, len(data))
+    assert err.message == "expected a MOTION section, found end of file; read the skeleton with 0 frames (strict mode)"
 
 
 def test_missing_brace_at_end_of_file():
@@ -215,8 +295,9 @@ def test_duplicate_names_are_renamed_with_a_warning():
     with pytest.warns(BVHWarning, match=r"t\.bvh:6:9: .*second 'Hips'; renamed it 'Hips\.001'"):
         m = parse(data)
     assert m.skeleton.names == ("Hips", "Hips.001")
-    with pytest.raises(BVHError):
-        parse(data, strict=True)
+    err = _error(data, strict=True)
+    assert (err.line, err.col) == line_col(data, data.index(b"Hips", data.index(b"JOINT")))
+    assert err.message == "expected unique joint names, found a second 'Hips' (strict mode)"
 
 
 def test_lenient_syntax_variants():

@@ -95,9 +95,9 @@ def test_blend_rejects_other_skeletons_and_bad_weights():
     a, b = clip("cmu_12_01.bvh", 50), clip("games105_walk60.bvh", 50)
     with pytest.raises(ValueError, match="skeleton"):
         editing.blend([a, b])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="non-negative with a positive sum on every frame"):
         editing.blend([a, a], [0.0, 0.0])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="blend needs two or more motions"):
         editing.blend([a])
 
 

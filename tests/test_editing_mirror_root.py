@@ -67,7 +67,7 @@ def test_pairs_from_other_conventions_and_given():
     ]
     perm = mirror_pairs(skel, [("lowerback", "Spine")])
     assert names[perm[names.index("lowerback")]] == "Spine"
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="no joint named 'nope' in the skeleton"):
         mirror_pairs(skel, [("nope", "Spine")])
 
 

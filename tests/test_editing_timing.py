@@ -82,7 +82,7 @@ def test_time_keys_put_source_postures_at_output_times():
     for s, t in frames:
         assert world_error(out[t], m[s]).max() < 1e-9 * height(m)
     assert_written_cleanly(out)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"time keys need two or more \(source, output\) pairs, both increasing"):
         editing.time_warp(m, keys=[(0, 0), (2, 1), (1, 2)])
 
 

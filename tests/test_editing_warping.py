@@ -117,7 +117,7 @@ def test_bad_keys_are_refused():
         editing.motion_warp(m, [Key.whole(500, m.posture(0))])
     with pytest.raises(ValueError, match="same"):
         editing.motion_warp(m, [Key.whole(10, m.posture(0)), Key.whole(10, m.posture(1))])
-    with pytest.raises(KeyError):
+    with pytest.raises(KeyError, match="no joint named 'Nope'"):
         editing.motion_warp(m, [Key.at(10, "Nope", [0, 0, 0])])
     unchanged = editing.motion_warp(m, [])  # no keys: the same motion (motions are read-only, so sharing is safe)
     np.testing.assert_array_equal(unchanged.values, m.values)

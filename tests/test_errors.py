@@ -60,7 +60,7 @@ def test_the_library_raises_its_own_types(tmp_path):
         editing.mirror(motion, pairs=[("LeftArm", "RightArn")])
     with pytest.raises(EditError, match="non-zero"):
         editing.mirror(motion, normal=(0.0, 0.0, 0.0))
-    with pytest.raises(KeyframeError):
+    with pytest.raises(KeyframeError, match="fps must be a positive number, got -1"):
         kinema.Keyframes(motion.skeleton, fps=-1)
 
 
