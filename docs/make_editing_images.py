@@ -108,13 +108,11 @@ def timewarp() -> None:
     ax[1].set_xlabel("time in the original (s)")
     ax[1].set_ylabel("time in the sped-up copy (s)")
     ax[1].legend(fontsize=7)
-    # two different walks: the DTW path is a staircase; the warp is a smooth fit with slopes in [1/3, 3]
+    # two different walks: the DTW path keeps to a slope constraint; the warp is a smooth fit with slopes in [1/2, 2]
     a, b = (kinema.read_bvh(MOCAP_DB / f) for f in ("games105_walkF.bvh", "games105_walk_and_turn_left.bvh"))
     walks = editing.dtw_align(a, b)
-    ax[2].plot(
-        walks.path[:, 0] * a.frame_time, walks.path[:, 1] * b.frame_time, ".", color="0.6", ms=2, label="DTW path"
-    )
-    ax[2].plot(a.times, walks.source_times, label="fitted warp (slope 1/3 to 3)")
+    ax[2].plot(*walks.path_times.T, ".", color="0.6", ms=2, label="DTW path (Sakoe-Chiba P = 1)")
+    ax[2].plot(a.times, walks.source_times, label="fitted warp (slope 1/2 to 2)")
     ax[2].set_xlabel("time in walkF (s)")
     ax[2].set_ylabel("time in walk_and_turn_left (s)")
     ax[2].set_title("games105 walks: path and warp")

@@ -199,6 +199,10 @@ def test_dtw_alignment_is_smooth_and_keeps_to_its_slope(a, b):
     assert result.slopes == pytest.approx((slope.min(), slope.max()), rel=1e-12)
     assert result.source_times[0] == 0.0
     assert result.source_times[-1] == pytest.approx((mb.num_frames - 1) * mb.frame_time, abs=1e-9)
+    # the path runs from first frames to last, in seconds too
+    np.testing.assert_array_equal(result.path_times[0], [0.0, 0.0])
+    np.testing.assert_allclose(result.path_times[-1], [ma.times[-1], mb.times[-1]], atol=1e-9)
+    assert np.all(np.diff(result.path_times, axis=0) >= 0)
     # smooth: the slope is a quadratic B-spline, knots KNOT_SPACING apart or more, coefficients within the
     # bounds, so it changes by at most 2 (limit - 1/limit) / KNOT_SPACING per second (a staircase jumps by ~1 / frame)
     assert np.abs(np.diff(slope)).max() <= 2 * (limit - 1 / limit) / KNOT_SPACING * ma.frame_time + 1e-9

@@ -140,7 +140,8 @@ MAX_DTW_CELLS = 40_000_000  # frame pairs (about 400 MB: the cost table and the 
 class Alignment:
     """Result of :func:`dtw_align`: the warping path, the time map and ``b`` aligned to ``a``."""
 
-    path: np.ndarray  # (K, 2) matched frame pairs (i in a, j in b on a's frame rate), both non-decreasing
+    path: np.ndarray  # (K, 2) matched frame pairs (i in a, j in b sampled at a's frame rate), both non-decreasing
+    path_times: np.ndarray  # (K, 2) the same pairs in seconds (time in a, time in b)
     source_times: np.ndarray  # (Fa,) time in b matched to each frame of a, seconds
     aligned: Motion  # b sampled at source_times, on a's frame rate
     cost: float  # total cost of the path
@@ -425,7 +426,7 @@ def dtw_align(
     x, y = path[:, 0] * a.frame_time, path[:, 1] * step_b
     source_times = fit_time_warp(x, y, span_a, span_b, a.times, slope_limit=slope_limit)
     aligned = sample(b, source_times, frame_time=a.frame_time, translation=translation)
-    return Alignment(path, source_times, aligned, total)
+    return Alignment(path, np.column_stack([x, y]), source_times, aligned, total)
 
 
 def _with_velocities(features: np.ndarray, dt: float) -> np.ndarray:
