@@ -396,7 +396,13 @@ def test_mistakes_are_one_line_and_exit_2(clips, tmp_path, serial, capsys):
     (tmp_path / "m.json").write_text("{}")
     ref = str(BVH_CORPUS / "games105_walk60.bvh")
     bad = str(clips / "games/deeper/jalderson_kick_MALFORMED.bvh")
-    (tmp_path / "broken.json").write_text('{"Hips": ["hip",]}')
+    broken = '{"Hips": ["hip",]}'
+    (tmp_path / "broken.json").write_text(broken)
+    try:  # where this Python's json says the mistake is: the trailing comma (3.13) or the bracket after it
+        json.loads(broken)
+    except json.JSONDecodeError as exc:
+        broken_at = f"broken.json:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}"
+        assert exc.lineno == 1 and exc.colno in (broken.index(",]") + 1, broken.index(",]") + 2)
     (tmp_path / "wrong.json").write_text('{"Hips": 3}')
     ours = [  # the batch's own checks: exactly one line
         (["features", str(tmp_path / "nowhere"), "-o", o], "nowhere: no such folder"),
@@ -411,7 +417,7 @@ def test_mistakes_are_one_line_and_exit_2(clips, tmp_path, serial, capsys):
         (["features", str(clips), "-o", o, "--joint-map", str(tmp_path / "m.json")], "give --skeleton REF.bvh"),
         (
             ["features", str(clips), "-o", o, "--skeleton", ref, "--joint-map", str(tmp_path / "broken.json")],
-            "broken.json:1:17: invalid JSON",
+            broken_at,
         ),
         (
             ["features", str(clips), "-o", o, "--skeleton", ref, "--joint-map", str(tmp_path / "wrong.json")],
