@@ -200,5 +200,6 @@ def test_slope_limits_as_sakoe_chiba_constraints(limit, steps):
     from kinema.editing.timing import slope_steps
 
     assert slope_steps(limit) == steps
-    with pytest.raises(EditError, match="at least 1.25"):
-        slope_steps(1.1)
+    for bad in (1.1, np.inf, np.nan):
+        with pytest.raises(EditError, match=f"the slope limit must be a number of at least 1.25, got {bad}"):
+            slope_steps(bad)

@@ -152,7 +152,7 @@ def test_a_users_mistake_in_an_edit_is_one_line_exit_2(tmp_path):
         ),
         (
             ["align", SAMPLE, SAMPLE, "--slope-limit", "1.1"],
-            "kinema edit align: the slope limit must be at least 1.25, got 1.1",
+            "kinema edit align: the slope limit must be a number of at least 1.25, got 1.1",
         ),
     ],
 )

@@ -170,8 +170,8 @@ def slope_steps(slope_limit: float) -> tuple[int, int]:
     slope stays within ``[1 / (1 + m / n), 1 + m / n]``, the largest such range within
     ``[1 / slope_limit, slope_limit]``.
     """
-    if not slope_limit >= 1.25:
-        raise EditError(f"the slope limit must be at least 1.25, got {slope_limit}")
+    if not (1.25 <= slope_limit < np.inf):
+        raise EditError(f"the slope limit must be a number of at least 1.25, got {slope_limit}")
     return max(((int(np.floor((slope_limit - 1.0) * n + 1e-9)), n) for n in range(1, 5)), key=lambda r: r[0] / r[1])
 
 
