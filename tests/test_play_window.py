@@ -42,6 +42,17 @@ def figure_box(image: np.ndarray) -> tuple[int, int, int, int] | None:
     return xs.min(), ys.min(), xs.max(), ys.max()
 
 
+def first_frame(env: dict, window: str, timeout: float = 30.0) -> np.ndarray:
+    """The window's first screenshot showing the character: a loaded machine (software GL, other tests running)
+    can take seconds to draw the first frame, and a fixed wait took black screenshots."""
+    deadline = time.monotonic() + timeout
+    shot = screenshot(env, window)
+    while figure_box(shot) is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+        shot = screenshot(env, window)
+    return shot
+
+
 def play(env: dict, tmp_path, seconds: float, keys: list[tuple[str, float]]) -> tuple[list[np.ndarray], str]:
     """Run ``kinema play`` on the mocap-db for ``seconds``, hold each key for its time, screenshot after each."""
     return play_with(env, tmp_path, mocap_paths(), seconds, keys)
@@ -63,8 +74,7 @@ def play_with(
     shots = []
     try:
         window = xdo(env, "search", "--sync", "--name", "kinema play").split()[0]
-        time.sleep(1.0)
-        shots.append(screenshot(env, window))
+        shots.append(first_frame(env, window))
         for key, hold in keys:
             if key:
                 xdo(env, "keydown", "--window", window, key)

@@ -358,13 +358,17 @@ def bounded_quadratic(
     if not settled:
         from scipy.optimize import minimize
 
+        # the bounds as inequality constraints: SLSQP's bounds= makes scipy 1.11 warn whenever a step leaves them
+        both = np.vstack([np.eye(m), -np.eye(m)])
         fit = minimize(
             lambda x: 0.5 * x @ gram @ x - rhs @ x,
             np.clip(d, lo, hi),
             jac=lambda x: gram @ x - rhs,
             method="SLSQP",
-            bounds=[(lo, hi)] * m,
-            constraints=[{"type": "eq", "fun": lambda x: w @ x - total, "jac": lambda x: w}],
+            constraints=[
+                {"type": "eq", "fun": lambda x: w @ x - total, "jac": lambda x: w},
+                {"type": "ineq", "fun": lambda x: np.concatenate([x - lo, hi - x]), "jac": lambda x: both},
+            ],
             options={"ftol": 1e-15, "maxiter": 1000},
         )
         d = fit.x
