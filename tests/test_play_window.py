@@ -53,18 +53,18 @@ def first_frame(env: dict, window: str, timeout: float = 30.0) -> np.ndarray:
     return shot
 
 
-def play(env: dict, tmp_path, seconds: float, keys: list[tuple[str, float]]) -> tuple[list[np.ndarray], str]:
-    """Run ``kinema play`` on the mocap-db for ``seconds``, hold each key for its time, screenshot after each."""
-    return play_with(env, tmp_path, mocap_paths(), seconds, keys)
+def play(env: dict, tmp_path, keys: list[tuple[str, float]]) -> tuple[list[np.ndarray], str]:
+    """Run ``kinema play`` on the mocap-db, hold each key for its time, screenshot after each, quit."""
+    return play_with(env, tmp_path, mocap_paths(), keys)
 
 
-def play_with(
-    env: dict, tmp_path, clips: list[str], seconds: float, keys: list[tuple[str, float]]
-) -> tuple[list[np.ndarray], str]:
-    """Run ``kinema play`` on ``clips`` for ``seconds``, hold each key for its time, screenshot after each;
-    the screenshots and the command's stderr."""
+def play_with(env: dict, tmp_path, clips: list[str], keys: list[tuple[str, float]]) -> tuple[list[np.ndarray], str]:
+    """Run ``kinema play`` on ``clips``, hold each key for its time, screenshot after each, then quit with Q (the
+    first frame may be seconds late on a loaded machine: a fixed --seconds ended some runs before the last
+    screenshot); the screenshots and the command's stderr."""
+    cap = sum(hold for _, hold in keys) + 90.0  # --seconds only ends a run that Q did not
     proc = subprocess.Popen(
-        [*KINEMA, "play", "--db", *clips, "--mirror", "--size", "640x400", "--seconds", str(seconds)],
+        [*KINEMA, "play", "--db", *clips, "--mirror", "--size", "640x400", "--seconds", str(cap)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
@@ -82,6 +82,7 @@ def play_with(
             shots.append(screenshot(env, window))
             if key:
                 xdo(env, "keyup", "--window", window, key)
+        xdo(env, "key", "--window", window, "q")
         assert proc.wait(timeout=60) == 0, proc.stderr.read()[-3000:]
         return shots, proc.stderr.read()
     finally:
@@ -92,7 +93,7 @@ def play_with(
 
 def test_the_character_walks_where_the_keys_point_and_stops(display, mocap_db, tmp_path):  # noqa: F811
     env = x_env(display)
-    shots, err = play(env, tmp_path, 9.0, [("w", 2.5), ("", 2.5)])
+    shots, err = play(env, tmp_path, [("w", 2.5), ("", 2.5)])
     start, walking, stopped = shots
     for shot in shots:
         box = figure_box(shot)
@@ -112,7 +113,7 @@ def test_the_character_walks_where_the_keys_point_and_stops(display, mocap_db, t
 
 def test_d_walks_to_the_cameras_right(display, mocap_db, tmp_path):  # noqa: F811
     env = x_env(display)
-    shots, err = play(env, tmp_path, 6.0, [("d", 3.0)])
+    shots, err = play(env, tmp_path, [("d", 3.0)])
     x, z = (float(v) for v in WHERE.search(err).groups())
     right = np.array([math.cos(math.radians(30)), -math.sin(math.radians(30))])
     assert np.array([x, z]) @ right > 1.5, (x, z)
@@ -130,7 +131,7 @@ def test_shift_runs(display, mocap_db, tmp_path):  # noqa: F811
     assert main(["edit", "concat", run, run, run, run, "--blend", "8", "-o", str(run4)]) == 0
     env = x_env(display)
     clips = [*mocap_paths(), str(run4)]
-    shots, err = play_with(env, tmp_path, clips, 6.0, [("shift+w", 3.0)])
+    shots, err = play_with(env, tmp_path, clips, [("shift+w", 3.0)])
     x, z = (float(v) for v in WHERE.search(err).groups())
     away = np.array([-math.sin(math.radians(30)), -math.cos(math.radians(30))])
     assert np.array([x, z]) @ away > 4.0, (x, z)  # faster than walking's 1.2 m/s could take it
