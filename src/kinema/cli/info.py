@@ -14,7 +14,6 @@ from .. import sample_path
 from ..body.roles import find_roles
 from ..errors import KinemaError
 from ..figure import figure_height, guess_units, guess_up_axis
-from ..io.bvh import write_bvh
 from ..io.export import write_csv, write_npz
 from ..motion import Motion
 from .options import (
@@ -25,6 +24,8 @@ from .options import (
     check_output,
     given_roles,
     load,
+    report_written,
+    write_motion,
     writing,
 )
 
@@ -133,12 +134,13 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.output}: expected an output ending in .npz, .csv or .bvh")
     check_output(args.output)
     motion = load(args.file, args)
+    joints = f", {motion.skeleton.num_joints} joints"
+    if ext == ".bvh":
+        write_motion(motion, args, joints)
+        return 0
     with writing(args.output):
-        if ext == ".bvh":
-            write_bvh(motion, args.output, precision=args.precision)
-        else:
-            _EXPORTERS[ext](motion, args.output)
-    print(f"wrote {args.output} ({motion.num_frames} frames, {motion.skeleton.num_joints} joints)", file=sys.stderr)
+        _EXPORTERS[ext](motion, args.output)
+    report_written(args.output, motion, joints)
     return 0
 
 
