@@ -81,7 +81,7 @@ def metres_per_unit(m: kinema.Motion) -> float:
 def peak_speeds(m: kinema.Motion, metres: float, *, ground_only: bool = False) -> tuple[float, float]:
     """Peak speeds in m/s from frame to frame: of the body joint (the hips, see ``editing.root.body_joint``) and of
     any joint. ``ground_only`` measures the body's travel on the ground plane alone (a cut's seam is one step)."""
-    from kinema.editing.root import body_joint, ground, up_vector
+    from kinema.editing.root import body_joint, up_vector
 
     if m.num_frames < 2:
         return 0.0, 0.0
@@ -89,6 +89,47 @@ def peak_speeds(m: kinema.Motion, metres: float, *, ground_only: bool = False) -
     step = np.diff(p, axis=0)
     body = step[:, body_joint(m)]
     if ground_only:
-        body = ground(body, up_vector(m))
+        body = ground_of(body, up_vector(m))
     scale = metres / m.frame_time
     return float(np.linalg.norm(body, axis=-1).max() * scale), float(np.linalg.norm(step, axis=-1).max() * scale)
+
+
+# The ground frame written out here from its definitions (kinema.body.ground's docstring), not with
+# kinema's own functions, so that tests of edits measure them independently.
+
+
+def ground_of(points: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Points with their component along the unit vector ``up`` removed."""
+    points = np.asarray(points, dtype=np.float64)
+    return points - (points @ up)[..., None] * up
+
+
+def twist(quats: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The turn about ``up`` (radians, unwrapped over frames) of rotations ``(F, 4)`` (w, x, y, z)."""
+    return np.unwrap(2.0 * np.arctan2(quats[..., 1:] @ up, quats[..., 0]), axis=0)
+
+
+def turn_about(vectors: np.ndarray, angle: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Vectors ``(F, ..., 3)`` turned by ``angle (F,)`` radians about the unit vector ``up`` (Rodrigues)."""
+    a = np.asarray(angle, dtype=np.float64).reshape((-1,) + (1,) * (np.ndim(vectors) - 1))
+    v = np.asarray(vectors, dtype=np.float64)
+    return v * np.cos(a) + np.cross(up, v) * np.sin(a) + up * (v @ up)[..., None] * (1 - np.cos(a))
+
+
+def thighs(m: kinema.Motion) -> tuple[int, int]:
+    """The left and right thigh joints of the test clips' skeletons, by their tools' names."""
+    for left, right in (("LeftUpLeg", "RightUpLeg"), ("lHip", "rHip")):
+        if left in m.skeleton.names:
+            return m.skeleton.index(left), m.skeleton.index(right)
+    raise AssertionError(f"no thighs known for {m.skeleton.names[:5]}")
+
+
+def hip_heading(positions: np.ndarray, left: int, right: int, up_axis: int) -> np.ndarray:
+    """The heading (radians, unwrapped) of a body facing ``(left - right) x up`` in world positions
+    ``(F, J, 3)``, from the ground's forward axis (the axis after up in X, Y, Z) toward its left
+    axis (``up x forward``)."""
+    up = np.eye(3)[up_axis]
+    forward = np.eye(3)[(up_axis + 1) % 3]
+    left_axis = np.cross(up, forward)
+    facing = np.cross(positions[:, left] - positions[:, right], up)
+    return np.unwrap(np.arctan2(facing @ left_axis, facing @ forward))

@@ -13,14 +13,15 @@ import pytest
 
 import kinema
 from kinema import editing
-from kinema.datasets import compute_features, harmonize, parse_features, root_velocity, upright, velocities
+from kinema.body import velocities
+from kinema.datasets import compute_features, harmonize, parse_features, root_velocity, upright
 from kinema.datasets.prepare import resample, skeleton_signature
-from kinema.editing.root import body_joint, ground, heading, yaw_quat
 from kinema.errors import DatasetError
 from kinema.figure import UpAxis, guess_units, guess_up_axis
 from kinema.ik.contacts import detect_contacts
-from kinema.rotations import matrix_from_sixd, quat_from_matrix, quat_rotate
+from kinema.rotations import matrix_from_sixd
 
+from ._editing_support import ground_of, hip_heading, thighs, turn_about
 from .conftest import corpus_file, mocap_file, oracle_path
 
 pytestmark = pytest.mark.filterwarnings("ignore::kinema.BVHWarning")
@@ -87,13 +88,13 @@ def test_root_velocity_integrates_back_to_the_body_path():
     arrays, up, mpu = _features(motion)
     v = arrays["root_velocity"]
     u = up.vector
-    pose = motion.world()
-    b = body_joint(motion)
-    g = ground(pose.positions[:, b], u) * mpu
-    h = heading(quat_from_matrix(pose.rotations[:, b]), u)
-    step = np.zeros((len(v), 3))
-    step[:, [a for a in range(3) if a != up.axis]] = v[:, :2] / motion.fps
-    path = g[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(quat_rotate(yaw_quat(h, u), step), axis=0)[:-1]])
+    pos = motion.world().positions
+    g = ground_of(pos[:, motion.skeleton.index("Hips")], u) * mpu
+    h = hip_heading(pos, *thighs(motion), up_axis=up.axis)
+    forward = np.eye(3)[(up.axis + 1) % 3]
+    left = np.cross(u, forward)
+    step = (v[:, :1] * forward + v[:, 1:2] * left) / motion.fps  # forward and left in the heading frame
+    path = g[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(turn_about(step, h, u), axis=0)[:-1]])
     np.testing.assert_allclose(path, g, rtol=0, atol=1e-9)
     turned = h[0] + np.concatenate([[0.0], np.cumsum(v[:-1, 2] / motion.fps)])
     np.testing.assert_allclose(turned, h, rtol=0, atol=1e-9)

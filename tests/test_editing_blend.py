@@ -6,10 +6,20 @@ import numpy as np
 import pytest
 
 from kinema import editing
-from kinema.editing.root import body_transform, ground, heading, up_vector
+from kinema.editing.root import body_transform, up_vector
 from kinema.errors import EditError
 
-from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height, world_error
+from ._editing_support import (
+    CLIPS,
+    assert_same_motion,
+    assert_written_cleanly,
+    clip,
+    ground_of,
+    height,
+    hip_heading,
+    twist,
+    world_error,
+)
 
 
 @pytest.mark.parametrize("name", CLIPS)
@@ -35,8 +45,8 @@ def test_half_blend_lies_between_the_inputs(method):
     up = up_vector(a)
     # the root's height is the mean height; its path on the ground starts between the two starts
     np.testing.assert_allclose(mid.root_translations() @ up, 0.5 * (a.root_translations() + b.root_translations()) @ up)
-    g = ground(mid.root_translations()[0], up)
-    np.testing.assert_allclose(g, 0.5 * ground(a.root_translations()[0] + b.root_translations()[0], up), atol=1e-9)
+    g = ground_of(mid.root_translations()[0], up)
+    np.testing.assert_allclose(g, 0.5 * ground_of(a.root_translations()[0] + b.root_translations()[0], up), atol=1e-9)
     assert_written_cleanly(mid)
 
 
@@ -59,8 +69,8 @@ def test_blending_a_clip_with_itself_turned_and_moved_is_the_clip(name, method):
     q0, p0 = body_transform(a, a.local_quaternions()[:1], a.local_translations()[:1])
     q1, p1 = body_transform(mid, mid.local_quaternions()[:1], mid.local_translations()[:1])
     _, pb = body_transform(b, b.local_quaternions()[:1], b.local_translations()[:1])
-    np.testing.assert_allclose(ground(p1, u), ground(0.5 * (p0 + pb), u), atol=1e-9 * h)
-    assert heading(q1, u)[0] - heading(q0, u)[0] == pytest.approx(np.radians(55.0), abs=1e-9)
+    np.testing.assert_allclose(ground_of(p1, u), ground_of(0.5 * (p0 + pb), u), atol=1e-9 * h)
+    assert twist(q1, u)[0] - twist(q0, u)[0] == pytest.approx(np.radians(55.0), abs=1e-9)
     # with align_root it starts where and as the first clip does: the first clip itself
     assert_same_motion(editing.blend([a, b], [0.5, 0.5], method=method, align_root=True), a, tol=1e-8)
 
@@ -105,8 +115,8 @@ def _seam_report(out, a_len, b, frames):
     """Per-frame root travel and heading change around the seam, and the clips' own largest."""
     up = up_vector(out)
     q, t = body_transform(out, out.local_quaternions(), out.local_translations())
-    travel = np.linalg.norm(np.diff(ground(t, up), axis=0), axis=1)
-    turn = np.abs(np.diff(heading(q, up)))
+    travel = np.linalg.norm(np.diff(ground_of(t, up), axis=0), axis=1)
+    turn = np.abs(np.diff(twist(q, up)))
     return travel, turn
 
 
@@ -146,13 +156,14 @@ def test_concatenation_continues_position_and_heading():
     b = editing.rotate(clip("games105_walk60.bvh"), 120.0)
     out = editing.concatenate([a, b])
     up = up_vector(a)
-    h = heading(out.local_quaternions()[:, 0], up)
+    thighs = a.skeleton.index("lHip"), a.skeleton.index("rHip")
+    h = hip_heading(out.world().positions, *thighs, up_axis=1)
     k = a.num_frames
-    ha = heading(a.local_quaternions()[:, 0], up)
-    # b's first frame continues a's last step and turn
+    ha = hip_heading(a.world().positions, *thighs, up_axis=1)
+    # b's first frame continues a's last step and turn (the way the hips face)
     assert h[k] - h[k - 1] == pytest.approx(ha[-1] - ha[-2], abs=1e-9)
-    g = ground(out.root_translations(), up)
-    ga = ground(a.root_translations(), up)
+    g = ground_of(out.root_translations(), up)
+    ga = ground_of(a.root_translations(), up)
     assert np.linalg.norm(g[k] - g[k - 1]) == pytest.approx(np.linalg.norm(ga[-1] - ga[-2]), abs=1e-9)
 
 

@@ -7,11 +7,11 @@ import pytest
 
 from kinema import Skeleton, editing
 from kinema.editing.mirror import lateral_axis, mirror_pairs
-from kinema.editing.root import body_joint, body_transform, ground, heading, up_vector
+from kinema.editing.root import body_joint, body_transform, up_vector
 from kinema.errors import EditError
 from kinema.figure import figure_height, guess_up_axis
 
-from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, height
+from ._editing_support import CLIPS, assert_same_motion, assert_written_cleanly, clip, ground_of, height, twist
 
 
 @pytest.mark.parametrize("name", CLIPS + ["mixamo_Joe_Walk-In-Circle.bvh", "ipi_default_ipi_rig.bvh"])
@@ -141,13 +141,13 @@ def test_rotate_about_the_up_axis(name):
     out = editing.rotate(m, 90.0)
     q0, p0 = body_transform(m, m.local_quaternions(), m.local_translations())
     q1, p1 = body_transform(out, out.local_quaternions(), out.local_translations())
-    turn = np.angle(np.exp(1j * (heading(q1, up) - heading(q0, up))))  # wrapped to (-pi, pi]
+    turn = np.angle(np.exp(1j * (twist(q1, up) - twist(q0, up))))  # wrapped to (-pi, pi]
     np.testing.assert_allclose(turn, np.pi / 2, atol=1e-9)
     # heights are kept, ground distances from the pivot are kept
     np.testing.assert_allclose(out.world().positions @ up, m.world().positions @ up, atol=1e-9 * height(m))
-    pivot = ground(p0[0], up)
-    d0 = np.linalg.norm(ground(m.world().positions, up) - pivot, axis=-1)
-    d1 = np.linalg.norm(ground(out.world().positions, up) - pivot, axis=-1)
+    pivot = ground_of(p0[0], up)
+    d0 = np.linalg.norm(ground_of(m.world().positions, up) - pivot, axis=-1)
+    d1 = np.linalg.norm(ground_of(out.world().positions, up) - pivot, axis=-1)
     np.testing.assert_allclose(d1, d0, atol=1e-9 * height(m))
     assert_same_motion(editing.rotate(out, -90.0), m)
     assert_same_motion(editing.rotate(m, 360.0), m)
@@ -160,13 +160,13 @@ def test_scale(name):
     up = up_vector(m)
     body = body_joint(m)
     out = editing.scale(m, 2.0)
-    pivot = ground(m.world().positions[0, body], up)
+    pivot = ground_of(m.world().positions[0, body], up)
     np.testing.assert_allclose(
         out.world().positions - pivot, 2.0 * (m.world().positions - pivot), atol=1e-9 * height(m)
     )
     assert figure_height(out, guess_up_axis(m)) == pytest.approx(2.0 * figure_height(m, guess_up_axis(m)))
     travel = editing.scale(m, 3.0, trajectory_only=True)
-    g0, g1 = ground(m.world().positions[:, body], up), ground(travel.world().positions[:, body], up)
+    g0, g1 = ground_of(m.world().positions[:, body], up), ground_of(travel.world().positions[:, body], up)
     np.testing.assert_allclose(g1 - g1[0], 3.0 * (g0 - g0[0]), atol=1e-9 * height(m))
     np.testing.assert_allclose(travel.world().positions[:, body] @ up, m.world().positions[:, body] @ up, atol=1e-9)
     assert_written_cleanly(out)
@@ -179,7 +179,7 @@ def test_in_place_removes_ground_travel_only(name):
     body = body_joint(m)
     out = editing.in_place(m)
     pos = out.world().positions
-    np.testing.assert_allclose(ground(pos[:, body], up), 0.0, atol=1e-9 * height(m))
+    np.testing.assert_allclose(ground_of(pos[:, body], up), 0.0, atol=1e-9 * height(m))
     np.testing.assert_allclose(pos[:, body] @ up, m.world().positions[:, body] @ up, atol=1e-9 * height(m))
     # the posture relative to the body joint is unchanged
     np.testing.assert_allclose(

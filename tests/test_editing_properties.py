@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from kinema import editing
 from kinema.editing import timing
-from kinema.editing.root import body_joint, chain_to
+from kinema.editing.root import body_joint
 from kinema.editing.sampling import decode, encode
 
 from ._editing_support import assert_same_motion, assert_written_cleanly, clip
@@ -52,7 +52,7 @@ def test_slerp_blend_divides_the_angle(seed, w):
     b = random_motion(seed + 1).replace(frame_time=a.frame_time)
     out = editing.blend([a, b], [1.0 - w, w])
     # the joints below the body (the body's own rotation is mixed in its ground frame, without its heading)
-    below = np.setdiff1d(np.arange(a.skeleton.num_joints), chain_to(a.skeleton, body_joint(a)))
+    below = np.setdiff1d(np.arange(a.skeleton.num_joints), a.skeleton.chain(body_joint(a)))
     qa, qb, qm = (decode(x)[0][:, below] for x in (a, b, out))
 
     def angle(p, q):

@@ -20,11 +20,11 @@ import pytest
 
 import kinema
 from kinema import editing
-from kinema.editing.root import body_joint, body_transform, ground, heading, up_vector, yaw_quat
+from kinema.editing.root import body_joint, body_transform, up_vector
 from kinema.editing.timing import KNOT_SPACING, SLOPE_LIMIT, time_map_from_keys
-from kinema.rotations import quat_from_axis_angle, quat_mul, quat_rotate
+from kinema.rotations import quat_from_axis_angle, quat_mul
 
-from ._editing_support import metres_per_unit, peak_speeds
+from ._editing_support import ground_of, hip_heading, metres_per_unit, peak_speeds, thighs, turn_about
 from .conftest import corpus_file, mocap_file
 
 EXACT = 1.0 + 1e-9
@@ -247,9 +247,10 @@ def test_blend_moves_no_faster_than_its_aligned_inputs(a, b, align, align_root, 
 def _body_frame_positions(m: kinema.Motion) -> np.ndarray:
     """Joint positions ``(F, J, 3)`` relative to the body's ground point, turned to heading 0."""
     u = up_vector(m)
-    rot, body = body_transform(m, m.local_quaternions(), m.local_translations())
-    rel = m.world().positions - ground(body, u)[:, None]
-    return quat_rotate(yaw_quat(-heading(rot, u), u)[:, None], rel)
+    _, body = body_transform(m, m.local_quaternions(), m.local_translations())
+    pos = m.world().positions
+    h = hip_heading(pos, *thighs(m), up_axis=int(np.argmax(np.abs(u))))
+    return turn_about(pos - ground_of(body, u)[:, None], -h, u)
 
 
 def _fade_speed(a: kinema.Motion, b: kinema.Motion, frames: int) -> float:

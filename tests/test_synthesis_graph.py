@@ -12,6 +12,7 @@ from kinema.synthesis import database, graph
 from kinema.synthesis.errors import SynthesisError
 from kinema.synthesis.features import ground_axes
 
+from ._editing_support import ground_of
 from ._synthesis_support import clip_reference, lafan_clip, mocap_database, speeds, world_positions
 
 
@@ -109,11 +110,11 @@ def test_path_following_stays_near_the_path(corpus):
     assert np.median(gap) < 0.5 and gap.max() < 1.5, (np.median(gap), gap.max())
     assert np.linalg.norm(root[-1] - path[-1]) < 2.0  # it gets to the end
     # the search sees exactly the body path the assembled walk takes
-    from kinema.editing.root import body_transform, ground
+    from kinema.editing.root import body_transform
 
     forward, left = ground_axes(db.up)
     _, body = body_transform(motion, motion.local_quaternions(), motion.local_translations())
-    body = ground(body, db.up.vector) * db.metres_per_unit
+    body = ground_of(body, db.up.vector) * db.metres_per_unit
     seen = g.body_ground_path(walk, np.zeros(2))
     assert np.abs(np.stack([body @ forward, body @ left], 1) - seen).max() < 1e-6
 

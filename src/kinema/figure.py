@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial.distance import cdist
 
 from .body.ground import Y_UP, Z_UP, UpAxis
 from .body.roles import SIDES, Roles, find_roles
@@ -26,7 +24,6 @@ _SAMPLES = 16  # frames looked at for where the figure stands
 _UPRIGHT = 0.5  # cosine: a rest pose stands upright when its torso lines up with its legs within 60 degrees
 _CONTACT = 0.05  # End Sites this close (a fraction of the figure's size) to its lowest plane touch it
 _FLOOR = 0.04  # a point this close (a fraction of the figure's size) to the floor touches it
-_PATCH = 0.06  # touching points this close together on the floor are one patch (a foot, a hand)
 
 
 def _ends(roles: Roles) -> tuple[int | None, list[int]]:
@@ -79,24 +76,14 @@ def _sample_points(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     return pose.positions, pose.end_positions
 
 
-def _floor_patches(points: np.ndarray, up: UpAxis) -> float:
-    """How many separate patches of the figure touch the floor, on average over postures
-    ``(K, N, 3)``, if ``up`` is up: the floor is where the lowest point of most postures is (their
-    10th percentile), a point within 4% of the figure's size of it touches it, and touching points
-    within 6% of each other on the floor make one patch (a foot, a hand, a back)."""
-    heights = points[..., up.axis] * up.sign
+def _floor_spread(points: np.ndarray, up: UpAxis) -> float:
+    """How much the lowest point of postures ``(K, N, 3)`` moves up and down if ``up`` is up: the
+    range of their lowest heights from the 10th to the 90th percentile, as a share of the
+    figure's size. On the real floor it stays put (a foot on the ground in every step); along
+    another axis it follows the path or the swing of a limb."""
+    heights = (points[..., up.axis] * up.sign).min(axis=1)
     size = float(np.median(np.ptp(points, axis=1).max(axis=1))) or 1.0
-    floor = np.percentile(heights.min(axis=1), 10)
-    ground = [a for a in range(3) if a != up.axis]
-    counts = []
-    for posture, h in zip(points, heights):
-        near = posture[h <= floor + _FLOOR * size][:, ground]
-        if len(near):
-            linked = cdist(near, near) <= _PATCH * size
-            counts.append(connected_components(linked, directed=False)[0])
-        else:
-            counts.append(0)
-    return float(np.mean(counts))
+    return float(np.percentile(heights, 90) - np.percentile(heights, 10)) / size
 
 
 def guess_up_axis(motion: Motion) -> UpAxis:
@@ -136,8 +123,10 @@ def guess_up_axis(motion: Motion) -> UpAxis:
             from_frames, _ = _standing(points[0], top, feet, hips)
             candidates = [_axis_of(_mean_direction(d)) for d in (standing, from_frames) if len(d)]
             if len(candidates) == 2 and candidates[0] != candidates[1] and motion.num_frames:
-                rest_patches, frame_patches = (_floor_patches(all_points, c) for c in candidates)
-                candidates = candidates[1:] if frame_patches > rest_patches else candidates[:1]
+                rest_spread, frame_spread = (_floor_spread(all_points, c) for c in candidates)
+                agree = sum(_axis_of(d) == candidates[1] for d in from_frames)
+                steady = 4 * agree >= 3 * len(points[0])  # three frames in four stand on that axis
+                candidates = candidates[1:] if steady and frame_spread < 0.5 * rest_spread else candidates[:1]
             if candidates:
                 return candidates[0]
     contact = _contact_from(motion, all_points) if motion.num_frames else None

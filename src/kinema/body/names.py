@@ -18,6 +18,7 @@ total score), so that the more specific word wins where both are present.
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 
 # rig prefixes that say nothing of the body part
 _PREFIX = re.compile(
@@ -68,13 +69,15 @@ SCORES: dict[str, tuple[tuple[re.Pattern[str], int], ...]] = {
 }
 
 
-def words(name: str) -> list[str]:
+@lru_cache(maxsize=8192)
+def words(name: str) -> tuple[str, ...]:
     """A joint name's words, lower-cased, after any rig prefix (``"mixamorig:LeftUpLeg"`` ->
-    ``["left", "up", "leg"]``)."""
+    ``("left", "up", "leg")``; names are read once and remembered)."""
     rest = _PREFIX.sub("", name) or name
-    return [w.lower() for w in _WORDS.findall(rest)]
+    return tuple(w.lower() for w in _WORDS.findall(rest))
 
 
+@lru_cache(maxsize=8192)
 def side(name: str) -> int:
     """+1 for a left joint, -1 for a right one, 0 when the name says neither."""
     found = {1 if w in LEFT_WORDS else -1 for w in words(name) if w in LEFT_WORDS or w in RIGHT_WORDS}
@@ -84,6 +87,7 @@ def side(name: str) -> int:
     return found.pop() if len(found) == 1 else 0
 
 
+@lru_cache(maxsize=8192)
 def stem(name: str) -> str:
     """The name's words other than its side, rig noise and digits, run together (``"upleg"``)."""
     kept = [w for w in words(name) if w not in LEFT_WORDS and w not in RIGHT_WORDS and w not in _NOISE]
@@ -91,6 +95,7 @@ def stem(name: str) -> str:
     return "".join(kept)
 
 
+@lru_cache(maxsize=8192)
 def is_extra(name: str) -> bool:
     """A joint whose name marks it a tip, twist, IK or helper bone (``HeadTop_End``, ``LeftUpLegRoll``,
     ``ik_hand_gun``, MakeHuman's static ``__UpLeg_L`` above ``UpLeg_L``); Character Creator's
@@ -98,9 +103,10 @@ def is_extra(name: str) -> bool:
     s = stem(name)
     if s.startswith("neck"):
         return bool(re.search(r"(end|top|nub|tip|site)$", s))
-    return name.startswith("__") or words(name)[:1] == ["ik"] or bool(_EXTRA.search(s))
+    return name.startswith("__") or words(name)[:1] == ("ik",) or bool(_EXTRA.search(s))
 
 
+@lru_cache(maxsize=8192)
 def score(name: str, role: str) -> int:
     """How strongly ``name`` says it is the joint of ``role`` (a role without its side, such as
     ``"upper_arm"``): 0 when it says nothing."""

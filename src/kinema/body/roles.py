@@ -32,6 +32,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 
@@ -109,6 +111,8 @@ def find_roles(body: Skeleton | Motion, given: Mapping[str, str | None] | None =
     joint names (``None``: the skeleton has no such joint); they take the place of what is found.
     """
     skeleton = body.skeleton if isinstance(body, Motion) else body
+    if not given and (not isinstance(body, Motion) or not _lies_flat(skeleton)):
+        return _skeleton_roles(skeleton)  # the frames are not needed: found once per skeleton
     given = dict(given or {})
     for role, joint in given.items():
         if role not in ROLES:
@@ -122,7 +126,21 @@ def find_roles(body: Skeleton | Motion, given: Mapping[str, str | None] | None =
         how.pop(role, None)
         if joint is not None:
             joints[role], how[role] = skeleton.index(joint), "given"
-    return Roles(skeleton.names, joints, how, finder.plan, tuple(finder.notes))
+    return Roles(skeleton.names, MappingProxyType(joints), MappingProxyType(how), finder.plan, tuple(finder.notes))
+
+
+@lru_cache(maxsize=64)
+def _skeleton_roles(skeleton: Skeleton) -> Roles:
+    finder = _Finder(skeleton, None)
+    joints, how = finder.find()
+    return Roles(skeleton.names, MappingProxyType(joints), MappingProxyType(how), finder.plan, tuple(finder.notes))
+
+
+def _lies_flat(skeleton: Skeleton) -> bool:
+    """Whether the rest pose lies along a line (every bone along one axis), so only frames can
+    tell a side by geometry."""
+    spans = np.sort(np.ptp(skeleton.rest_world().positions, axis=0))
+    return bool(spans[1] < 0.05 * max(spans[2], 1e-12))
 
 
 class _Finder:
@@ -428,11 +446,9 @@ def _reach(skeleton: Skeleton, link: np.ndarray) -> np.ndarray:
 def _reference_positions(skeleton: Skeleton, motion: Motion | None) -> np.ndarray:
     """Joint positions of the rest pose, or of the motion's first frame when the rest pose lies
     along a line (every bone along one axis)."""
-    rest = skeleton.rest_world().positions
-    spans = np.sort(np.ptp(rest, axis=0))
-    if motion is not None and motion.num_frames and spans[1] < 0.05 * max(spans[2], 1e-12):
+    if motion is not None and motion.num_frames and _lies_flat(skeleton):
         return motion[0].world().positions[0]
-    return rest
+    return skeleton.rest_world().positions
 
 
 def _ordered(scores: np.ndarray) -> list[int | None]:

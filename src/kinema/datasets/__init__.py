@@ -16,7 +16,7 @@
 from . import augment
 from .batch import Progress, Report, combine, run_batch, summarize
 from .executors import DaskExecutor, PoolExecutor, SerialExecutor, make_executor
-from .features import FEATURES, compute_features, parse_features, root_velocity, velocities
+from .features import FEATURES, compute_features, parse_features, root_velocity
 from .folders import find_clips
 from .jobs import Job, Options, Result, process
 from .loader import Dataset, open_dataset
@@ -51,5 +51,4 @@ __all__ = [
     "skeleton_signature",
     "summarize",
     "upright",
-    "velocities",
 ]

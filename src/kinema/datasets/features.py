@@ -11,20 +11,20 @@ clip's up axis (guessed, given, or the one :func:`~kinema.datasets.prepare.uprig
   turns it back.
 * ``root_velocity`` (F, 3): the character's motion in its own ground frame. The body joint is
   :func:`kinema.editing.root.body_joint` (the hips); its ground point ``g`` is its world position
-  with the up component removed, its heading ``h`` the twist of its world rotation about ``up``
-  (:func:`kinema.editing.root.heading`, radians, unwrapped). Columns 0 and 1 are
-  ``(g[t+1] - g[t]) * fps`` turned by ``-h[t]`` about ``up`` (m/s), its components along the two
-  world axes other than up, in X, Y, Z order (X and Z for a Y-up clip); column 2 is
-  ``(h[t+1] - h[t]) * fps`` (rad/s, counter-clockwise seen from above). Integrating them from
-  frame 0 gives back the path: ``g[t+1] = g[t] + R(h[t]) v[t] / fps``.
+  with the up component removed, its heading ``h`` the core's (:func:`kinema.body.heading`: the
+  way the hip line faces, radians, unwrapped). Columns 0 and 1 are ``(g[t+1] - g[t]) * fps``
+  turned by ``-h[t]`` about ``up`` (m/s), along the ground frame's forward and left axes
+  (:func:`kinema.body.ground_axes`); column 2 is ``(h[t+1] - h[t]) * fps`` (rad/s,
+  counter-clockwise seen from above). Integrating them from frame 0 gives back the path:
+  ``g[t+1] = g[t] + R(h[t]) v[t] / fps``.
 * ``joint_velocities`` (F, J, 3), m/s: ``(positions[t+1] - positions[t]) * fps`` in the world.
-* ``contacts`` (F, K) bool: the feet (ankles and toes, found by name) on the ground, from the IK
+* ``contacts`` (F, K) bool: the feet (the body roles' feet and toes) on the ground, from the IK
   package's detector (:func:`kinema.ik.contacts.detect_contacts`, its default thresholds: under
   5 cm above the joint's planted level and slower than 0.4 m/s, a 0.1 s median filter); left out,
-  with the reason in the notes, for a rig without joints named like feet.
+  with the reason in the notes, for a rig without feet.
 
-Velocities are forward differences, so they integrate back exactly; the last frame repeats the
-one before it (zeros for a clip of one frame).
+Velocities are the core's forward differences (:func:`kinema.body.velocities`), so they integrate
+back exactly; the last frame repeats the one before it (zeros for a clip of one frame).
 """
 
 from __future__ import annotations
@@ -33,13 +33,15 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..editing.root import body_joint, ground, heading, yaw_quat
+from ..body.ground import ground_axes, heading, on_ground, to_heading_frame, velocities
+from ..body.roles import find_roles
+from ..editing.root import body_joint
 from ..errors import DatasetError, KinemaError, suggest
 from ..figure import UpAxis
 from ..ik.contacts import detect_contacts
 from ..kinematics import WorldPose
 from ..motion import Motion
-from ..rotations import quat_from_matrix, quat_rotate, sixd_from_matrix
+from ..rotations import sixd_from_matrix
 
 FEATURES = ("positions", "rotations_6d", "root_velocity", "joint_velocities", "contacts")
 DTYPES = ("float64", "float32")
@@ -59,31 +61,15 @@ def parse_features(text: str | Iterable[str] | None) -> tuple[str, ...]:
     return tuple(f for f in FEATURES if f in items)
 
 
-def velocities(x: np.ndarray, fps: float) -> np.ndarray:
-    """Forward differences along frames times ``fps``; the last frame repeats the one before."""
-    out = np.zeros_like(x, dtype=np.float64)
-    if len(x) > 1:
-        np.subtract(x[1:], x[:-1], out=out[:-1])
-        out[:-1] *= fps
-        out[-1] = out[-2]
-    return out
-
-
-def ground_axes(up: UpAxis) -> list[int]:
-    """The two world axes other than ``up``'s, in X, Y, Z order."""
-    return [a for a in range(3) if a != up.axis]
-
-
 def root_velocity(motion: Motion, pose: WorldPose, up: UpAxis, metres_per_unit: float) -> np.ndarray:
     """``(F, 3)``: the body joint's ground velocity in its heading frame (m/s, two columns) and its
     heading rate (rad/s); see the module's description."""
-    u = up.vector
-    b = body_joint(motion)
-    g = ground(pose.positions[:, b], u) * metres_per_unit
-    h = heading(quat_from_matrix(pose.rotations[:, b]), u) if motion.num_frames else np.zeros(0)
-    local = quat_rotate(yaw_quat(-h, u), velocities(g, motion.fps))
+    g = on_ground(pose.positions[:, body_joint(motion)], up) * metres_per_unit
+    h = heading(pose, find_roles(motion), up) if motion.num_frames else np.zeros(0)
+    local = to_heading_frame(velocities(g, motion.fps), h, up)
+    forward, left = ground_axes(up)
     out = np.empty((motion.num_frames, 3))
-    out[:, :2] = local[:, ground_axes(up)]
+    out[:, 0], out[:, 1] = local @ forward, local @ left
     out[:, 2] = velocities(h, motion.fps)
     return out
 

@@ -14,11 +14,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..body.ground import yaw_quat
 from ..errors import EditError
 from ..figure import UpAxis
 from ..motion import Motion
 from ..rotations import quat_normalize, quat_rotate, slerp
-from .root import body_transform, ground, heading, move_roots, up_vector, yaw_quat
+from .root import body_frame, move_roots, up_vector
 from .sampling import by_blocks, decode, decode_as, encode, frame_positions, interpolate, require_frames
 from .timing import SLOPE_LIMIT, dtw_align
 
@@ -122,7 +123,7 @@ def blend(
         q, t = interpolate(q, t, frame_positions(m, _source_times(ref, m, align, times, slope_limit)), translation)
         qs.append(q)
         ts.append(t)
-    q, t = mix_on_ground(ref, np.stack(qs), np.stack(ts), w, method, start=0 if align_root else None, up=up)
+    q, t, _, _ = mix_on_ground(ref, np.stack(qs), np.stack(ts), w, method, start=0 if align_root else None, up=up)
     return encode(ref, q, t)
 
 
@@ -135,8 +136,9 @@ def mix_on_ground(
     *,
     start: int | None = None,
     up: UpAxis | str | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`mix` of ``K`` pose sequences ``(K, F, J, ...)`` (in ``ref``'s joint order) in the body's ground frame.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`mix` of ``K`` pose sequences ``(K, F, J, ...)`` (in ``ref``'s joint order) in the body's ground frame,
+    and the path it put them on: the body's ground points ``(F, 3)`` and headings ``(F,)``.
 
     Every frame of every input is turned about the up axis and moved on the ground
     so its body joint stands over the origin with heading 0 (the alignment of
@@ -154,8 +156,7 @@ def mix_on_ground(
     ground_pos, head = np.empty((k, frames, 3)), np.empty((k, frames))
     local_q, local_t = np.empty_like(quats), np.empty_like(trans)
     for i in range(k):  # a loop over inputs, not frames
-        rot, pos = body_transform(ref, quats[i], trans[i])
-        ground_pos[i], head[i] = ground(pos, u), heading(rot, u)
+        ground_pos[i], head[i] = body_frame(ref, quats[i], trans[i], up)
         local_q[i], local_t[i] = move_roots(quats[i], trans[i], roots, -head[i], ground_pos[i], -ground_pos[i], u)
     q, t = mix(local_q, local_t, weights, method)  # checks the weights
     w = np.asarray(weights, dtype=np.float64)
@@ -172,7 +173,7 @@ def mix_on_ground(
     path_head = first_head + np.concatenate([[0.0], np.cumsum(np.einsum("kf,kf->f", between, turns))])
     step = quat_rotate(yaw_quat(path_head[:-1], u), np.einsum("kf,kfc->fc", between, steps))
     path_pos = first_pos + np.concatenate([np.zeros((1, 3)), np.cumsum(step, axis=0)])
-    return move_roots(q, t, roots, path_head, np.zeros(3), path_pos, u)
+    return (*move_roots(q, t, roots, path_head, np.zeros(3), path_pos, u), path_pos, path_head)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
@@ -216,17 +217,15 @@ def transition(
     w = smoothstep(np.arange(1, frames + 1) / (frames + 1))
     window = np.stack([qa[k:], qb[:frames]]), np.stack([ta[k:], tb[:frames]]), np.stack([1 - w, w])
     if align_root and frames:
-        qm, tm = mix_on_ground(a, *window, method, start=0, up=up)
-        # the rest of b goes on from the window's last frame, as b went on from its own frame there
-        qb, tb = _move_to(a, qb, tb, frames - 1, qm[-1:], tm[-1:], up)
+        qm, tm, path_pos, path_head = mix_on_ground(a, *window, method, start=0, up=up)
+        # the rest of b goes on from the window's path where it ends, as b went on from its own frame there
+        qb, tb = _move_to(a, qb, tb, frames - 1, path_pos[-1], path_head[-1], up)
     else:
         if align_root:  # continue by one frame of a's own last step, turned with a's last heading change
             u = up_vector(a, up)
-            wa, pa = body_transform(a, qa[-2:], ta[-2:]) if len(qa) > 1 else body_transform(a, qa, ta)
-            ha, ga = heading(wa, u), ground(pa, u)
+            ga, ha = body_frame(a, qa[-2:], ta[-2:], up) if len(qa) > 1 else body_frame(a, qa, ta, up)
             step, turn = ga[-1] - ga[0], ha[-1] - ha[0]
-            wb, pb = body_transform(a, qb[:1], tb[:1])
-            hb, gb = heading(wb, u)[0], ground(pb, u)[0]
+            gb, hb = (x[0] for x in body_frame(a, qb[:1], tb[:1], up))
             target_h, target_g = ha[-1] + turn, ga[-1] + quat_rotate(yaw_quat(turn, u), step)
             qb, tb = move_roots(qb, tb, a.skeleton.roots, target_h - hb, gb, target_g - gb, u)
             window = np.stack([qa[k:], qb[:frames]]), np.stack([ta[k:], tb[:frames]]), window[2]
@@ -237,14 +236,12 @@ def transition(
 
 
 def _move_to(
-    ref: Motion, q: np.ndarray, t: np.ndarray, at: int, q_to: np.ndarray, t_to: np.ndarray, up: UpAxis | str | None
+    ref: Motion, q: np.ndarray, t: np.ndarray, at: int, place: np.ndarray, heading: float, up: UpAxis | str | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Transforms ``q, t`` moved rigidly on the ground so frame ``at`` has the body position and heading
-    of the one-frame ``q_to, t_to`` (all in ``ref``'s joint order)."""
-    u = up_vector(ref, up)
-    (w0, p0), (w1, p1) = body_transform(ref, q_to, t_to), body_transform(ref, q[at : at + 1], t[at : at + 1])
-    g0, g1 = ground(p0[0], u), ground(p1[0], u)
-    return move_roots(q, t, ref.skeleton.roots, heading(w0, u)[0] - heading(w1, u)[0], g1, g0 - g1, u)
+    """Transforms ``q, t`` moved rigidly on the ground so frame ``at``'s body stands at ground point
+    ``place`` with ``heading`` (all in ``ref``'s joint order)."""
+    g, h = body_frame(ref, q[at : at + 1], t[at : at + 1], up)
+    return move_roots(q, t, ref.skeleton.roots, heading - h[0], g[0], place - g[0], up_vector(ref, up))
 
 
 def concatenate(motions: Sequence[Motion], *, blend: int = 0, align_root: bool = True) -> Motion:

@@ -2,10 +2,10 @@
 
 The ground plane is the plane normal to the up axis (guessed unless given). The
 *body joint* is the hips: usually the root itself, but some rigs put a static
-``Root`` above the hips (see :func:`body_joint`); its
-ground point is where the character is and its *heading* is the twist of its
-world rotation about the up axis. Every edit here moves all roots rigidly (or
-scales the whole character), so the posture of the body is unchanged.
+``Root`` above the hips (see :func:`body_joint`); its ground point is where the
+character is, and its heading the core's (:mod:`kinema.body.ground`: the way the hip
+line faces). :func:`body_frame` gives both for every frame. Every edit here moves all
+roots rigidly (or scales the whole character), so the posture of the body is unchanged.
 """
 
 from __future__ import annotations
@@ -14,12 +14,13 @@ import dataclasses
 
 import numpy as np
 
+from ..body.ground import facing_across, ground_axes, headings, on_ground, yaw_quat
+from ..body.roles import find_roles
 from ..errors import EditError
 from ..figure import UpAxis, up_axis
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import quat_from_matrix, quat_mul, quat_rotate
-from ..skeleton import Skeleton
 from .sampling import decode, encode, require_frames
 
 
@@ -39,44 +40,43 @@ def body_joint(motion: Motion) -> int:
         j = int(children[0])
 
 
-def chain_to(skeleton: Skeleton, joint: int) -> list[int]:
-    """The joints from a root down to ``joint``, root first."""
-    chain = [joint]
-    while skeleton.parents[chain[-1]] >= 0:
-        chain.append(int(skeleton.parents[chain[-1]]))
-    return chain[::-1]
-
-
 def body_transform(motion: Motion, quats: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World rotation ``(F, 4)`` and position ``(F, 3)`` of the body joint, from local transforms.
 
     Forward kinematics of the chain from the root down to the body joint alone.
     """
-    chain = chain_to(motion.skeleton, body_joint(motion))
+    chain = motion.skeleton.chain(body_joint(motion))
     pose = forward_kinematics(np.arange(len(chain)) - 1, quats[:, chain], trans[:, chain])
     return quat_from_matrix(pose.rotations[:, -1]), pose.positions[:, -1]
+
+
+def body_frame(
+    motion: Motion, quats: np.ndarray, trans: np.ndarray, up: UpAxis | str | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The body's ground frame in each frame of local transforms ``(F, J, 4)``, ``(F, J, 3)``: the
+    body joint's ground point ``(F, 3)`` and its heading ``(F,)`` (radians, unwrapped), the way the
+    core's ground frame faces (:func:`kinema.body.facing`). Forward kinematics of the joints it
+    needs alone: the chains down to the body joint and the thighs."""
+    up = up_axis(motion, up)
+    skel = motion.skeleton
+    roles = find_roles(skel)
+    b = body_joint(motion)
+    wanted = [b, *(roles[r] for r in ("left_thigh", "right_thigh") if r in roles)]
+    joints = sorted({j for w in wanted for j in skel.chain(w)})
+    index = {j: k for k, j in enumerate(joints)}
+    parents = np.array([index.get(int(skel.parents[j]), -1) for j in joints])
+    pose = forward_kinematics(parents, quats[:, joints], trans[:, joints])
+    place = on_ground(pose.positions[:, index[b]], up)
+    if len(wanted) == 3:
+        facing = facing_across(pose.positions[:, index[wanted[1]]] - pose.positions[:, index[wanted[2]]], up)
+    else:  # no thighs: the body joint's rotation carries the forward axis
+        facing = on_ground(pose.rotations[:, index[b]] @ ground_axes(up)[0], up)
+    return place, np.unwrap(headings(facing, up), axis=0)
 
 
 def up_vector(motion: Motion, up: UpAxis | str | None = None) -> np.ndarray:
     """The unit up vector ``(3,)``: ``up`` parsed, or the core's guess when omitted."""
     return up_axis(motion, up).vector
-
-
-def ground(points: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Points projected onto the ground plane through the origin (the up component removed)."""
-    return points - (points @ up)[..., None] * up
-
-
-def heading(quats: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Heading angle (radians, unwrapped over time) of rotations ``(F, 4)``: their twist about ``up``."""
-    angle = 2.0 * np.arctan2(quats[..., 1:] @ up, quats[..., 0])
-    return np.unwrap(angle, axis=0)
-
-
-def yaw_quat(angle: np.ndarray | float, up: np.ndarray) -> np.ndarray:
-    """Quaternions ``(..., 4)`` turning by ``angle`` (radians) about ``up``."""
-    half = 0.5 * np.asarray(angle, dtype=np.float64)[..., None]
-    return np.concatenate([np.cos(half), np.sin(half) * up], axis=-1)
 
 
 def move_roots(
@@ -126,7 +126,7 @@ def rotate(
     require_frames(motion, what="rotate")
     u = up_vector(motion, up)
     quats, trans = decode(motion)
-    pivot = ground(body_transform(motion, quats, trans)[1][0], u) if pivot is None else np.asarray(pivot, float)
+    pivot = on_ground(body_transform(motion, quats, trans)[1][0], u) if pivot is None else np.asarray(pivot, float)
     quats, trans = move_roots(quats, trans, motion.skeleton.roots, np.radians(degrees), pivot, np.zeros(3), u)
     return encode(motion, quats, trans)
 
@@ -145,7 +145,7 @@ def scale(motion: Motion, factor: float, *, up: UpAxis | str | None = None, traj
     u = up_vector(motion, up)
     roots = motion.skeleton.roots
     quats, trans = decode(motion)
-    g = ground(body_transform(motion, quats, trans)[1], u)
+    g = on_ground(body_transform(motion, quats, trans)[1], u)
     if trajectory_only:
         trans[:, roots] += (factor - 1.0) * (g - g[:1])[:, None]
         return encode(motion, quats, trans)
@@ -167,5 +167,5 @@ def in_place(motion: Motion, *, up: UpAxis | str | None = None) -> Motion:
     u = up_vector(motion, up)
     quats, trans = decode(motion)
     roots = motion.skeleton.roots
-    trans[:, roots] -= ground(body_transform(motion, quats, trans)[1], u)[:, None]
+    trans[:, roots] -= on_ground(body_transform(motion, quats, trans)[1], u)[:, None]
     return encode(motion, quats, trans)

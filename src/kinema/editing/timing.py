@@ -11,11 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..body.ground import yaw_quat
 from ..errors import EditError
 from ..figure import UpAxis, figure_height, up_axis
 from ..motion import Motion, frozen
 from ..rotations import quat_rotate
-from .root import body_transform, ground, heading, yaw_quat
+from .root import body_frame
 from .sampling import frame_positions, joint_order, require_frames, sample
 
 
@@ -127,8 +128,8 @@ def pose_features(motion: Motion, *, up: UpAxis | str | None = None) -> np.ndarr
     up = up_axis(motion, up)
     u = up.vector
     pos = motion.world().positions
-    rot, body = body_transform(motion, motion.local_quaternions(), motion.local_translations())
-    rel = quat_rotate(yaw_quat(-heading(rot, u), u)[:, None], pos - ground(body, u)[:, None])
+    place, heading = body_frame(motion, motion.local_quaternions(), motion.local_translations(), up)
+    rel = quat_rotate(yaw_quat(-heading, u)[:, None], pos - place[:, None])
     height = figure_height(motion, up) or 1.0
     return rel.reshape(len(rel), -1) / height
 

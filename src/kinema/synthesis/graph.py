@@ -29,10 +29,9 @@ from scipy.ndimage import minimum_filter
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..body.ground import ground_axes, on_ground, to_heading_frame, wrap_angle
+from ..body.ground import ground_axes, to_heading_frame, wrap_angle
 from ..editing.blending import smoothstep, transition
-from ..editing.root import body_transform
-from ..editing.root import heading as body_heading
+from ..editing.root import body_frame
 from ..motion import Motion
 from .database import Database, read_archive, write_archive
 from .errors import SynthesisError
@@ -197,11 +196,8 @@ class MotionGraph:
         to the next row ``(N, 2)`` (metres, forward/left of its own heading) and turn ``(N,)``, and where
         it is from the row's ground frame ``(N, 2)`` (metres, forward/left) and its heading from it ``(N,)``."""
         db = self.db
-        u = db.up.vector
         q, t = db.world_transforms(db.quats, db.trans, db.place, db.heading)
-        rot, pos = body_transform(db.template, q, t)
-        head = body_heading(rot, u)
-        g = on_ground(pos, u)
+        g, head = body_frame(db.template, q, t, db.up)
         nxt = np.where(db.next_row >= 0, db.next_row, np.arange(db.num_rows))
         step = to_heading_frame(g[nxt] - g, head, db.up) * db.metres_per_unit
         forward, left = ground_axes(db.up)
