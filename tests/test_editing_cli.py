@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -58,7 +59,7 @@ def test_help_shows_an_example(op, capsys):
         main(["edit", op, "--help"])
     assert exit_.value.code == 0
     text = capsys.readouterr().out
-    assert "example:" in text and f"kinema edit {op}" in text
+    assert re.search(r"^examples?:\n  kinema edit " + op, text, re.M), text
 
 
 def test_every_operation_is_a_subcommand():

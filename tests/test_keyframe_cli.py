@@ -208,7 +208,7 @@ def test_help_shows_examples(capsys) -> None:
     for command in ("keyframes", "plot"):
         with pytest.raises(SystemExit):
             main([command, "--help"])
-        assert f"example: kinema {command} " in capsys.readouterr().out
+        assert f"example:\n  kinema {command} " in capsys.readouterr().out
 
 
 # -- the example ---------------------------------------------------------------------------------------------------

@@ -168,7 +168,7 @@ def test_one_line_errors(mocap_db, corpus, tmp_path, capsys):
     _fails(["synth", "--db", *clips, "--control", str(tmp_path / "none.json"), "-o", out], capsys, "cannot read")
     _fails(["synth", "--db", *clips, "--control", ctrl, "-o", str(tmp_path / "no" / "o.bvh")], capsys, "cannot write")
     _fails(
-        ["synth", "--db", *clips, "--control", ctrl, "-o", out, "--joint", "left_foot=lAnkel"],
+        ["synth", "--db", *clips, "--control", ctrl, "-o", out, "--role", "left_foot=lAnkel"],
         capsys,
         "did you mean 'lAnkle'",
     )
@@ -184,4 +184,4 @@ def test_one_line_errors(mocap_db, corpus, tmp_path, capsys):
 def test_help_shows_examples():
     for args in (["synth", "--help"], ["graph", "--help"], ["play", "--help"]):
         result = subprocess.run([*KINEMA, *args], capture_output=True, text=True, timeout=60)
-        assert result.returncode == 0 and "example:" in result.stdout
+        assert result.returncode == 0 and "\nexample" in result.stdout  # "example:" or "examples:"

@@ -21,7 +21,16 @@ from ..datasets.executors import check_reachable
 from ..datasets.folders import md5, read_clip
 from ..datasets.jobs import FORMATS, Options
 from ..errors import DatasetError
-from .options import CommandError, add_precision_option, add_read_options, count, load, positive, up_axis
+from .options import (
+    CommandError,
+    add_metres_per_unit_option,
+    add_precision_option,
+    add_read_options,
+    count,
+    load,
+    positive,
+    up_axis,
+)
 from .progress import Progress
 
 _Formatter = argparse.RawDescriptionHelpFormatter
@@ -233,13 +242,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--dtype", choices=features.DTYPES, default="float64", help="of the float features (default float64)"
     )
-    p.add_argument(
-        "--metres-per-unit",
-        type=positive,
-        default=None,
-        metavar="M",
-        help="the files' scale (default: kinema's unit guess per file)",
-    )
+    add_metres_per_unit_option(p)
     _shaping(p)
     p.set_defaults(run=cmd_batch)
 

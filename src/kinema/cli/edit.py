@@ -1,6 +1,6 @@
 """``kinema edit``: the editing operations on BVH files, one subcommand each, from one table.
 
-Each row of :data:`OPERATIONS` names an operation, says what it does with an example,
+Each row of :data:`OPERATIONS` names an operation, says what it does with examples,
 lists its arguments and gives the function that runs it. Arguments of one kind are one
 adder (:data:`FILE`, :data:`TRANSLATION`, ...) whose values the shared parsers of
 :mod:`.options` check, so every operation reads them alike.
@@ -23,12 +23,20 @@ from ..rotations import quat_from_euler
 from .options import (
     CommandError,
     add_bvh_output_options,
+    add_command,
+    add_fps_option,
+    add_ground_option,
+    add_group,
+    add_metres_per_unit_option,
     add_read_options,
+    add_report_option,
     add_up_option,
     check_output,
     count,
     floats,
+    joint_names,
     load,
+    number,
     positive,
     user_errors,
     vec3,
@@ -49,11 +57,11 @@ def arg(*flags: str, **options: object) -> Adder:
 
 @dataclass(frozen=True)
 class Operation:
-    """One ``kinema edit`` subcommand: what it does, an example, its arguments, and the function that runs it."""
+    """One ``kinema edit`` subcommand: what it does, examples, its arguments, and the function that runs it."""
 
     name: str
     help: str
-    example: str
+    examples: tuple[str, ...]
     arguments: tuple[Adder, ...]
     run: Callable[[argparse.Namespace], Edited]
 
@@ -214,13 +222,11 @@ def _in_place(args: argparse.Namespace) -> Motion:
 def _footlock(args: argparse.Namespace) -> Motion:
     from ..ik.footlock import foot_lock
 
-    if args.report:
-        check_output(args.report)
-    feet = [f.strip() for f in args.feet.split(",") if f.strip()] if args.feet else None
+    check_output(args.report)
     ground = None if args.no_ground else ("auto" if args.ground is None else args.ground)
     result = foot_lock(
         load(args.file, args),
-        feet=feet,
+        feet=args.feet,
         blend=args.blend,
         ground=ground,
         height=args.height,
@@ -228,8 +234,7 @@ def _footlock(args: argparse.Namespace) -> Motion:
         up=args.up,
         metres_per_unit=args.metres_per_unit,
     )
-    if args.report:
-        write_report(args.report, {"file": args.file, "output": args.output, **result.summary()})
+    write_report(args.report, {"file": args.file, "output": args.output, **result.summary()})
     return result.motion
 
 
@@ -262,22 +267,24 @@ OPERATIONS = (
     Operation(
         "slice",
         "keep a range of frames or of time",
-        "kinema edit slice walk.bvh --start 100 --stop 400 -o part.bvh\n"
-        "  kinema edit slice walk.bvh --start-time 1.5 --stop-time 3 -o part.bvh",
+        (
+            "kinema edit slice walk.bvh --start 100 --stop 400 -o part.bvh",
+            "kinema edit slice walk.bvh --start-time 1.5 --stop-time 3 -o part.bvh",
+        ),
         (
             FILE,
             arg("--start", type=int, default=None, help="first frame (0-based)"),
             arg("--stop", type=int, default=None, help="frame to stop before"),
             arg("--step", type=count, default=1, help="keep every STEP-th frame"),
-            arg("--start-time", type=float, default=None, metavar="SECONDS"),
-            arg("--stop-time", type=float, default=None, metavar="SECONDS"),
+            arg("--start-time", type=number, default=None, metavar="SECONDS"),
+            arg("--stop-time", type=number, default=None, metavar="SECONDS"),
         ),
         _slice,
     ),
     Operation(
         "concat",
         "play clips one after another, each continuing the last one's root position and heading",
-        "kinema edit concat walk.bvh run.bvh --blend 20 -o walk_run.bvh",
+        ("kinema edit concat walk.bvh run.bvh --blend 20 -o walk_run.bvh",),
         (
             FILES,
             arg("--blend", type=whole, default=0, metavar="FRAMES", help="cross-fade this many frames at each seam"),
@@ -288,15 +295,17 @@ OPERATIONS = (
     Operation(
         "resample",
         "change the frame rate (slerp for rotations)",
-        "kinema edit resample walk.bvh --fps 30 -o walk30.bvh",
-        (FILE, arg("--fps", type=positive, required=True), TRANSLATION),
+        ("kinema edit resample walk.bvh --fps 30 -o walk30.bvh",),
+        (FILE, lambda p: add_fps_option(p, "the new frame rate", required=True), TRANSLATION),
         _resample,
     ),
     Operation(
         "timewarp",
         "retime a motion by a speed factor or by (source, output) time keys",
-        "kinema edit timewarp walk.bvh --speed 0.5 -o slow.bvh\n"
-        "  kinema edit timewarp walk.bvh --keys '0,0;1,2;4,3' -o retimed.bvh  # source 1 s plays at 2 s, 4 s at 3 s",
+        (
+            "kinema edit timewarp walk.bvh --speed 0.5 -o slow.bvh",
+            "kinema edit timewarp walk.bvh --keys '0,0;1,2;4,3' -o retimed.bvh  # source 1 s plays at 2 s, 4 s at 3 s",
+        ),
         (
             FILE,
             arg("--speed", type=positive, default=None, help="playback speed (2 = twice as fast)"),
@@ -307,7 +316,7 @@ OPERATIONS = (
                 metavar="S,T;S,T;...",
                 help="source time S shown at output time T, both increasing (monotone cubic between keys)",
             ),
-            arg("--fps", type=positive, default=None, help="output frame rate (default: the input's)"),
+            lambda p: add_fps_option(p, "output frame rate (default: the input's)"),
             TRANSLATION,
         ),
         _timewarp,
@@ -315,7 +324,7 @@ OPERATIONS = (
     Operation(
         "align",
         "time-align FILE to REFERENCE by dynamic time warping on poses",
-        "kinema edit align walk.bvh walk_fast.bvh -o aligned.bvh --warp warp.csv",
+        ("kinema edit align walk.bvh walk_fast.bvh -o aligned.bvh --warp warp.csv",),
         (
             arg("reference", metavar="REFERENCE.bvh"),
             FILE,
@@ -328,7 +337,7 @@ OPERATIONS = (
     Operation(
         "blend",
         "weighted blend of motions of one skeleton",
-        "kinema edit blend walk.bvh limp.bvh --weights 0.7,0.3 --align dtw -o mix.bvh",
+        ("kinema edit blend walk.bvh limp.bvh --weights 0.7,0.3 --align dtw -o mix.bvh",),
         (
             FILES,
             arg("--weights", type=floats, default=None, metavar="W,W,...", help="one weight per file (default: equal)"),
@@ -352,7 +361,7 @@ OPERATIONS = (
     Operation(
         "transition",
         "go from FIRST to SECOND, cross-fading over some frames",
-        "kinema edit transition walk.bvh run.bvh --frames 30 -o walk_to_run.bvh",
+        ("kinema edit transition walk.bvh run.bvh --frames 30 -o walk_to_run.bvh",),
         (
             arg("first", metavar="FIRST.bvh"),
             arg("second", metavar="SECOND.bvh"),
@@ -365,8 +374,10 @@ OPERATIONS = (
     Operation(
         "warp",
         "motion warping: hit key postures, keep the detail elsewhere",
-        "kinema edit warp walk.bvh --move 120:LeftHand:0,10,0 --pose 300=250 --radius 0.4 -o warped.bvh\n"
-        "  kinema edit warp walk.bvh --angles 200:LeftLeg:0,0,80 -o knee.bvh  # LeftLeg channels Z,Y,X",
+        (
+            "kinema edit warp walk.bvh --move 120:LeftHand:0,10,0 --pose 300=250 --radius 0.4 -o warped.bvh",
+            "kinema edit warp walk.bvh --angles 200:LeftLeg:0,0,80 -o knee.bvh  # LeftLeg channels Z,Y,X",
+        ),
         (
             FILE,
             arg("--pose", action="append", metavar="FRAME=SOURCE", help="at FRAME, the posture of frame SOURCE"),
@@ -396,7 +407,7 @@ OPERATIONS = (
     Operation(
         "mirror",
         "swap left and right",
-        "kinema edit mirror walk.bvh -o mirrored.bvh --pair lclavicle,rclavicle",
+        ("kinema edit mirror walk.bvh -o mirrored.bvh --pair lclavicle,rclavicle",),
         (
             FILE,
             arg("--pair", action="append", metavar="LEFT,RIGHT", help="a joint pair the names do not reveal"),
@@ -414,12 +425,20 @@ OPERATIONS = (
     Operation(
         "footlock",
         "hold the feet still during their ground contacts (Kovar et al. 2002) and above the ground",
-        "kinema edit footlock walk.bvh -o locked.bvh --report footlock.json\n"
-        "  kinema edit footlock walk.bvh -o locked.bvh --feet LeftFoot,RightFoot --blend 0.3",
+        (
+            "kinema edit footlock walk.bvh -o locked.bvh --report footlock.json",
+            "kinema edit footlock walk.bvh -o locked.bvh --feet LeftFoot,RightFoot --blend 0.3",
+        ),
         (
             FILE,
-            arg("--feet", default=None, metavar="A,B", help="the ankle joints (default: found by name)"),
-            arg("--report", default=None, metavar="r.json", help="write contacts and drift before/after as JSON"),
+            arg(
+                "--feet",
+                type=joint_names,
+                default=None,
+                metavar="A,B",
+                help="the ankle joints (default: found by name)",
+            ),
+            lambda p: add_report_option(p, "contacts and drift before/after"),
             arg("--blend", type=positive, default=0.2, metavar="SECONDS", help="fade in/out around contacts (0.2)"),
             arg(
                 "--height",
@@ -429,21 +448,8 @@ OPERATIONS = (
                 help="contact: metres above the joint's planted level (0.05)",
             ),
             arg("--speed", type=positive, default=0.4, metavar="M/S", help="contact: slower than this (0.4 m/s)"),
-            arg(
-                "--metres-per-unit",
-                type=positive,
-                default=None,
-                metavar="M",
-                help="length of one file unit in metres (default: guessed from the figure's height)",
-            ),
-            arg(
-                "--ground",
-                type=float,
-                default=None,
-                metavar="H",
-                help="ground height along up, file units (default: 0 when the feet come within 10 cm of it, else "
-                "their lowest level)",
-            ),
+            add_metres_per_unit_option,
+            lambda p: add_ground_option(p, None, "0 when the feet come within 10 cm of it, else their lowest level"),
             arg("--no-ground", action="store_true", help="do not keep the feet above the ground"),
             add_up_option,
         ),
@@ -452,21 +458,21 @@ OPERATIONS = (
     Operation(
         "translate",
         "move the whole motion",
-        "kinema edit translate walk.bvh --by 0,0,100 -o moved.bvh",
+        ("kinema edit translate walk.bvh --by 0,0,100 -o moved.bvh",),
         (FILE, arg("--by", type=vec3, required=True, metavar="X,Y,Z")),
         _translate,
     ),
     Operation(
         "rotate",
         "turn the motion about the up axis (through the root's first position)",
-        "kinema edit rotate walk.bvh --degrees 90 -o turned.bvh",
-        (FILE, arg("--degrees", type=float, required=True), add_up_option),
+        ("kinema edit rotate walk.bvh --degrees 90 -o turned.bvh",),
+        (FILE, arg("--degrees", type=number, required=True), add_up_option),
         _rotate,
     ),
     Operation(
         "scale",
         "scale the character and its motion (or only the root's travel)",
-        "kinema edit scale walk.bvh --factor 2.54 -o walk_cm.bvh",
+        ("kinema edit scale walk.bvh --factor 2.54 -o walk_cm.bvh",),
         (
             FILE,
             arg("--factor", type=positive, required=True),
@@ -478,7 +484,7 @@ OPERATIONS = (
     Operation(
         "inplace",
         "remove the root's travel on the ground (motion in place)",
-        "kinema edit inplace walk.bvh -o treadmill.bvh",
+        ("kinema edit inplace walk.bvh -o treadmill.bvh",),
         (FILE, add_up_option),
         _in_place,
     ),
@@ -501,24 +507,17 @@ def _edit(operation: Operation) -> Callable[[argparse.Namespace], int]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``kinema edit`` and a subcommand per row of :data:`OPERATIONS` to the main parser's subparsers."""
-    edit = sub.add_parser(
+    ops = add_group(
+        sub,
         "edit",
-        help="edit motions: slice, concat, resample, time warp, blend, warp, mirror, footlock, ...",
-        description="Edit BVH motions; every subcommand reads BVH and writes a new BVH file.",
-        epilog="example:\n  kinema edit resample walk.bvh --fps 30 -o walk30.bvh",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "edit motions: slice, concat, resample, time warp, blend, warp, mirror, footlock, ...",
+        "Edit BVH motions; every subcommand reads BVH and writes a new BVH file.",
+        examples=("kinema edit resample walk.bvh --fps 30 -o walk30.bvh",),
+        what="OPERATION",
     )
-    ops = edit.add_subparsers(dest="edit", required=True, metavar="OPERATION")
     for operation in OPERATIONS:
-        p = ops.add_parser(
-            operation.name,
-            help=operation.help,
-            description=operation.help[0].upper() + operation.help[1:] + ".",
-            epilog=f"example:\n  {operation.example}",
-            formatter_class=argparse.RawDescriptionHelpFormatter,
-        )
+        p = add_command(ops, operation.name, _edit(operation), operation.help, examples=operation.examples)
         for add in operation.arguments:
             add(p)
         add_bvh_output_options(p)
         add_read_options(p)
-        p.set_defaults(run=_edit(operation))

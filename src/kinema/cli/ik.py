@@ -4,27 +4,29 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 import numpy as np
 
-from ..errors import BVHError, KinemaError
-from ..io.bvh import write_bvh
 from ..motion import Motion
 from .options import (
     CommandError,
-    add_precision_option,
+    add_bvh_output_options,
+    add_command,
+    add_ground_option,
+    add_json_option,
+    add_metres_per_unit_option,
     add_read_options,
+    add_report_option,
     add_up_option,
     check_output,
     count,
+    joint_names,
     load,
-    positive,
+    read_number_rows,
+    user_errors,
+    write_motion,
     write_report,
-    writing,
 )
-
-_Formatter = argparse.RawDescriptionHelpFormatter
 
 
 def frame_range(text: str | None, frames: int) -> tuple[int, int]:
@@ -48,29 +50,12 @@ def frame_range(text: str | None, frames: int) -> tuple[int, int]:
 
 def read_csv_target(path: str, rows: int) -> np.ndarray:
     """An ``x,y,z`` row per frame solved (an optional header line is skipped)."""
-    try:
-        with open(path, encoding="utf-8-sig") as f:
-            lines = f.read().splitlines()
-    except OSError as exc:
-        raise CommandError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise CommandError(f"{path}: not a text file") from None
-    out = []
-    for number, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            values = [float(x) for x in line.split(",")]
-        except ValueError:
-            if not out and number == 1:  # a header
-                continue
-            raise CommandError(f"{path}:{number}: expected x,y,z (three numbers), got {line.strip()!r}") from None
-        if len(values) != 3 or not all(np.isfinite(values)):
-            raise CommandError(f"{path}:{number}: expected x,y,z (three finite numbers), got {line.strip()!r}")
-        out.append(values)
-    if len(out) != rows:
-        raise CommandError(f"{path}: {len(out)} rows, but the frames solved are {rows}: give one x,y,z row per frame")
-    return np.array(out)
+    points = read_number_rows(path, 3, "x,y,z (three finite numbers)")
+    if len(points) != rows:
+        raise CommandError(
+            f"{path}: {len(points)} rows, but the frames solved are {rows}: give one x,y,z row per frame"
+        )
+    return points
 
 
 def parse_target(text: str, motion: Motion, rows: int):  # noqa: ANN201 (a kinema.ik.Target)
@@ -99,16 +84,14 @@ def parse_target(text: str, motion: Motion, rows: int):  # noqa: ANN201 (a kinem
 def cmd_ik(args: argparse.Namespace) -> int:
     from ..ik import solve
 
-    check_output(args.output)
-    if args.report:
-        check_output(args.report)
+    check_output(args.output, args.report)
     motion = load(args.file, args)
     start, stop = frame_range(args.frames, motion.num_frames)
-    try:
+    with user_errors("kinema ik"):
         targets = [parse_target(t, motion, stop - start) for t in args.target]
-        fixed = [f.strip() for spec in args.fix or [] for f in spec.split(",") if f.strip()]
-        for f in fixed:
-            motion.skeleton.index(f)
+        fixed = [name for names in args.fix or [] for name in names]
+        for name in fixed:
+            motion.skeleton.index(name)
         result = solve(
             motion,
             targets,
@@ -119,21 +102,13 @@ def cmd_ik(args: argparse.Namespace) -> int:
             hold_orientation=args.hold_orientation,
             max_iterations=args.iterations,
         )
-    except BVHError:
-        raise
-    except KinemaError as exc:
-        raise CommandError(f"kinema ik: {exc}") from None
-    with writing(args.output):
-        write_bvh(result.motion, args.output, precision=args.precision)
-    if args.report:
-        report = {"file": args.file, "output": args.output, "units": "file units", **result.summary()}
-        write_report(args.report, report)
     worst = np.nanmax(result.residuals) if np.isfinite(result.residuals).any() else 0.0
-    print(
-        f"wrote {args.output} ({stop - start} frames solved with {args.method}; "
-        f"largest residual {worst:.3g} file units)",
-        file=sys.stderr,
+    write_motion(
+        result.motion,
+        args,
+        f"; {stop - start} frames solved with {args.method}, largest residual {worst:.3g} file units",
     )
+    write_report(args.report, {"file": args.file, "output": args.output, "units": "file units", **result.summary()})
     return 0
 
 
@@ -183,16 +158,9 @@ def cmd_metrics(args: argparse.Namespace) -> int:
     from ..ik.metrics import metrics
 
     motion = load(args.file, args)
-    feet = [f.strip() for f in args.feet.split(",")] if args.feet else None
-    try:
-        info = {
-            "file": args.file,
-            **metrics(motion, feet=feet, up=args.up, metres_per_unit=args.metres_per_unit, ground=args.ground),
-        }
-    except BVHError:
-        raise
-    except KinemaError as exc:
-        raise CommandError(f"kinema metrics: {exc}") from None
+    with user_errors("kinema metrics"):
+        found = metrics(motion, feet=args.feet, up=args.up, metres_per_unit=args.metres_per_unit, ground=args.ground)
+    info = {"file": args.file, **found}
     if args.json:
         print(json.dumps(info, indent=2))
     else:
@@ -204,18 +172,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``ik`` and ``metrics`` to the ``kinema`` command's subparsers."""
     from ..ik import METHODS
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "ik",
-        help="inverse kinematics: move joints to targets over a range of frames",
-        description="Move joints to world targets (file units) on a range of frames; the other frames are "
+        cmd_ik,
+        "inverse kinematics: move joints to targets over a range of frames",
+        "Move joints to world targets (file units) on a range of frames; the other frames are "
         "unchanged. A CSV target has one x,y,z row per frame solved.",
-        epilog="examples:\n"
-        "  kinema ik walk.bvh -o reach.bvh --target RightHand=10,15,5 --frames 100:200\n"
-        "  kinema ik walk.bvh -o lean.bvh --target RightHand=path.csv --fix LeftFoot --method dls --report r.json",
-        formatter_class=_Formatter,
+        examples=(
+            "kinema ik walk.bvh -o reach.bvh --target RightHand=10,15,5 --frames 100:200",
+            "kinema ik walk.bvh -o lean.bvh --target RightHand=path.csv --fix LeftFoot --method dls --report r.json",
+        ),
     )
     p.add_argument("file", metavar="FILE.bvh")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
+    add_bvh_output_options(p)
     p.add_argument(
         "--target",
         action="append",
@@ -223,7 +193,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="JOINT=X,Y,Z|JOINT=path.csv",
         help="a joint and where it should be (repeatable)",
     )
-    p.add_argument("--fix", action="append", metavar="JOINT", help="hold a joint where it is (repeatable; dls)")
+    p.add_argument(
+        "--fix",
+        type=joint_names,
+        action="append",
+        metavar="JOINT",
+        help="hold joints where they are (A,B; repeatable; dls)",
+    )
     p.add_argument("--hold-orientation", action="store_true", help="held joints also keep their orientation")
     p.add_argument(
         "--frames", default=None, metavar="A:B", help="frames to solve, 0-based, B not included (default all)"
@@ -237,33 +213,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="move each target's N nearest ancestors (default: its limb, up to where it meets the body)",
     )
     p.add_argument("--iterations", type=count, default=None, metavar="N", help="iteration limit (iterative solvers)")
-    p.add_argument("--report", default=None, metavar="r.json", help="write residuals and unreached frames as JSON")
-    add_precision_option(p)
+    add_report_option(p, "residuals and unreached frames")
     add_read_options(p)
-    p.set_defaults(run=cmd_ik)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "metrics",
-        help="foot skating, contacts, ground penetration, peak joint speeds",
-        description="Foot-skating figures as papers define them (GMD's skating ratio, Zhang et al. 2018's "
+        cmd_metrics,
+        "foot skating, contacts, ground penetration, peak joint speeds",
+        "Foot-skating figures as papers define them (GMD's skating ratio, Zhang et al. 2018's "
         "height-weighted skate), contacts and drift per foot, ground penetration, per-joint peak speed and "
         "acceleration; units and thresholds are printed with them.",
-        epilog="example:\n  kinema metrics walk.bvh --json",
-        formatter_class=_Formatter,
+        examples=("kinema metrics walk.bvh --json",),
     )
     p.add_argument("file", metavar="FILE.bvh")
-    p.add_argument("--json", action="store_true", help="print everything as JSON")
-    p.add_argument("--feet", default=None, metavar="A,B", help="the joints the skating measures follow (default: toes)")
+    add_json_option(p, "everything")
     p.add_argument(
-        "--ground", type=float, default=0.0, metavar="H", help="ground height along up, file units (default 0)"
-    )
-    p.add_argument(
-        "--metres-per-unit",
-        type=positive,
+        "--feet",
+        type=joint_names,
         default=None,
-        metavar="M",
-        help="length of one file unit in metres (default: guessed from the figure's height)",
+        metavar="A,B",
+        help="the joints the skating measures follow (default: toes)",
     )
+    add_ground_option(p)
+    add_metres_per_unit_option(p)
     add_up_option(p)
     add_read_options(p)
-    p.set_defaults(run=cmd_metrics)

@@ -18,6 +18,8 @@ from ..io.export import write_csv, write_npz
 from ..motion import Motion
 from .options import (
     CommandError,
+    add_command,
+    add_json_option,
     add_precision_option,
     add_read_options,
     add_roles_option,
@@ -146,39 +148,42 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``info``, ``roles`` and ``export`` to the ``kinema`` command's subparsers."""
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "info",
-        help="summarize BVH files",
-        description="Summarize BVH files (the bundled sample "
+        cmd_info,
+        "summarize BVH files",
+        "Summarize BVH files (the bundled sample "
         "when none is given): frames, FPS, joints, channels, rotation orders, units.",
     )
     p.add_argument("files", nargs="*", metavar="FILE")
-    p.add_argument("--json", action="store_true", help="print the same as JSON")
+    add_json_option(p)
     add_read_options(p)
-    p.set_defaults(run=cmd_info)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "roles",
-        help="which joint is the hips, the head, each hand and foot",
-        description="The body roles of BVH files (the bundled sample when none is given): hips, spine, "
+        cmd_roles,
+        "which joint is the hips, the head, each hand and foot",
+        "The body roles of BVH files (the bundled sample when none is given): hips, spine, "
         "chest, neck, head, and each side's shoulder, upper arm, forearm, hand, thigh, shin, foot and toe, "
         "with how each was found (name, topology, given).",
-        epilog="example: kinema roles walk.bvh --json; kinema roles rig.bvh --role left_foot=lAnkle",
+        examples=("kinema roles walk.bvh --json", "kinema roles rig.bvh --role left_foot=lAnkle"),
     )
     p.add_argument("files", nargs="*", metavar="FILE")
-    p.add_argument("--json", action="store_true", help="print the same as JSON")
+    add_json_option(p)
     add_roles_option(p)
     add_read_options(p)
-    p.set_defaults(run=cmd_roles)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "export",
-        help="write world-space joint data (NPZ, CSV) or BVH again",
-        description="Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
-        epilog="example: kinema export walk.bvh -o walk.npz",
+        cmd_export,
+        "write world-space joint data (NPZ, CSV) or BVH again",
+        "Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
+        examples=("kinema export walk.bvh -o walk.npz",),
     )
     p.add_argument("file", metavar="FILE.bvh")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.npz, OUT.csv or OUT.bvh")
     add_precision_option(p)
     add_read_options(p)
-    p.set_defaults(run=cmd_export)

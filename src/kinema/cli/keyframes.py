@@ -16,9 +16,13 @@ from ..motion import Motion
 from .options import (
     CommandError,
     add_bvh_output_options,
+    add_command,
+    add_fps_option,
     add_read_options,
     check_output,
+    count,
     load,
+    number,
     user_errors,
     write_motion,
     writing,
@@ -112,47 +116,44 @@ def _check_image_output(path: str) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``keyframes`` and ``plot`` subcommands to the ``kinema`` parser."""
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "keyframes",
-        help="bake a keyframe file (TOML or JSON) to BVH",
-        description="Interpolate the key postures of a keyframe file (step, linear or smooth, with easing) and "
+        cmd_keyframes,
+        "bake a keyframe file (TOML or JSON) to BVH",
+        "Interpolate the key postures of a keyframe file (step, linear or smooth, with easing) and "
         "write the baked motion as BVH.",
-        epilog="example: kinema keyframes examples/wave.toml -o wave.bvh --fps 60",
+        examples=("kinema keyframes examples/wave.toml -o wave.bvh --fps 60",),
     )
     p.add_argument("file", metavar="KEYS.toml", help="keyframe file: TOML, or JSON when it ends in .json")
     add_bvh_output_options(p)
     _add_bake_options(p)
-    p.set_defaults(run=cmd_keyframes)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "plot",
-        help="plot a joint's channel curves over time",
-        description="Draw joints' channel curves (rotations in degrees, positions in file units) against time, "
+        cmd_plot,
+        "plot a joint's channel curves over time",
+        "Draw joints' channel curves (rotations in degrees, positions in file units) against time, "
         "to an image with -o or in a window. A keyframe file (.toml, .json) is baked first and its keys marked.",
-        epilog="example: kinema plot walk.bvh --joint RightArm --joint RightForeArm -o arm.png",
+        examples=("kinema plot walk.bvh --joint RightArm --joint RightForeArm -o arm.png",),
     )
     p.add_argument("file", metavar="FILE", help="FILE.bvh, or a keyframe file KEYS.toml / KEYS.json")
     p.add_argument(
         "-j", "--joint", action="append", metavar="NAME", help="joint to plot (repeat for several; default: the root)"
     )
     p.add_argument("-o", "--output", metavar="OUT.png", help="image to write (PNG, SVG, PDF...); default: a window")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of the image (default 110)")
-    p.add_argument("--start", type=float, default=0.0, metavar="SECONDS", help="plot from this time (default 0)")
+    p.add_argument("--dpi", type=count, default=110, help="resolution of the image (default 110)")
+    p.add_argument("--start", type=number, default=0.0, metavar="SECONDS", help="plot from this time (default 0)")
     _add_bake_options(p, plot=True)
     add_read_options(p)
-    p.set_defaults(run=cmd_plot)
 
 
 def _add_bake_options(p: argparse.ArgumentParser, plot: bool = False) -> None:
-    p.add_argument(
-        "--fps",
-        type=float,
-        default=None,
-        help=("keyframe files: " if plot else "") + "frame rate to bake at (default: the file's fps, or 30)",
-    )
+    add_fps_option(p, ("keyframe files: " if plot else "") + "frame rate to bake at (default: the file's fps, or 30)")
     p.add_argument(
         "--end",
-        type=float,
+        type=number,
         default=None,
         metavar="SECONDS",
         help="plot until this time (default: the end; for a keyframe file the last key)"

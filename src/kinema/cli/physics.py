@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from ..io.bvh import write_bvh
 from ..motion import Motion
 from ..physics import (
     Character,
@@ -30,13 +29,21 @@ from ..physics import (
 )
 from .options import (
     CommandError,
-    add_precision_option,
+    add_bvh_output_options,
+    add_command,
+    add_ground_option,
+    add_group,
+    add_json_option,
+    add_metres_per_unit_option,
     add_read_options,
+    add_report_option,
     add_up_option,
     check_output,
     floats,
     load,
+    number,
     positive,
+    write_motion,
     write_report,
     writing,
 )
@@ -45,13 +52,7 @@ from .progress import Progress
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
     add_up_option(p)
-    p.add_argument(
-        "--metres-per-unit",
-        type=positive,
-        default=None,
-        metavar="M",
-        help="length of one file unit in metres (default: guessed from the figure's height)",
-    )
+    add_metres_per_unit_option(p)
     p.add_argument("--mass", type=positive, default=70.0, metavar="KG", help="total body mass (default 70 kg)")
     p.add_argument(
         "--body",
@@ -59,9 +60,7 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
         default="male",
         help="de Leva's (1996) segment table to take masses from (default male)",
     )
-    p.add_argument(
-        "--ground", type=float, default=0.0, metavar="H", help="floor height along up, file units (default 0)"
-    )
+    add_ground_option(p)
     p.add_argument(
         "--gain-hz",
         type=positive,
@@ -96,9 +95,7 @@ def _prepared(args: argparse.Namespace, frames: int, work: str) -> tuple[Motion,
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    outputs = [args.output] + ([args.motion] if args.motion else [])
-    for path in outputs:
-        check_output(path)
+    check_output(args.output, args.motion)
     motion = load(args.file, args)
     character = _character(motion, args, limits=args.limits)
     with writing(args.output):
@@ -155,8 +152,7 @@ def _print_check(summary: dict, path: str) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    if args.report:
-        check_output(args.report)
+    check_output(args.report)
     motion, character, model = _prepared(args, 3, "inverse dynamics")
     result = plausibility(character, motion, model=model, cutoff=None if args.cutoff == 0 else args.cutoff)
     summary = result.summary(frames=args.frames)
@@ -191,9 +187,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     if os.path.splitext(args.output)[1].lower() != ".bvh":
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
     pushes = _pushes(args.push)
-    check_output(args.output)
-    if args.report:
-        check_output(args.report)
+    check_output(args.output, args.report)
     motion, character, model = _prepared(args, 2, "tracking")
     seconds = args.seconds if args.seconds is not None else motion.duration
     bar = Progress(int(round(seconds)), "simulating", unit="s")
@@ -217,11 +211,7 @@ def cmd_track(args: argparse.Namespace) -> int:
         )
     finally:
         bar.close()
-    with writing(args.output):
-        write_bvh(result.motion, args.output, precision=args.precision)
     summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
-    if args.report:
-        write_report(args.report, summary)
     fell = f"fell at {summary['fall_time']:.2f} s" if summary["fell"] else "did not fall"
     assisted = (
         f"; hand of god mean {summary['assist_force_n']['mean']:.0f} N (peak {summary['assist_force_n']['peak']:.0f}), "
@@ -229,32 +219,36 @@ def cmd_track(args: argparse.Namespace) -> int:
         if args.assist == "root"
         else ""
     )
-    print(
-        f"wrote {args.output}: {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz "
-        f"({summary['real_time_ratio']:.1f}x real time); mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
+    write_motion(
+        result.motion,
+        args,
+        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz, "
+        f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
         f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}",
-        file=sys.stderr,
     )
+    write_report(args.report, summary)
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``physics`` (export, check, track) to the ``kinema`` command's subparsers."""
-    top = sub.add_parser(
+    commands = add_group(
+        sub,
         "physics",
-        help="simulated characters: MJCF/URDF export, plausibility check, tracking (MuJoCo)",
-        description="BVH skeletons as physics-based characters in MuJoCo (pip install 'kinema[physics]'): "
+        "simulated characters: MJCF/URDF export, plausibility check, tracking (MuJoCo)",
+        "BVH skeletons as physics-based characters in MuJoCo (pip install 'kinema[physics]'): "
         "one body per joint, hinges in channel order, de Leva (1996) masses, Z up, metres.",
     )
-    commands = top.add_subparsers(dest="physics_command", required=True, metavar="COMMAND")
 
-    p = commands.add_parser(
+    p = add_command(
+        commands,
         "export",
-        help="write the character as MJCF (or URDF), and the clip as qpos",
-        description="Write the BVH skeleton as a MuJoCo MJCF model (or URDF with --urdf): bodies named after the "
+        cmd_export,
+        "write the character as MJCF (or URDF), and the clip as qpos",
+        "Write the BVH skeleton as a MuJoCo MJCF model (or URDF with --urdf): bodies named after the "
         "joints, a free root, hinges in each joint's channel order, slides for position channels, capsules, "
         "de Leva (1996) masses, motors with stable-PD gains, a ground plane.",
-        epilog="example: kinema physics export walk.bvh -o walk.xml --motion walk_qpos.npz",
+        examples=("kinema physics export walk.bvh -o walk.xml --motion walk_qpos.npz",),
     )
     p.add_argument("file", metavar="FILE.bvh")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="the model: MJCF (.xml) or, with --urdf, URDF")
@@ -262,40 +256,44 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--motion", metavar="QPOS.npz", help="also write the clip as MuJoCo qpos per frame (.npz)")
     p.add_argument("--limits", action="store_true", help="joint ranges: the clip's range plus 10 degrees")
     _add_model_options(p)
-    p.set_defaults(run=cmd_export)
 
-    p = commands.add_parser(
+    p = add_command(
+        commands,
         "check",
-        help="how physically plausible a clip is (inverse dynamics)",
-        description="Inverse dynamics of the clip (MuJoCo's mj_inverse, finite differences): the force and torque "
+        cmd_check,
+        "how physically plausible a clip is (inverse dynamics)",
+        "Inverse dynamics of the clip (MuJoCo's mj_inverse, finite differences): the force and torque "
         "the root would need beyond what the ground can give, joint torques, feet below the ground, foot sliding.",
-        epilog="example: kinema physics check walk.bvh --json",
+        examples=("kinema physics check walk.bvh --json",),
     )
     p.add_argument("file", metavar="FILE.bvh")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_json_option(p, "the report")
     p.add_argument("--frames", action="store_true", help="with --json: add the per-frame series")
-    p.add_argument("--report", metavar="R.json", help="also write the report with its per-frame series to R.json")
+    add_report_option(p, "the report with its per-frame series")
     p.add_argument(
         "--cutoff",
-        type=float,
+        type=number,
         default=8.0,
         metavar="HZ",
         help="low-pass the velocities at HZ before differentiating (default 8; 0: raw differences)",
     )
     _add_model_options(p)
-    p.set_defaults(run=cmd_check)
 
-    p = commands.add_parser(
+    p = add_command(
+        commands,
         "track",
-        help="simulate the character tracking the clip (stable PD)",
-        description="Simulate the character with stable PD control (Tan et al. 2011) toward the clip, physics and "
+        cmd_track,
+        "simulate the character tracking the clip (stable PD)",
+        "Simulate the character with stable PD control (Tan et al. 2011) toward the clip, physics and "
         "control at 600 Hz. --assist root adds the 'hand of god' on the root; --assist none balances a standing "
         "clip without external force. Writes the simulated motion as BVH on the same skeleton.",
-        epilog="example: kinema physics track walk.bvh -o sim.bvh --report r.json; "
-        "kinema physics track idle.bvh -o sim.bvh --assist none --seconds 10 --push 3:150,0,0",
+        examples=(
+            "kinema physics track walk.bvh -o sim.bvh --report r.json",
+            "kinema physics track idle.bvh -o sim.bvh --assist none --seconds 10 --push 3:150,0,0",
+        ),
     )
     p.add_argument("file", metavar="FILE.bvh")
-    p.add_argument("-o", "--output", required=True, metavar="SIM.bvh", help="the simulated motion (BVH)")
+    add_bvh_output_options(p)
     p.add_argument("--assist", choices=("root", "none"), default="root", help="hand of god on the root, or none")
     p.add_argument("--seconds", type=positive, default=None, metavar="S", help="simulate S seconds (default: the clip)")
     p.add_argument(
@@ -311,7 +309,5 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="T:FX,FY,FZ",
         help="push the root body with FX,FY,FZ newtons (file axes) for 0.1 s from T seconds; repeatable",
     )
-    p.add_argument("--report", metavar="R.json", help="write the tracking report as JSON")
-    add_precision_option(p)
+    add_report_option(p, "the tracking report")
     _add_model_options(p)
-    p.set_defaults(run=cmd_track)

@@ -8,7 +8,6 @@ extra), imported only when it runs.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -17,48 +16,47 @@ import time
 import numpy as np
 
 from ..body.ground import from_ground_coordinates, ground_axes
-from ..io._output import output_path
-from ..io.bvh import write_bvh
 from ..motion import Motion
-from .options import CommandError, add_precision_option, add_read_options, add_up_option, check_output, load, writing
-
-_Formatter = argparse.RawDescriptionHelpFormatter
+from .options import (
+    CommandError,
+    add_bvh_output_options,
+    add_command,
+    add_fps_option,
+    add_group,
+    add_read_options,
+    add_report_option,
+    add_roles_option,
+    add_size_option,
+    add_up_option,
+    add_window_seconds_option,
+    check_output,
+    given_roles,
+    load,
+    positive,
+    read_number_rows,
+    reading,
+    write_motion,
+    write_report,
+    writing,
+)
 
 
 # -- shared pieces -----------------------------------------------------------------------------------
-def _role(text: str) -> tuple[str, str]:
-    role, sep, name = text.partition("=")
-    if not sep or not role or not name:
-        raise argparse.ArgumentTypeError(f"expected ROLE=JOINT such as left_foot=LeftFoot, got {text!r}")
-    return role.strip(), name.strip()
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
-def _add_db_options(p: argparse.ArgumentParser) -> None:
+def _add_db_options(p: argparse.ArgumentParser, *, db: bool = True) -> None:
+    """How clips make a database; ``db``: they are given by ``--db`` (else by the command's own argument)."""
+    if db:
+        p.add_argument(
+            "--db", nargs="+", required=True, metavar="CLIP", help="BVH clips of one skeleton, or a saved .npz"
+        )
     p.add_argument("--mirror", action="store_true", help="add each clip's mirror image to the database")
-    p.add_argument(
-        "--fps", type=_positive, default=None, help="resample every clip to this rate (default: the first clip's)"
-    )
-    p.add_argument(
-        "--joint",
-        type=_role,
-        action="append",
-        default=[],
-        metavar="ROLE=JOINT",
-        help="name a feature joint (roles: left_foot, right_foot, left_toe, right_toe, left_thigh, right_thigh, hips); "
-        "default: found by name",
-    )
+    add_fps_option(p, "resample every clip to this rate (default: the first clip's)")
+    add_roles_option(p)
     add_up_option(p)
     add_read_options(p)
+
+
+def _add_threshold_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--threshold", type=positive, default=0.07, metavar="M", help=f"{what} (m; default 0.07)")
 
 
 def _database(paths: list[str], args: argparse.Namespace, *, require_future: bool = True):  # noqa: ANN202
@@ -66,10 +64,8 @@ def _database(paths: list[str], args: argparse.Namespace, *, require_future: boo
     from ..synthesis.database import build_database, read_database
 
     if len(paths) == 1 and paths[0].lower().endswith(".npz"):
-        try:
+        with reading(paths[0]):
             return read_database(paths[0])
-        except OSError as exc:
-            raise CommandError(f"{paths[0]}: cannot read: {exc.strerror or exc}") from None
     if any(p.lower().endswith(".npz") for p in paths):
         raise CommandError("give BVH clips, or one saved database (.npz), not both")
     clips = [load(p, args) for p in paths]
@@ -78,25 +74,10 @@ def _database(paths: list[str], args: argparse.Namespace, *, require_future: boo
         [os.path.basename(p) for p in paths],
         mirror=args.mirror,
         fps=args.fps,
-        joints=dict(args.joint),
+        joints=given_roles(args),
         up=args.up,
         require_future=require_future,
     )
-
-
-def _write_motion(motion: Motion, args: argparse.Namespace) -> None:
-    with writing(args.output):
-        write_bvh(motion, args.output, precision=args.precision)
-    print(f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:g} fps)", file=sys.stderr)
-
-
-def _write_report(path: str | None, report: dict) -> None:
-    if path is None:
-        return
-    with writing(path), output_path(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
-        json.dump(report, f, separators=(",", ":"))
-        f.write("\n")
-    print(f"wrote {path}", file=sys.stderr)
 
 
 def _ground_point(vector: np.ndarray, up) -> np.ndarray:  # noqa: ANN001
@@ -112,14 +93,9 @@ def cmd_synth(args: argparse.Namespace) -> int:
     from ..synthesis.control import read_control
     from ..synthesis.database import write_database
 
-    check_output(args.output)
-    for extra in (args.report, args.save_db):
-        if extra:
-            check_output(extra)
-    try:
+    check_output(args.output, args.report, args.save_db)
+    with reading(args.control):
         control = read_control(args.control)
-    except OSError as exc:
-        raise CommandError(f"{args.control}: cannot read: {exc.strerror or exc}") from None
     db = _database(args.db, args, require_future=args.method == "matching")
     if args.save_db:
         with writing(args.save_db):
@@ -130,8 +106,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
         motion, out = result.motion, result.summary(frames=args.report is not None)
     else:
         motion, out = _synth_graph(db, control, args)
-    _write_motion(motion, args)
-    _write_report(args.report, out)
+    write_motion(motion, args)
+    write_report(args.report, out)
     jitter = out["idle_jitter_m_per_s"]
     still = "" if jitter["result"] is None else f"; standing, joints at {jitter['result']:.3f} m/s (p95)"
     print(
@@ -171,10 +147,8 @@ def _synth_graph(db, control, args: argparse.Namespace) -> tuple[Motion, dict]: 
 def _load_graph(path: str):  # noqa: ANN202
     from ..synthesis.graph import read_graph
 
-    try:
+    with reading(path):
         return read_graph(path)
-    except OSError as exc:
-        raise CommandError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
 def cmd_graph_build(args: argparse.Namespace) -> int:
@@ -223,53 +197,28 @@ def _graph_report(g, walk, motion: Motion) -> dict:  # noqa: ANN001
 
 
 def cmd_graph_walk(args: argparse.Namespace) -> int:
-    check_output(args.output)
-    if args.report:
-        check_output(args.report)
+    check_output(args.output, args.report)
     g = _load_graph(args.graph)
     walk = g.random_walk(max(int(round(args.seconds * g.db.fps)), 1), seed=args.seed)
     motion = g.motion(walk)
-    _write_motion(motion, args)
-    _write_report(args.report, _graph_report(g, walk, motion))
+    write_motion(motion, args)
+    write_report(args.report, _graph_report(g, walk, motion))
     return 0
 
 
 def read_path(path: str) -> np.ndarray:
     """A ``path.csv``: one ``a,b`` row per point, metres along the ground's two axes (X, Y, Z order);
     a first row that is not numbers is a header."""
-    try:
-        with open(path, encoding="utf-8-sig") as f:
-            lines = f.read().splitlines()
-    except OSError as exc:
-        raise CommandError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    points = []
-    for number, line in enumerate(lines, 1):
-        text = line.strip()
-        if not text or text.startswith("#"):
-            continue
-        cells = [c.strip() for c in text.split(",")]
-        try:
-            values = [float(c) for c in cells]
-        except ValueError:
-            if not points and number == 1:
-                continue  # a header
-            raise CommandError(
-                f"{path}:{number}: expected two numbers a,b (metres along the ground), got {text!r}"
-            ) from None
-        if len(values) != 2 or not all(math.isfinite(v) for v in values):
-            raise CommandError(f"{path}:{number}: expected two numbers a,b (metres along the ground), got {text!r}")
-        points.append(values)
+    points = read_number_rows(path, 2, "two numbers a,b (metres along the ground)")
     if len(points) < 2:
         raise CommandError(f"{path}: a path needs two points or more, found {len(points)}")
-    return np.array(points)
+    return points
 
 
 def cmd_graph_path(args: argparse.Namespace) -> int:
     from ..synthesis import graph
 
-    check_output(args.output)
-    if args.report:
-        check_output(args.report)
+    check_output(args.output, args.report)
     points = read_path(args.path)
     g = _load_graph(args.graph)
     db = g.db
@@ -284,10 +233,10 @@ def cmd_graph_path(args: argparse.Namespace) -> int:
     walk = g.follow(graph.along_path(local, speed, db.fps), frames, heading=heading, horizon=args.horizon)
     start = from_ground_coordinates(points[0], db.up) / db.metres_per_unit
     motion = g.motion(walk, place=start, heading=heading)
-    _write_motion(motion, args)
+    write_motion(motion, args)
     out = _graph_report(g, walk, motion)
     out["path"] = {"length_m": length, "speed_m_per_s": speed}
-    _write_report(args.report, out)
+    write_report(args.report, out)
     return 0
 
 
@@ -316,90 +265,86 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``synth``, ``graph`` and ``play`` to the ``kinema`` command's subparsers."""
-    from .view import _size
+    from .view import MODES
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "synth",
-        help="make new motion that follows a scripted control (motion matching or a motion graph)",
-        description="Motion matching (or a motion-graph walk) over a database of clips of one skeleton, "
-        "steered by a control file: piecewise-constant desired ground velocity (m/s) and facing (degrees).",
-        epilog='control file: {"duration": 30, "keys": [{"time": 0, "velocity": [0.0, 1.2], "facing": 0}, ...]}\n'
-        "example:\n  kinema synth --db idle.bvh walk.bvh turn.bvh --mirror --control walk.json -o out.bvh "
-        "--report report.json",
-        formatter_class=_Formatter,
+        cmd_synth,
+        "make new motion that follows a scripted control (motion matching or a motion graph)",
+        "Motion matching (or a motion-graph walk) over a database of clips of one skeleton, "
+        "steered by a control file: piecewise-constant desired ground velocity (m/s) and facing (degrees),\n"
+        '  {"duration": 30, "keys": [{"time": 0, "velocity": [0.0, 1.2], "facing": 0}, ...]}',
+        examples=(
+            "kinema synth --db idle.bvh walk.bvh turn.bvh --mirror --control walk.json -o out.bvh --report report.json",
+        ),
     )
-    p.add_argument("--db", nargs="+", required=True, metavar="CLIP", help="BVH clips of one skeleton, or a saved .npz")
+    _add_db_options(p)
     p.add_argument("--control", required=True, metavar="CONTROL.json", help="the scripted input")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
-    p.add_argument("--report", default=None, metavar="REPORT.json", help="per-frame desired and actual motion, errors")
+    add_bvh_output_options(p)
+    add_report_option(p, "per-frame desired and actual motion, errors")
     p.add_argument("--method", choices=("matching", "graph"), default="matching")
-    p.add_argument("--threshold", type=_positive, default=0.07, metavar="M", help="graph: transition threshold (m)")
+    _add_threshold_option(p, "graph: transition threshold")
     p.add_argument("--save-db", default=None, metavar="DB.npz", help="also save the matching database")
     p.add_argument(
         "--foot-lock",
         action="store_true",
         help="matching: hold the feet still during their contacts afterwards (kinema.ik.foot_lock)",
     )
-    _add_db_options(p)
-    add_precision_option(p)
-    p.set_defaults(run=cmd_synth)
 
-    g = sub.add_parser(
+    ops = add_group(
+        sub,
         "graph",
-        help="motion graphs: build one from clips, walk it at random, follow a path",
-        description="Motion graphs (Kovar, Gleicher and Pighin 2002) over clips of one skeleton.",
-        epilog="example:\n  kinema graph build walk.bvh -o graph.npz\n  kinema graph walk graph.npz --seconds 60 "
-        "-o walk.bvh --seed 3\n  kinema graph path graph.npz --path path.csv -o path.bvh",
-        formatter_class=_Formatter,
+        "motion graphs: build one from clips, walk it at random, follow a path",
+        "Motion graphs (Kovar, Gleicher and Pighin 2002) over clips of one skeleton.",
+        examples=(
+            "kinema graph build walk.bvh -o graph.npz",
+            "kinema graph walk graph.npz --seconds 60 -o walk.bvh --seed 3",
+            "kinema graph path graph.npz --path path.csv -o path.bvh",
+        ),
     )
-    ops = g.add_subparsers(dest="graph_command", required=True, metavar="COMMAND")
-    b = ops.add_parser("build", help="find transitions between clips and save the graph")
+    b = add_command(ops, "build", cmd_graph_build, "find transitions between clips and save the graph")
     b.add_argument("clips", nargs="+", metavar="CLIP.bvh")
     b.add_argument("-o", "--output", required=True, metavar="GRAPH.npz")
-    b.add_argument("--threshold", type=_positive, default=0.07, metavar="M", help="largest RMS point distance (m)")
-    b.add_argument("--window", type=_positive, default=1 / 3, metavar="S", help="seconds blended at a transition")
-    _add_db_options(b)
-    b.set_defaults(run=cmd_graph_build)
-    w = ops.add_parser("walk", help="a random walk through a graph")
+    _add_threshold_option(b, "largest RMS point distance")
+    b.add_argument("--window", type=positive, default=1 / 3, metavar="S", help="seconds blended at a transition")
+    _add_db_options(b, db=False)
+    walked = "the transitions taken, root jumps, foot skating and each frame's clip"
+    w = add_command(ops, "walk", cmd_graph_walk, "a random walk through a graph")
     w.add_argument("graph", metavar="GRAPH.npz")
-    w.add_argument("--seconds", type=_positive, required=True)
+    w.add_argument("--seconds", type=positive, required=True, metavar="S", help="length of the walk")
     w.add_argument("--seed", type=int, default=0)
-    w.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
-    w.add_argument("--report", default=None, metavar="REPORT.json")
-    add_precision_option(w)
-    w.set_defaults(run=cmd_graph_walk)
-    f = ops.add_parser("path", help="the walk whose root stays closest to a path on the ground")
+    add_bvh_output_options(w)
+    add_report_option(w, walked)
+    f = add_command(ops, "path", cmd_graph_path, "the walk whose root stays closest to a path on the ground")
     f.add_argument("graph", metavar="GRAPH.npz")
     f.add_argument(
         "--path", required=True, metavar="PATH.csv", help="rows a,b: metres along the ground (X, Y, Z order)"
     )
-    f.add_argument("--speed", type=_positive, default=None, metavar="M/S", help="default: the clips' median speed")
-    f.add_argument("--horizon", type=_positive, default=2.0, metavar="S", help="seconds searched ahead")
-    f.add_argument("-o", "--output", required=True, metavar="OUT.bvh")
-    f.add_argument("--report", default=None, metavar="REPORT.json")
-    add_precision_option(f)
-    f.set_defaults(run=cmd_graph_path)
+    f.add_argument("--speed", type=positive, default=None, metavar="M/S", help="default: the clips' median speed")
+    f.add_argument("--horizon", type=positive, default=2.0, metavar="S", help="seconds searched ahead")
+    add_bvh_output_options(f)
+    add_report_option(f, walked)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "play",
-        help="steer a character in a window: motion matching live",
-        description="A window in which the character walks where you steer: W A S D or the arrows "
+        cmd_play,
+        "steer a character in a window: motion matching live",
+        "A window in which the character walks where you steer: W A S D or the arrows "
         "(relative to the camera), Shift to run, a gamepad's left stick; the camera follows. "
         "F shows the feature vectors; ? lists the keys.",
-        epilog="example:\n  kinema play --db idle.bvh walk.bvh turn_left.bvh turn_right.bvh --mirror",
-        formatter_class=_Formatter,
+        examples=("kinema play --db idle.bvh walk.bvh turn_left.bvh turn_right.bvh --mirror",),
     )
-    p.add_argument("--db", nargs="+", required=True, metavar="CLIP", help="BVH clips of one skeleton, or a saved .npz")
-    p.add_argument("--walk-speed", type=_positive, default=None, metavar="M/S", help="default: the clips' median speed")
-    p.add_argument("--run-speed", type=_positive, default=None, metavar="M/S", help="default: the clips' top speed")
-    p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH")
+    _add_db_options(p)
+    p.add_argument("--walk-speed", type=positive, default=None, metavar="M/S", help="default: the clips' median speed")
+    p.add_argument("--run-speed", type=positive, default=None, metavar="M/S", help="default: the clips' top speed")
+    add_size_option(p, "window size")
     p.add_argument(
         "--mode",
-        choices=("lines", "boxes", "capsules"),
+        choices=MODES,
         default="boxes",
         help="drawing mode at start (keys 1/2/3; default boxes: capsules' soft shadow costs a software "
         "renderer half its frame rate)",
     )
-    p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)
-    _add_db_options(p)
-    p.set_defaults(run=cmd_play)
+    add_window_seconds_option(p)

@@ -15,7 +15,22 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import suggest
-from .options import CommandError, add_read_options, add_up_option, check_output, load, vec3, writing
+from .options import (
+    CommandError,
+    add_command,
+    add_fps_option,
+    add_metres_per_unit_option,
+    add_read_options,
+    add_size_option,
+    add_up_option,
+    add_window_seconds_option,
+    check_output,
+    load,
+    number,
+    positive,
+    vec3,
+    writing,
+)
 from .progress import Progress
 
 if TYPE_CHECKING:  # the viewer's modules stay unimported until a command runs
@@ -28,38 +43,10 @@ MODES = ("lines", "boxes", "capsules")
 VIDEO_FPS = 30.0
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise argparse.ArgumentTypeError(f"size must be between 16 and 8192 pixels each way, got {text!r}")
-    return w, h
-
-
-def _scale(text: str) -> float | None:
-    if text == "auto":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected auto or metres per file unit, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError("scale must be positive")
-    return value
-
-
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="*", metavar="FILE", help="BVH files, up to 8 (default: the bundled sample)")
     add_up_option(p)
-    p.add_argument(
-        "--scale",
-        type=_scale,
-        default=None,
-        metavar="M",
-        help="metres per file unit, or auto (default: guessed so the figure is human-sized)",
-    )
+    add_metres_per_unit_option(p, "--scale")
     p.add_argument(
         "--arrange",
         choices=("side", "overlay"),
@@ -90,10 +77,9 @@ def _state(args: argparse.Namespace, mode: str) -> tuple[ViewerState, list[Figur
     paths = args.files or [sample_path()]
     if len(paths) > MAX_FIGURES:
         raise CommandError(f"at most {MAX_FIGURES} motions at once, got {len(paths)}")
-    state = ViewerState(
-        up=args.up, scale=args.scale, mode=mode, arrange=args.arrange, offsets=args.offsets, size=args.size
-    )
-    figures = [Figure(load(path, args), path, up=args.up, scale=args.scale) for path in paths]
+    scale = args.metres_per_unit
+    state = ViewerState(up=args.up, scale=scale, mode=mode, arrange=args.arrange, offsets=args.offsets, size=args.size)
+    figures = [Figure(load(path, args), path, up=args.up, scale=scale) for path in paths]
     state.set_figures(figures)
     return state, figures
 
@@ -206,18 +192,19 @@ def cmd_render(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``view`` and ``render`` to the ``kinema`` command's subparsers."""
     from ..viewer.ikmode import DEFAULT_RADIUS  # no GL: the IK mode's editing logic only
-    from .ik import positive
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "view",
-        help="open BVH files in an interactive viewer window",
-        description="An OpenGL viewer: orbit, pan and zoom, play, scrub, three drawing modes, "
+        cmd_view,
+        "open BVH files in an interactive viewer window",
+        "An OpenGL viewer: orbit, pan and zoom, play, scrub, three drawing modes, "
         "several motions at once. Drop .bvh files on the window to open them; press ? for keys.",
-        epilog="example: kinema view walk.bvh run.bvh --mode capsules",
+        examples=("kinema view walk.bvh run.bvh --mode capsules",),
     )
     _add_scene_options(p)
     p.add_argument("--mode", choices=MODES, default="lines", help="drawing mode at start (keys 1/2/3)")
-    p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="window size (default 1280x720)")
+    add_size_option(p, "window size")
     p.add_argument(
         "--ik-output",
         default=None,
@@ -233,34 +220,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="seconds either side of a frame edited in IK mode that the change is spread over "
         f"(default {DEFAULT_RADIUS:g})",
     )
-    p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # close after this long (tests)
-    p.set_defaults(run=cmd_view)
+    add_window_seconds_option(p)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "render",
-        help="render BVH files to PNG, GIF or MP4 without a display",
-        description="Draw what the viewer shows into an image or video, offscreen (EGL; no display "
+        cmd_render,
+        "render BVH files to PNG, GIF or MP4 without a display",
+        "Draw what the viewer shows into an image or video, offscreen (EGL; no display "
         "needed). PNG shows one frame (the rest pose unless --frame); GIF and MP4 a range. "
         "Frames are numbered from 0.",
-        epilog="example: kinema render walk.bvh -o walk.mp4 --start 0 --end 299 --follow",
+        examples=("kinema render walk.bvh -o walk.mp4 --start 0 --end 299 --follow",),
     )
     _add_scene_options(p)
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.png, OUT.gif or OUT.mp4")
     p.add_argument("--frame", type=int, default=None, metavar="N", help="PNG: frame N (0-based); default rest pose")
     p.add_argument("--start", type=int, default=None, metavar="N", help="GIF/MP4: first frame (0-based)")
     p.add_argument("--end", type=int, default=None, metavar="N", help="GIF/MP4: last frame, inclusive")
-    p.add_argument(
-        "--fps",
-        type=float,
-        default=None,
-        help="GIF/MP4 frame rate; other than the file's rate, poses are slerped "
+    add_fps_option(
+        p,
+        "GIF/MP4 frame rate; other than the file's rate, poses are slerped "
         f"(default: the file's, at most {VIDEO_FPS:g})",
     )
-    p.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="image size (default 1280x720)")
+    add_size_option(p, "image size")
     p.add_argument("--mode", choices=MODES, default="capsules", help="drawing mode (default capsules)")
-    p.add_argument("--azimuth", type=float, default=30.0, metavar="DEG", help="camera azimuth (default 30)")
-    p.add_argument("--elevation", type=float, default=15.0, metavar="DEG", help="camera elevation (default 15)")
-    p.add_argument("--distance", type=float, default=None, metavar="M", help="camera distance (default: fit)")
+    p.add_argument("--azimuth", type=number, default=30.0, metavar="DEG", help="camera azimuth (default 30)")
+    p.add_argument("--elevation", type=number, default=15.0, metavar="DEG", help="camera elevation (default 15)")
+    p.add_argument("--distance", type=positive, default=None, metavar="M", help="camera distance (default: fit)")
     p.add_argument("--target", type=vec3, default=None, metavar="X,Y,Z", help="camera target (default: fit)")
     p.add_argument(
         "--follow",
@@ -274,4 +260,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--labels", action="store_true", help="joint names")
     p.add_argument("--hud", action="store_true", help="include the viewer's text and timeline (default: none)")
     p.add_argument("--no-ground", dest="ground", action="store_false", help="no grid or ground")
-    p.set_defaults(run=cmd_render)
