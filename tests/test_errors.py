@@ -3,6 +3,7 @@ and a bug with its traceback."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import errno
 import os
@@ -17,11 +18,12 @@ import kinema
 import kinema.io._npz as npz_module
 import kinema.io.bvh as bvh_module
 from kinema import editing
-from kinema.cli import main
+from kinema.cli import build_parser, main
 from kinema.errors import BVHError, EditError, JointError, KeyframeError, KinemaError, RenderError
 
 SAMPLE = kinema.sample_path()
 WAVE = str(Path(__file__).resolve().parents[1] / "examples" / "wave.toml")
+CONTROL = str(Path(__file__).resolve().parents[1] / "examples" / "walk.json")
 
 
 def test_every_error_is_a_kinema_error_and_the_builtin_it_replaces():
@@ -85,7 +87,7 @@ def broken(*args, **kwargs):
     raise {error}
 
 target.{name} = broken
-from kinema.cli import main
+from kinema.cli import build_parser, main
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -170,6 +172,69 @@ def test_follow_a_mistyped_joint_suggests_the_name(tmp_path, capsys):
     assert err == "--follow: no joint named 'Hed' in cmu_12_01.bvh (did you mean 'Head'?)\n"
 
 
+# --- a flag's value: parsed alike wherever the flag is, a bad one is argparse's usage error (exit 2) ---------------
+
+# flags whose meaning differs between commands (so their values do too): frames or seconds (--start, --end,
+# --blend), a range, a count or a switch (--frames), a camera target or IK targets (--target), the ground
+# hidden or kept (--no-ground)
+_MEANINGS_DIFFER = {"--start", "--end", "--blend", "--frames", "--target", "--no-ground"}
+
+
+def _options(parser: argparse.ArgumentParser, name: str = "kinema"):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub, subparser in action.choices.items():
+                yield from _options(subparser, f"{name} {sub}")
+        elif action.option_strings and not isinstance(action, argparse._HelpAction):
+            yield name, action
+
+
+def test_a_flag_parses_alike_in_every_command():
+    """One parser per kind of flag: a flag that several commands take is read by one function in all of them."""
+    kinds: dict[str, set] = {}
+    for _, action in _options(build_parser()):
+        flag = action.option_strings[-1]
+        if flag not in _MEANINGS_DIFFER:
+            kinds.setdefault(flag, set()).add((action.type, type(action), action.dest))
+    assert {flag: kind for flag, kind in kinds.items() if len(kind) > 1} == {}
+    shared = [flag for flag in kinds if sum(flag in a.option_strings for _, a in _options(build_parser())) > 1]
+    assert {"--metres-per-unit", "--fps", "--ground", "--report", "--json", "--size", "--role", "--up"} <= set(shared)
+    args = build_parser().parse_args(["render", "-o", "a.png", "--scale", "0.056"])  # the viewer's old name
+    assert args.metres_per_unit == 0.056
+    assert build_parser().parse_args(["metrics", SAMPLE, "--metres-per-unit", "auto"]).metres_per_unit is None
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["export", SAMPLE, "-o", "x.bvh", "--precision", "-1"], "--precision: expected a whole number of at least 0"),
+        (
+            ["edit", "rotate", SAMPLE, "-o", "x.bvh", "--degrees", "nan"],
+            "--degrees: expected a finite number, got 'nan'",
+        ),
+        (["metrics", SAMPLE, "--ground", "inf"], "--ground: expected a finite number, got 'inf'"),
+        (["metrics", SAMPLE, "--feet", ","], "--feet: expected comma-separated joint names, got ','"),
+        (["physics", "check", SAMPLE, "--metres-per-unit", "0"], "--metres-per-unit: expected a positive number"),
+        (["render", SAMPLE, "-o", "x.gif", "--fps", "0"], "--fps: expected a positive number, got '0'"),
+        (["keyframes", WAVE, "-o", "x.bvh", "--fps", "-30"], "--fps: expected a positive number, got '-30'"),
+        (["plot", SAMPLE, "--dpi", "0"], "--dpi: expected a whole number of at least 1, got '0'"),
+        (["play", "--db", SAMPLE, "--size", "8x8"], "--size: size must be between 16 and 8192 pixels each way"),
+        (["synth", "--db", SAMPLE, "--control", CONTROL, "-o", "x.bvh", "--role", "left_foot"], "--role: expected"),
+    ],
+    ids=lambda v: " ".join(v[:2]) if isinstance(v, list) else None,
+)
+def test_a_bad_flag_value_is_a_usage_error(tmp_path, capsys, monkeypatch, argv, message):
+    """Values the shared parsers check end as argparse's usage errors: status 2, the error on the last line;
+    before, ``--precision -1`` was a traceback and ``--degrees nan`` wrote a file of NaNs."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err.splitlines()[-1] and "Traceback" not in err, err
+    assert os.listdir(tmp_path) == []
+
+
 # --- every command that writes: an unwritable output is one line and exit 2 -------------------------------
 
 _EDITS = {
@@ -203,7 +268,32 @@ def _commands() -> list[tuple[str, list[str], str]]:
         ("edit align --warp", ["edit", "align", SAMPLE, SAMPLE, "-o", "{dir}/ok.bvh", "--warp", "{out}"], ".csv"),
     ]
     commands += [(f"edit {op}", ["edit", op, *args, "-o", "{out}"], ".bvh") for op, args in _EDITS.items()]
-    return commands
+    # every output of a command that writes several is checked before anything is read or made (a graph
+    # that is not there would be "cannot read" if it came first)
+    ik = ["ik", SAMPLE, "--target", "RightHand=0,0,0"]
+    synth = ["synth", "--db", SAMPLE, "--control", CONTROL]
+    several = [
+        ("ik", [*ik, "-o", "{out}"], ".bvh"),
+        ("ik --report", [*ik, "-o", "{dir}/ok.bvh", "--report", "{out}"], ".json"),
+        ("edit footlock --report", ["edit", "footlock", SAMPLE, "-o", "{dir}/ok.bvh", "--report", "{out}"], ".json"),
+        ("synth", [*synth, "-o", "{out}"], ".bvh"),
+        ("synth --report", [*synth, "-o", "{dir}/ok.bvh", "--report", "{out}"], ".json"),
+        ("synth --save-db", [*synth, "-o", "{dir}/ok.bvh", "--save-db", "{out}"], ".npz"),
+        ("graph build", ["graph", "build", SAMPLE, "-o", "{out}"], ".npz"),
+        ("graph walk", ["graph", "walk", "{dir}/none.npz", "--seconds", "1", "-o", "{out}"], ".bvh"),
+        (
+            "graph walk --report",
+            ["graph", "walk", "{dir}/none.npz", "--seconds", "1", "-o", "{dir}/ok.bvh", "--report", "{out}"],
+            ".json",
+        ),
+        ("graph path", ["graph", "path", "{dir}/none.npz", "--path", "{dir}/none.csv", "-o", "{out}"], ".bvh"),
+        ("physics export", ["physics", "export", SAMPLE, "-o", "{out}"], ".xml"),
+        ("physics export --motion", ["physics", "export", SAMPLE, "-o", "{dir}/ok.xml", "--motion", "{out}"], ".npz"),
+        ("physics check --report", ["physics", "check", SAMPLE, "--report", "{out}"], ".json"),
+        ("physics track", ["physics", "track", SAMPLE, "-o", "{out}"], ".bvh"),
+        ("physics track --report", ["physics", "track", SAMPLE, "-o", "{dir}/ok.bvh", "--report", "{out}"], ".json"),
+    ]
+    return commands + several
 
 
 @pytest.mark.parametrize("where", ["missing folder", "a directory", "under a file"])

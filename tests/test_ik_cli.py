@@ -49,7 +49,9 @@ def test_ik_with_a_point_and_a_csv_target_and_a_report(tmp_path, capsys):
     rep = json.loads(report.read_text())
     assert rep["frames"] == [100, 150] and rep["targets"]["RightHand"]["unreached_frames"] == []
     assert rep["targets"]["LeftFoot"]["residual_max"] < 1e-6 * h
-    assert "wrote" in capsys.readouterr().err
+    written, report_line = capsys.readouterr().err.splitlines()  # a line per file written
+    assert written.startswith(f"wrote {out} (524 frames at 120 fps; 50 frames solved with dls, largest residual ")
+    assert report_line == f"wrote {report}"
 
 
 def test_ik_holds_a_foot(tmp_path):

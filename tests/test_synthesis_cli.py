@@ -178,6 +178,9 @@ def test_one_line_errors(mocap_db, corpus, tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("0,0\n1,one\n")
     _fails(["graph", "path", str(g), "--path", str(bad), "-o", out], capsys, "bad.csv:2:")
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xd8")  # was a UnicodeDecodeError's traceback
+    _fails(["graph", "path", str(g), "--path", str(binary), "-o", out], capsys, "binary.csv: not a text file")
     _fails(["graph", "walk", ctrl, "--seconds", "2", "-o", out], capsys, "not a kinema motion graph")
 
 

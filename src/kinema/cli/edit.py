@@ -44,6 +44,7 @@ from .options import (
     write_motion,
     write_report,
     writing,
+    written,
 )
 
 Adder = Callable[[argparse.ArgumentParser], object]
@@ -108,6 +109,7 @@ def _align(args: argparse.Namespace) -> Edited:
                 header="time,source_time",
                 comments="",
             )
+        written(args.warp, f" ({a.num_frames} rows: time, source_time)")
     low, high = result.slopes
     return result.aligned, f", warp slope {low:.3g} to {high:.3g}, limit {args.slope_limit:g}"
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from .options import (
     user_errors,
     write_motion,
     writing,
+    written,
 )
 
 _KEYFRAME_SUFFIXES = (".toml", ".json")
@@ -88,7 +88,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         fig = plot_channels(motion, joints, **options)
         with writing(args.output), output_path(args.output) as tmp:
             fig.savefig(tmp, dpi=args.dpi)
-        print(f"wrote {args.output}", file=sys.stderr)
+        written(args.output)
         return 0
     import matplotlib.pyplot as plt
 

@@ -365,9 +365,14 @@ def writing(path: str) -> Iterator[None]:
         raise _cannot_write(path, exc) from None
 
 
+def written(path: str, details: str = "") -> None:
+    """``wrote PATH`` and ``details`` on stderr: the line that names each file a command writes."""
+    print(f"wrote {path}{details}", file=sys.stderr)
+
+
 def report_written(path: str, motion: Motion, details: str = "") -> None:
-    """``wrote PATH (N frames at F fps...)`` on stderr: the line every command that writes a motion ends with."""
-    print(f"wrote {path} ({motion.num_frames} frames at {motion.fps:g} fps{details})", file=sys.stderr)
+    """``wrote PATH (N frames at F fps...)``: the line every command that writes a motion ends with."""
+    written(path, f" ({motion.num_frames} frames at {motion.fps:g} fps{details})")
 
 
 def write_motion(motion: Motion, args: argparse.Namespace, details: str = "") -> None:
@@ -385,7 +390,7 @@ def write_report(path: str | None, report: dict) -> None:
         with open(tmp, "w", encoding="utf-8") as f:
             json.dump(report, f, indent=2)
             f.write("\n")
-    print(f"wrote {path}", file=sys.stderr)
+    written(path)
 
 
 @contextlib.contextmanager

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from typing import Any
 
 import numpy as np
@@ -46,6 +45,7 @@ from .options import (
     write_motion,
     write_report,
     writing,
+    written,
 )
 from .progress import Progress
 
@@ -101,16 +101,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     with writing(args.output):
         (write_urdf if args.urdf else write_mjcf)(character, args.output)
     kind = "URDF" if args.urdf else "MJCF"
-    print(
-        f"wrote {args.output} ({kind}: {character.skeleton.num_joints} bodies, {len(character.dofs)} hinge and slide "
+    written(
+        args.output,
+        f" ({kind}: {character.skeleton.num_joints} bodies, {len(character.dofs)} hinge and slide "
         f"joints, {character.total_mass:g} kg, {character.height:.2f} m; up {character.up.name} turned to +Z, "
         f"{character.metres_per_unit:.4g} m per unit)",
-        file=sys.stderr,
     )
     if args.motion:
         with writing(args.motion):
             qpos = write_qpos(character, motion, args.motion)
-        print(f"wrote {args.motion} (qpos {qpos.shape[0]} x {qpos.shape[1]} at {motion.fps:g} fps)", file=sys.stderr)
+        written(args.motion, f" (qpos {qpos.shape[0]} x {qpos.shape[1]} at {motion.fps:g} fps)")
     return 0
 
 

@@ -38,6 +38,7 @@ from .options import (
     write_motion,
     write_report,
     writing,
+    written,
 )
 
 
@@ -100,7 +101,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
     if args.save_db:
         with writing(args.save_db):
             write_database(db, args.save_db)
-        print(f"wrote {args.save_db} ({db.num_rows} rows)", file=sys.stderr)
+        written(args.save_db, f" ({db.num_rows} rows)")
     if args.method == "matching":
         result = controller.synthesize(db, control, foot_lock=args.foot_lock)
         motion, out = result.motion, result.summary(frames=args.report is not None)
@@ -160,10 +161,10 @@ def cmd_graph_build(args: argparse.Namespace) -> int:
     with writing(args.output):
         write_graph(g, args.output)
     kept = int(g.keep.sum())
-    print(
-        f"wrote {args.output}: {g.num_transitions} transitions (of {g.candidates} under {g.threshold:g} m), "
+    written(
+        args.output,
+        f": {g.num_transitions} transitions (of {g.candidates} under {g.threshold:g} m), "
         f"{kept} of {db.num_rows} frames in the largest strongly connected component",
-        file=sys.stderr,
     )
     return 0
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -30,6 +29,7 @@ from .options import (
     positive,
     vec3,
     writing,
+    written,
 )
 from .progress import Progress
 
@@ -161,12 +161,8 @@ def cmd_render(args: argparse.Namespace) -> int:
             offscreen.release()
         with writing(args.output):
             write_png(args.output, image)
-        print(
-            f"wrote {args.output} ({args.size[0]}x{args.size[1]}, "
-            + ("rest pose" if positions is None else f"frame {args.frame}")
-            + ")",
-            file=sys.stderr,
-        )
+        shown = "rest pose" if positions is None else f"frame {args.frame}"
+        written(args.output, f" ({args.size[0]}x{args.size[1]}, {shown})")
         return 0
     start = args.start if args.start is not None else 0
     end = args.end if args.end is not None else last
@@ -182,10 +178,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             write_video(args.output, state, offscreen, positions, fps, bar.update)
     finally:
         offscreen.release()
-    print(
-        f"wrote {args.output} ({len(positions)} frames at {fps:.4g} fps, {args.size[0]}x{args.size[1]})",
-        file=sys.stderr,
-    )
+    written(args.output, f" ({len(positions)} frames at {fps:.4g} fps, {args.size[0]}x{args.size[1]})")
     return 0
 
 
