@@ -207,7 +207,7 @@ def test_kinema_play_keeps_the_character_in_view_with_every_up_axis(offscreen, m
     from ._synthesis_support import MOCAP_CLIPS, mocap_paths
 
     clips = [kinema.read_bvh(p) for p in mocap_paths()]
-    state = PlayState(database.build(clips, list(MOCAP_CLIPS), up=None if up == "auto" else up), size=(W, H))
+    state = PlayState(database.build_database(clips, list(MOCAP_CLIPS), up=None if up == "auto" else up), size=(W, H))
     state.show_overlay = False
     assert_framed(offscreen.render(state), f"kinema play --up {up}: at the start")
     for key in ("w", "d", "s"):
