@@ -26,6 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 BLOCK = 2048  # frames per block: the arrays of one block stay in cache
 T = TypeVar("T")
@@ -154,6 +155,29 @@ def map_blocks(fn: Callable[[int, int], T], frames: int, block: int = BLOCK) -> 
     if threads < 2:
         return iter([fn(a, b) for a, b in spans_])
     return iter(list(_shared_pool(get_threads()).map(lambda span: fn(*span), spans_)))
+
+
+class Scratch:
+    """Work arrays that each thread reuses from block to block, for one call's blocks.
+
+    Every block of a long motion needs the same temporaries. Allocated afresh for each
+    block, megabytes a block go back to the kernel when freed (glibc returns large free
+    memory) and come back as page faults on the next; here each thread allocates its
+    arrays once and later blocks write over them. Made per call, never shared between
+    calls: the arrays go with the object. Contents are whatever the last block left.
+    """
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+
+    def array(self, name: str, shape: tuple[int, ...], dtype: npt.DTypeLike = np.float64) -> np.ndarray:
+        """A C-contiguous array ``shape`` of ``dtype`` for this thread, its memory reused under ``name``."""
+        buffers = self._local.__dict__  # this thread's own attributes
+        size = math.prod(shape) * np.dtype(dtype).itemsize
+        raw = buffers.get(name)
+        if raw is None or raw.size < size:
+            raw = buffers[name] = np.empty(size, np.uint8)
+        return raw[:size].view(dtype).reshape(shape)
 
 
 def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray, block: int = BLOCK) -> np.ndarray:

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._blocks import map_blocks
+from ._blocks import Scratch, map_blocks
 from .rotations import matrix_from_quat
 
-# one block of local transforms in the frames-last layout: rotations (J, 3, 3, n), translations (J, 3, n)
-LocalBlock = Callable[[int, int], tuple[np.ndarray, np.ndarray]]
+# fills one block's local transforms, frames last: local(start, stop, rotations (J, 3, 3, n), translations (J, 3, n))
+LocalBlock = Callable[[int, int, np.ndarray, np.ndarray], None]
 
 
 @dataclass(frozen=True)
@@ -91,9 +91,10 @@ def forward_kinematics(
     rot = np.broadcast_to(rotations, lead + rot_tail).reshape((-1,) + rot_tail)
     trans = np.broadcast_to(translations, lead + (joints, 3)).reshape(-1, joints, 3)
 
-    def local(start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    def local(start: int, stop: int, rotations: np.ndarray, translations: np.ndarray) -> None:
         r = matrix_from_quat(rot[start:stop]) if quats else rot[start:stop]
-        return r.transpose(1, 2, 3, 0), trans[start:stop].transpose(1, 2, 0)
+        rotations[...] = r.transpose(1, 2, 3, 0)
+        translations[...] = trans[start:stop].transpose(1, 2, 0)
 
     pose = world_from_blocks(parents, len(trans), local, end_parents, end_offsets)
     return WorldPose(
@@ -111,9 +112,10 @@ def world_from_blocks(
     end_parents: np.ndarray | None = None,
     end_offsets: np.ndarray | None = None,
 ) -> WorldPose:
-    """The world pose of ``frames`` frames whose local transforms ``local(start, stop)`` gives
-    block by block, in the frames-last layout. Callers that can build that layout directly
-    (a motion decoding its Euler channels) skip a transpose."""
+    """The world pose of ``frames`` frames whose local transforms ``local(start, stop, rotations,
+    translations)`` writes block by block, in the frames-last layout. Callers that can build
+    that layout directly (a motion decoding its Euler channels) skip a transpose. Each
+    thread's work arrays are reused from block to block (:class:`~kinema._blocks.Scratch`)."""
     parents = np.asarray(parents, dtype=np.int64)
     order = parents.tolist()
     joints = len(order)
@@ -122,12 +124,16 @@ def world_from_blocks(
     rotations = np.empty((frames, joints, 3, 3))
     positions = np.empty((frames, joints, 3))
     end_positions = np.empty((frames, len(ends), 3))
-    tip_columns = tips[:, None, :, None]
+    scratch = Scratch()
 
     def block(start: int, stop: int) -> None:
-        local_rot, local_pos = local(start, stop)
-        world_rot = np.empty(local_rot.shape)
-        world_pos = np.empty(local_pos.shape)
+        n = stop - start
+        local_rot = _frames_last(scratch, "local rotations", (joints, 3, 3), n)
+        local_pos = _frames_last(scratch, "local translations", (joints, 3), n)
+        local(start, stop, local_rot, local_pos)
+        world_rot = _frames_last(scratch, "rotations", (joints, 3, 3), n)
+        world_pos = _frames_last(scratch, "positions", (joints, 3), n)
+        product = scratch.array("product", (3, 3, n))
         for j, p in enumerate(order):
             if p < 0:
                 world_rot[j] = local_rot[j]
@@ -136,17 +142,39 @@ def world_from_blocks(
                 parent = world_rot[p]
                 # (R_p @ R_j)[r, c] = sum_k R_p[r, k] R_j[k, c], each entry a run of frames
                 np.einsum("rkn,kcn->rcn", parent, local_rot[j], out=world_rot[j])
-                np.sum(parent * local_pos[j][None, :, :], axis=1, out=world_pos[j])
+                np.multiply(parent, local_pos[j][None, :, :], out=product)
+                np.sum(product, axis=1, out=world_pos[j])
                 world_pos[j] += world_pos[p]
         rotations[start:stop] = world_rot.transpose(3, 0, 1, 2)
         positions[start:stop] = world_pos.transpose(2, 0, 1)
         if len(ends):
-            site = np.sum(world_rot[ends] * tip_columns, axis=2) + world_pos[ends]
-            end_positions[start:stop] = site.transpose(2, 0, 1)
+            end_positions[start:stop] = _end_sites(scratch, world_rot, world_pos, ends, tips).transpose(2, 0, 1)
 
     for _ in map_blocks(block, frames):
         pass
     return WorldPose(positions, rotations, end_positions, ends)
+
+
+def _frames_last(scratch: Scratch, name: str, shape: tuple[int, ...], frames: int) -> np.ndarray:
+    """A work array ``shape + (frames,)`` whose runs of frames lie an odd number of cache lines
+    apart: at a power-of-two distance (2,048 frames) the runs that a transpose to frames-first
+    reads together all fall in the same cache set and evict each other (3x slower)."""
+    run = -(-frames // 16) * 16 + 8  # a multiple of 8 doubles (64 bytes), an odd one
+    return scratch.array(name, shape + (run,))[..., :frames]
+
+
+def _end_sites(
+    scratch: Scratch, world_rot: np.ndarray, world_pos: np.ndarray, ends: np.ndarray, tips: np.ndarray
+) -> np.ndarray:
+    """End Site positions of one block, frames last ``(E, 3, n)``: ``R[joint] @ offset + p[joint]``."""
+    n = world_rot.shape[-1]
+    sites = _frames_last(scratch, "end sites", (len(ends), 3), n)
+    turned = scratch.array("product", (3, 3, n))
+    for e, j in enumerate(ends.tolist()):
+        np.multiply(world_rot[j], tips[e][None, :, None], out=turned)
+        np.sum(turned, axis=1, out=sites[e])
+        sites[e] += world_pos[j]
+    return sites
 
 
 def transform_points(

@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._blocks import map_blocks, spans
+from ._blocks import Scratch, map_blocks, spans
 from .kinematics import WorldPose, world_from_blocks
 from .rotations import (
     euler_from_matrix,
-    euler_matrix_entries,
+    euler_matrix_into,
     euler_unroll,
     matrix_from_quat,
     quat_from_euler,
@@ -94,7 +94,6 @@ class Motion:
             offset_rule=self.offset_rule if offset_rule is None else offset_rule,
         )
 
-
     # -- time ---------------------------------------------------------------
     @property
     def num_frames(self) -> int:
@@ -138,30 +137,42 @@ class Motion:
     # Local transforms are built frames-last, ``(J, 3, 3, F)`` and ``(J, 3, F)``: every
     # matrix entry is then one contiguous run of frames, the layout forward kinematics
     # is fastest in. The public views transpose them to frames-first.
-    def _local_rotations_soa(self, values: np.ndarray) -> np.ndarray:
+    def _local_rotations_soa(
+        self, values: np.ndarray, out: np.ndarray | None = None, scratch: Scratch | None = None
+    ) -> np.ndarray:
         skel = self.skeleton
-        rotations = np.empty((skel.num_joints, 3, 3, values.shape[0]))
+        n = values.shape[0]
+        rotations = np.empty((skel.num_joints, 3, 3, n)) if out is None else out
+        scratch = Scratch() if scratch is None else scratch
         still = skel.joints_without_rotation
         if len(still):
             rotations[still] = np.eye(3)[:, :, None]
-        by_channel = values.T  # (channels, frames): each channel one contiguous run after the gather below
+        radians = scratch.array("radians", (values.shape[1], n))  # (channels, frames): each channel one run
+        np.multiply(values.T, np.pi / 180.0, out=radians)
         for order, joints, cols in skel.rotation_groups:
-            angles = by_channel[cols.T]  # (axis, joint, frame)
-            angles *= np.pi / 180.0
-            entries = euler_matrix_entries(angles, order)
-            for r in range(3):
-                for c in range(3):
-                    rotations[joints, r, c] = entries[r][c]
+            angles = scratch.array("angles", (len(order), len(joints), n))  # (axis, joint, frame)
+            np.take(radians, cols.T, axis=0, out=angles, mode="clip")  # clip: unbuffered (the indices are valid)
+            run = _as_slice(joints)  # a contiguous run of joints is written in place
+            group = rotations[run] if run is not None else scratch.array("group", (len(joints), 3, 3, n))
+            work = scratch.array("euler", (2 * len(order) + 2, len(joints), n))
+            euler_matrix_into(group.transpose(1, 2, 0, 3), angles, order, work)
+            if run is None:
+                rotations[joints] = group
         return rotations
 
-    def _local_translations_soa(self, values: np.ndarray) -> np.ndarray:
+    def _local_translations_soa(
+        self, values: np.ndarray, out: np.ndarray | None = None, scratch: Scratch | None = None
+    ) -> np.ndarray:
         skel = self.skeleton
-        translations = np.repeat(skel.offsets[:, :, None], values.shape[0], axis=2)
+        translations = np.empty((skel.num_joints, 3, values.shape[0])) if out is None else out
+        translations[...] = skel.offsets[:, :, None]
         joints, axes, cols = skel.position_channels
+        moved = (Scratch() if scratch is None else scratch).array("positions", (values.shape[0], len(cols)))
+        np.take(values, cols, axis=1, out=moved, mode="clip")
         if self.offset_rule == "replace":
-            translations[joints, axes] = values[:, cols].T
+            translations[joints, axes] = moved.T
         else:
-            translations[joints, axes] += values[:, cols].T
+            translations[joints, axes] += moved.T
         return translations
 
     def local_translations(self) -> np.ndarray:
@@ -204,10 +215,12 @@ class Motion:
     def world(self) -> WorldPose:
         """Forward kinematics: world positions and rotations of all joints and End Sites, all frames."""
         skel = self.skeleton
+        scratch = Scratch()
 
-        def local(start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        def local(start: int, stop: int, rotations: np.ndarray, translations: np.ndarray) -> None:
             rows = self.values[start:stop]
-            return self._local_rotations_soa(rows), self._local_translations_soa(rows)
+            self._local_rotations_soa(rows, rotations, scratch)
+            self._local_translations_soa(rows, translations, scratch)
 
         return world_from_blocks(skel.parents, self.num_frames, local, skel.end_parents, skel.end_offsets)
 
@@ -284,6 +297,13 @@ class Motion:
             translations = np.broadcast_to(skeleton.offsets, rotations.shape[:-2] + (3,))
         empty = cls(skeleton, np.zeros((len(rotations), skeleton.num_channels)), frame_time, offset_rule=offset_rule)
         return empty.with_local(rotations, translations)
+
+
+def _as_slice(indices: np.ndarray) -> slice | None:
+    """``indices`` as a slice when they are one increasing run ``a, a + 1, ..., b - 1``, else None."""
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return None
 
 
 def _euler_curve(rotations: np.ndarray, order: str) -> np.ndarray:

@@ -61,42 +61,83 @@ def matrix_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) 
     per_axis = np.moveaxis(angles, -1, 0)
     if degrees:
         per_axis = np.radians(per_axis)
-    entries = [np.broadcast_to(e, angles.shape[:-1]) for row in euler_matrix_entries(per_axis, order) for e in row]
-    return np.stack(entries, axis=-1).reshape(angles.shape[:-1] + (3, 3))
+    out = np.empty(angles.shape[:-1] + (3, 3))
+    euler_matrix_into(np.moveaxis(out, (-2, -1), (0, 1)), per_axis, order)
+    return out
 
 
-def euler_matrix_entries(angles: np.ndarray, order: str) -> list[list[np.ndarray | float]]:
-    """The nine entries of ``matrix_from_euler`` as separate arrays, for angles given
-    axis first (``angles[n]`` is the n-th angle of ``order``, radians).
+def euler_matrix_into(out: np.ndarray, angles: np.ndarray, order: str, work: np.ndarray | None = None) -> None:
+    """``matrix_from_euler`` written into ``out`` ``(3, 3, ...)`` (entries first, any strides),
+    from angles given axis first (``angles[n]`` is the n-th angle of ``order``, radians).
 
-    Entries that are constant stay the floats 0 or 1. Right-multiplying by an
-    elementary rotation about axis a mixes the other two columns i, k of every row:
-    ``col_i' = c col_i + s col_k``, ``col_k' = c col_k - s col_i``. ``order`` is intrinsic.
+    Right-multiplying by an elementary rotation about axis a mixes the other two
+    columns i, k of every row: ``col_i' = c col_i + s col_k``, ``col_k' = c col_k - s col_i``.
+    Starting from the identity, entries still 0 or 1 are known, and the terms they
+    would multiply are skipped. ``order`` is intrinsic. ``work`` ``(2 len(order) + 2, ...)``
+    holds the cosines, sines and two products (allocated when not given), so that
+    blocks of frames can reuse it.
     """
     order = _check_order(order)
-    cos, sin = np.cos(angles), np.sin(angles)
-    m: list[list[np.ndarray | float]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    shape, axes = out.shape[2:], len(order)
+    work = np.empty((2 * axes + 2,) + shape) if work is None else work
+    cos, sin, products = work[:axes], work[axes : 2 * axes], work[2 * axes :]
+    np.cos(angles, out=cos)
+    np.sin(angles, out=sin)
+    known: list[list[float | None]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # None: in `out`
     for n, axis in enumerate(order):
         a = _AXIS_INDEX[axis]
-        i, k = (a + 1) % 3, (a + 2) % 3
-        c, s, minus_s = cos[n], sin[n], -sin[n]
-        for row in m:
-            row[i], row[k] = _mix(row[i], c, row[k], s), _mix(row[k], c, row[i], minus_s)
-    return m
+        for r in range(3):
+            _turn(out[r], known[r], (a + 1) % 3, (a + 2) % 3, cos[n], sin[n], products)
+    for r in range(3):
+        for c in range(3):
+            if known[r][c] is not None:
+                out[r, c] = known[r][c]
 
 
-def _mix(x: np.ndarray | float, c: np.ndarray, y: np.ndarray | float, s: np.ndarray) -> np.ndarray | float:
-    """``x * c + y * s``, skipping the terms whose constant factor is 0 (or 1)."""
-    terms = [t for t in (_scale(x, c), _scale(y, s)) if t is not None]
-    if not terms:
-        return 0.0
-    return terms[0] if len(terms) == 1 else terms[0] + terms[1]
+def _turn(
+    v: np.ndarray, known: list[float | None], i: int, k: int, c: np.ndarray, s: np.ndarray, products: np.ndarray
+) -> None:
+    """``(v[i], v[k]) <- (c v[i] + s v[k], c v[k] - s v[i])`` in place.
 
-
-def _scale(x: np.ndarray | float, f: np.ndarray) -> np.ndarray | None:
-    if isinstance(x, float):
-        return None if x == 0.0 else (f if x == 1.0 else f * x)
-    return x * f
+    ``known[n]`` is the value of ``v[n]`` when that is the constant 0 or 1 (``v[n]``
+    itself then unset), else None; products with a known 0 or 1 are skipped.
+    """
+    x, y = known[i], known[k]
+    if x == 0.0 and y == 0.0:
+        return
+    vx, vy = v[i, ...], v[k, ...]  # views, also of 0-d entries
+    if x is None and y is None:
+        np.multiply(vx, s, out=products[0, ...])
+        np.multiply(vy, s, out=products[1, ...])
+        vx *= c
+        vx += products[1, ...]
+        vy *= c
+        vy -= products[0, ...]
+    elif x is None:  # y is 0 or 1
+        np.multiply(vx, s, out=vy)
+        if y == 0.0:
+            np.negative(vy, out=vy)
+        else:
+            np.subtract(c, vy, out=vy)
+        vx *= c
+        if y == 1.0:
+            vx += s
+    elif y is None:  # x is 0 or 1
+        np.multiply(vy, s, out=vx)
+        if x == 1.0:
+            vx += c
+        vy *= c
+        if x == 1.0:
+            vy -= s
+    elif x == 1.0 and y == 0.0:
+        np.copyto(vx, c)
+        np.negative(s, out=vy)
+    elif x == 0.0 and y == 1.0:
+        np.copyto(vx, s)
+        np.copyto(vy, c)
+    else:
+        raise AssertionError(f"a row of a rotation cannot hold {x} and {y}")
+    known[i] = known[k] = None
 
 
 def euler_from_matrix(matrix: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
@@ -191,17 +232,20 @@ def quat_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) ->
         angles = angles[..., ::-1]
     half = np.moveaxis(angles, -1, 0) * (np.pi / 360.0 if degrees else 0.5)
     cos, sin = np.cos(half), np.sin(half)
-    # q times the axis quaternion (c, s e_a): w' = c w - s v_a, v_a' = c v_a + s w,
+    # q times the axis quaternion (c, s e_a): v_a' = c v_a + s w, w' = c w - s v_a,
     # and the other two components i, k mix like matrix columns do.
-    w: np.ndarray | float = 1.0
-    v: list[np.ndarray | float] = [0.0, 0.0, 0.0]
+    quat = np.empty(angles.shape[:-1] + (4,))
+    q = np.moveaxis(quat, -1, 0)  # w, x, y, z
+    known: list[float | None] = [1.0, 0.0, 0.0, 0.0]
+    products = np.empty((2,) + angles.shape[:-1])
     for n, axis in enumerate(order):
         a = _AXIS_INDEX[axis]
-        i, k = (a + 1) % 3, (a + 2) % 3
-        c, s, minus_s = cos[n], sin[n], -sin[n]
-        w, v[a] = _mix(w, c, v[a], minus_s), _mix(v[a], c, w, s)
-        v[i], v[k] = _mix(v[i], c, v[k], s), _mix(v[k], c, v[i], minus_s)
-    return np.stack([np.broadcast_to(e, angles.shape[:-1]) for e in (w, *v)], axis=-1)
+        _turn(q, known, 1 + a, 0, cos[n], sin[n], products)
+        _turn(q, known, 1 + (a + 1) % 3, 1 + (a + 2) % 3, cos[n], sin[n], products)
+    for n, value in enumerate(known):
+        if value is not None:
+            q[n] = value
+    return quat
 
 
 def euler_from_quat(quat: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:

@@ -19,7 +19,7 @@ from typing import IO, NamedTuple
 
 import numpy as np
 
-from .._blocks import map_blocks
+from .._blocks import Scratch, map_blocks
 from ..errors import BVHError
 from ..motion import OFFSET_RULES, Motion, frozen
 from ..skeleton import CHANNEL_NAMES, Skeleton
@@ -606,8 +606,9 @@ def _write_rows(f: IO, header: str, values: np.ndarray, precision: int | None) -
         f.write(("\n" if text_mode else b"\n") * values.shape[0])
         return
     # blocks of frames on kinema's threads (NumPy releases the GIL while it formats)
-    for text in map_blocks(lambda start, stop: format_block(values[start:stop], precision), len(values)):
-        f.write(text.decode("ascii") if text_mode else text)
+    scratch = Scratch()
+    for text in map_blocks(lambda start, stop: format_block(values[start:stop], precision, scratch), len(values)):
+        f.write(text.tobytes().decode("ascii") if text_mode else text)
 
 
 def _check_writable_order(skeleton: Skeleton) -> None:
