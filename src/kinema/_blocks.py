@@ -147,14 +147,18 @@ def spans(frames: int, block: int = BLOCK) -> list[tuple[int, int]]:
 
 
 def map_blocks(fn: Callable[[int, int], T], frames: int, block: int = BLOCK) -> Iterator[T]:
-    """``fn(start, stop)`` for the blocks of :func:`spans`, results in order, on the shared pool."""
+    """``fn(start, stop)`` for the blocks of :func:`spans`, results in order, on the shared pool.
+
+    Every block is submitted at once; each result is there as soon as its block is done, so
+    a caller can use it (write it out) while later blocks still run.
+    """
     spans_ = spans(frames, block)
     if len(spans_) < 2 or getattr(_worker, "active", False):  # one block: no pool to ask about
         return iter([fn(a, b) for a, b in spans_])
     threads = min(len(spans_), get_threads())
     if threads < 2:
         return iter([fn(a, b) for a, b in spans_])
-    return iter(list(_shared_pool(get_threads()).map(lambda span: fn(*span), spans_)))
+    return _shared_pool(get_threads()).map(lambda span: fn(*span), spans_)
 
 
 class Scratch:

@@ -147,15 +147,15 @@ class Motion:
         still = skel.joints_without_rotation
         if len(still):
             rotations[still] = np.eye(3)[:, :, None]
-        radians = scratch.array("radians", (values.shape[1], n))  # (channels, frames): each channel one run
-        np.multiply(values.T, np.pi / 180.0, out=radians)
+        channels = scratch.array("channels", (values.shape[1], n))  # each channel one contiguous run of frames
+        np.copyto(channels, values.T)
         for order, joints, cols in skel.rotation_groups:
-            angles = scratch.array("angles", (len(order), len(joints), n))  # (axis, joint, frame)
-            np.take(radians, cols.T, axis=0, out=angles, mode="clip")  # clip: unbuffered (the indices are valid)
+            angles = scratch.array("angles", (len(order), len(joints), n))  # (axis, joint, frame), degrees
+            np.take(channels, cols.T, axis=0, out=angles, mode="clip")  # clip: unbuffered (the indices are valid)
             run = _as_slice(joints)  # a contiguous run of joints is written in place
             group = rotations[run] if run is not None else scratch.array("group", (len(joints), 3, 3, n))
-            work = scratch.array("euler", (2 * len(order) + 2, len(joints), n))
-            euler_matrix_into(group.transpose(1, 2, 0, 3), angles, order, work)
+            work = scratch.array("euler", (2 * len(order) + 5, len(joints), n))
+            euler_matrix_into(group.transpose(1, 2, 0, 3), angles, order, work, degrees=True)
             if run is None:
                 rotations[joints] = group
         return rotations
