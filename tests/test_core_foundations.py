@@ -70,6 +70,63 @@ def test_fk_of_no_frames_and_of_many_blocks(walk):
     np.testing.assert_allclose(long.world().positions[4999], walk.world().positions[4999 % walk.num_frames])
 
 
+def _mixed_skeleton() -> Skeleton:
+    """Every kind of joint the Euler decoding groups: orders of 3, 2 and 1 axes, a joint
+    without channels, an order shared by joints that are not neighbours, position channels
+    on a root and on a child, two roots, End Sites."""
+    channels = (
+        ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+        ("Xrotation", "Yrotation", "Zrotation"),
+        ("Zrotation", "Yrotation", "Xrotation"),
+        (),
+        ("Zrotation", "Xrotation", "Yrotation"),
+        ("Yrotation",),
+        ("Xposition", "Yposition", "Zposition", "Yrotation", "Xrotation"),
+        ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"),
+    )
+    offsets = np.random.default_rng(3).normal(size=(len(channels), 3))
+    return Skeleton(
+        tuple("abcdefgh"), [-1, 0, 1, 2, 0, 4, 5, -1], offsets, channels, [3, 6, 7], [[0, 1, 0], [1, 0, 0], [0, 0, 1]]
+    )
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fk_of_many_blocks_matches_scipy_at_every_block_seam(threads):
+    """Blocks reuse their thread's work arrays: nothing of one block may leak into the next
+    (the last block is shorter), whatever the channel layout."""
+    skel = _mixed_skeleton()
+    frames = 2 * _blocks.BLOCK + 301
+    rng = np.random.default_rng(4)
+    values = rng.uniform(-180, 180, (frames, skel.num_channels))
+    motion = Motion(skel, values, 1 / 30)
+    try:
+        kinema.set_threads(threads)
+        pose = motion.world()
+    finally:
+        kinema.set_threads(None)
+    from scipy.spatial.transform import Rotation
+
+    for f in [0, 1, _blocks.BLOCK - 1, _blocks.BLOCK, 2 * _blocks.BLOCK - 1, 2 * _blocks.BLOCK, frames - 1]:
+        world_r, world_p, col = [], [], 0
+        for j, p in enumerate(skel.parents):
+            names = skel.channels[j]
+            row = values[f, col : col + len(names)]
+            col += len(names)
+            t = skel.offsets[j].copy()
+            axes = "".join(n[0] for n in names if n.endswith("rotation"))
+            for n, v in zip(names, row):
+                if n.endswith("position"):
+                    t["XYZ".index(n[0])] = v
+            angles = [v for n, v in zip(names, row) if n.endswith("rotation")]
+            r = Rotation.from_euler(axes, angles, degrees=True) if axes else Rotation.identity()
+            world_p.append(t if p < 0 else world_p[p] + world_r[p].apply(t))
+            world_r.append(r if p < 0 else world_r[p] * r)
+        np.testing.assert_allclose(pose.positions[f], world_p, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pose.rotations[f], [r.as_matrix() for r in world_r], rtol=0, atol=1e-14)
+        tips = [world_p[j] + world_r[j].apply(np.array(o)) for j, o in zip(skel.end_parents, skel.end_offsets)]
+        np.testing.assert_allclose(pose.end_positions[f], tips, rtol=0, atol=1e-12)
+
+
 # -- motions and skeletons ------------------------------------------------------------
 
 
@@ -167,6 +224,21 @@ def test_threads_come_from_one_shared_pool(walk):
         assert {t.name for t in _kinema_threads()} == names  # the same pool again, no new threads
     finally:
         kinema.set_threads(None)
+
+
+def test_scratch_arrays_are_reused_in_one_thread_and_never_shared_between_threads():
+    scratch = _blocks.Scratch()
+    a = scratch.array("x", (3, 100))
+    b = scratch.array("x", (2, 50))  # smaller: the same memory
+    assert np.shares_memory(a, b) and b.flags.c_contiguous
+    assert not np.shares_memory(a, scratch.array("y", (3, 100)))  # another name
+    assert scratch.array("z", (4,), np.int32).dtype == np.int32
+    other = []
+    worker = threading.Thread(target=lambda: other.append(scratch.array("x", (3, 100))))
+    worker.start()
+    worker.join()
+    assert not np.shares_memory(a, other[0])
+    assert not np.shares_memory(a, _blocks.Scratch().array("x", (3, 100)))  # another call's scratch
 
 
 def test_nested_block_work_runs_in_the_calling_pool_thread():

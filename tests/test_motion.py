@@ -221,6 +221,42 @@ def test_generated_motions_round_trip_exactly(motion):
     assert again.values.shape == motion.values.shape and np.array_equal(again.values, motion.values)
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_written_rows_are_every_value_exactly_whatever_each_block_holds(walk, threads):
+    """Blocks of rows format on their threads with reused work arrays; Python's float() (not
+    kinema's reader) must give back every value bit for bit, -0.0 and NaN included."""
+    from kinema import _blocks
+
+    rng = np.random.default_rng(5)
+    frames, channels = 2 * _blocks.BLOCK + 777, walk.skeleton.num_channels
+    kinds = [
+        np.round(rng.uniform(-180, 180, frames), 4),
+        np.rint(rng.normal(0, 50, frames)) * np.where(rng.random(frames) < 0.5, -1.0, 1.0) * 0.0,  # +-0
+        np.round(rng.uniform(-9_999_999, 9_999_999, frames), 2),  # seven integer digits
+        np.round(rng.normal(0, 1e-3, frames), 9),
+        np.rint(rng.normal(0, 1e4, frames)),
+    ]
+    values = np.stack([kinds[c % len(kinds)] for c in range(channels)], axis=1)
+    # the middle block needs Python's repr (17 significant digits, NaN, extremes); the others not
+    middle = slice(_blocks.BLOCK, 2 * _blocks.BLOCK)
+    values[middle, 5] = rng.normal(0, 1, _blocks.BLOCK)
+    values[_blocks.BLOCK + 5, 7] = np.nan
+    values[_blocks.BLOCK + 6, :3] = [1e-320, -1e300, 5e-324]
+    motion = Motion(walk.skeleton, values, walk.frame_time)
+    try:
+        kinema.set_threads(threads)
+        out = io.BytesIO()
+        kinema.write_bvh(motion, out)
+    finally:
+        kinema.set_threads(None)
+    text = out.getvalue().decode("ascii")
+    rows = text[text.index("Frame Time:") :].splitlines()[1:]
+    assert len(rows) == frames
+    got = np.array([[float(token) for token in row.split()] for row in rows])
+    same = (got == values) & (np.signbit(got) == np.signbit(values))
+    assert np.all(same | (np.isnan(got) & np.isnan(values)))
+
+
 def test_end_site_after_a_child_joint_keeps_its_place():
     data = b"""HIERARCHY
 ROOT A

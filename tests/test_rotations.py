@@ -215,3 +215,63 @@ def test_extrinsic_unroll_keeps_the_rotations():
 def test_mixed_case_orders_are_refused():
     with pytest.raises(ValueError, match="intrinsic.*extrinsic"):
         rot.matrix_from_euler([1, 2, 3], "Xyz")
+
+
+# -- sine and cosine of degrees ----------------------------------------------------------
+
+_PI = "3.14159265358979323846264338327950288419716939937510582097494459"
+
+
+def _sin_cos_decimal(degrees: float) -> tuple[float, float]:
+    """The textbook series at 60 digits, on the exact binary value of ``degrees`` reduced by
+    whole turns in decimal arithmetic: an implementation that shares nothing with kinema's."""
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = 700  # enough for the exact remainder of any float
+        turns = Decimal(degrees) % 360  # Decimal(float) is the float's exact value; the sign stays
+        ctx.prec = 60
+        pi = Decimal(_PI)
+        x = +turns * pi / 180
+        x += -2 * pi if x > pi else (2 * pi if x < -pi else 0)
+        sin, cos, term_s, term_c = x, Decimal(1), x, Decimal(1)
+        for i in range(1, 40):
+            term_s = -term_s * x * x / ((2 * i) * (2 * i + 1))
+            term_c = -term_c * x * x / ((2 * i - 1) * (2 * i))
+            sin, cos = sin + term_s, cos + term_c
+        return float(sin), float(cos)
+
+
+def test_degrees_give_sine_and_cosine_within_two_ulps_and_exact_right_angles():
+    rng = np.random.default_rng(7)
+    angles = np.concatenate(
+        [
+            rng.uniform(-720, 720, 600),
+            rng.normal(0, 1e-3, 100),  # tiny angles: the remainder alone
+            rng.uniform(-1e9, 1e9, 100),
+            np.arange(-720, 721, 7.5),  # right angles, 45 and 7.5 degree steps: exact table entries
+            [1e12, -3e13, 1e20, 2.0**43 + 1, -1e300, 1e-300, 179.99999999, 45 / 512 * 0.5],
+        ]
+    )
+    ref = np.array([_sin_cos_decimal(a) for a in angles])
+    sin = rot.matrix_from_euler(angles[:, None], "Z", degrees=True)[:, 1, 0]  # Rz[1, 0] = sin
+    cos = rot.matrix_from_euler(angles[:, None], "X", degrees=True)[:, 1, 1]  # Rx[1, 1] = cos
+    for got, want in ((sin, ref[:, 0]), (cos, ref[:, 1])):
+        # the series leaves ~1e-60 where the value is 0: those compare absolutely
+        ulps = np.abs(got - want) / np.maximum(np.spacing(np.abs(want)), 1e-40)
+        assert ulps.max() <= 2, (angles[np.argmax(ulps)], ulps.max())
+    # quaternions take the same path with half the angle: (cos a/2, 0, 0, sin a/2)
+    q = rot.quat_from_euler(angles[:, None], "Z", degrees=True)
+    want_half = np.array([_sin_cos_decimal(a * 0.5) for a in angles])
+    np.testing.assert_allclose(q[:, 0], want_half[:, 1], rtol=0, atol=2.3e-16)
+    np.testing.assert_allclose(q[:, 3], want_half[:, 0], rtol=0, atol=2.3e-16)
+    right = rot.matrix_from_euler(np.array([[90.0], [180.0], [-270.0], [360.0]]), "Z", degrees=True)
+    quarter, half_turn = [[0, -1], [1, 0]], [[-1, 0], [0, -1]]
+    np.testing.assert_array_equal(right[:, :2, :2], [quarter, half_turn, quarter, np.eye(2)])
+
+
+def test_degrees_that_are_not_numbers_stay_not_numbers():
+    with np.errstate(invalid="ignore"):
+        m = rot.matrix_from_euler(np.array([[np.nan], [np.inf], [-np.inf], [30.0]]), "Y", degrees=True)
+    assert np.isnan(m[:3, 0, 0]).all() and np.isnan(m[:3, 0, 2]).all()
+    np.testing.assert_allclose(m[3], Rotation.from_euler("Y", 30, degrees=True).as_matrix(), atol=1e-15)
