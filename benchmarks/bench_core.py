@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Core benchmark: read, write, forward kinematics and peak memory, side by side with peers.
 
-    python benchmarks/bench_core.py [--frames 50000] [--repeat 3]
+    python benchmarks/bench_core.py [--frames 50000] [--repeat 7] [--busy 1] [--no-bvhio]
 
 Input: ``../shared/bench/make_big_bvh.py`` (a CMU skeleton, 31 joints, rows repeated).
 Peers (pybvh, bvhio) install from PyPI into their own virtual environment
@@ -9,9 +9,13 @@ Peers (pybvh, bvhio) install from PyPI into their own virtual environment
 process, in one run, and the best of ``--repeat`` runs is reported, with the machine's
 load average before and after (other work on the machine slows every figure).
 
-Goals (issue 7): read >= 1.2x faster than pybvh in one process (no child process, no
-thread), peak memory while reading <= 2x the float64 channel array, FK >= 10x faster than
-pybvh, write >= 5x faster than pybvh.
+Goals: read >= 1.2x faster than pybvh in one process (no child process, no thread) and
+peak memory while reading <= 2x the float64 channel array (issue 7); FK >= 10x faster than
+pybvh at a load average <= 1 and write >= 5x faster than pybvh (issue 14, section 2).
+kinema's FK and writer use both cores of the development machine, so other work on the
+machine costs them more than the one-thread peers: ``--busy 1`` keeps one core busy with a
+spinning process for a second, informative run. CPU seconds (all threads) and minor page
+faults are printed beside the wall time.
 """
 
 from __future__ import annotations
@@ -81,13 +85,15 @@ def children_cpu():
     return c.ru_utime + c.ru_stime
 gc.collect()
 before, children, threads = rss(), children_cpu(), threading.active_count()
+faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 cpu = time.process_time()
 t = time.perf_counter()
 result = {run}
 best = time.perf_counter() - t
 cpu = time.process_time() - cpu
+faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-print(json.dumps({{"seconds": best, "cpu": cpu, "peak_bytes": max(0, peak - before),
+print(json.dumps({{"seconds": best, "cpu": cpu, "peak_bytes": max(0, peak - before), "faults": faults,
                   "children_cpu": children_cpu() - children, "threads": threading.active_count() - threads}}))
 """
 
@@ -120,6 +126,7 @@ def run_task(python: str, name: str, path: Path, out: Path, subset: int, repeat:
         "seconds": min(r["seconds"] for r in runs),
         "cpu": min(r["cpu"] for r in runs),
         "peak_bytes": min(r["peak_bytes"] for r in runs),
+        "faults": min(r["faults"] for r in runs),
         "children_cpu": max(r["children_cpu"] for r in runs),
     }
 
@@ -129,16 +136,33 @@ def main() -> None:
         run_all(Path(work))
 
 
+def spinners(count: int) -> list[subprocess.Popen]:
+    """``count`` processes that keep a core busy each until they are killed."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+
+
 def run_all(work: Path) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=50000)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--subset", type=int, default=200, help="frames for bvhio's per-frame FK (scaled up)")
     parser.add_argument("--no-peers", action="store_true")
+    parser.add_argument("--no-bvhio", action="store_true", help="pybvh only (bvhio takes minutes)")
+    parser.add_argument("--busy", type=int, default=0, help="cores to keep busy while measuring (informative)")
     parser.add_argument("--only", default="", help="run only the tasks whose name contains this text")
     parser.add_argument("--joints", type=int, default=20000, help="joints of the hostile header (0: skip it)")
     args = parser.parse_args()
 
+    busy = spinners(args.busy)
+    try:
+        measure(args, work)
+    finally:
+        for proc in busy:
+            proc.kill()
+            proc.wait()
+
+
+def measure(args: argparse.Namespace, work: Path) -> None:
     load_before = os.getloadavg()
     big = work / "big.bvh"
     subprocess.run(
@@ -152,7 +176,7 @@ def run_all(work: Path) -> None:
 
     results: dict[str, dict] = {}
     for name, (env, _, _) in TASKS.items():
-        if env not in pythons or args.only not in name:
+        if env not in pythons or args.only not in name or (args.no_bvhio and name.startswith("bvhio")):
             continue
         # bvhio takes seconds per call: once is enough to see where it stands
         repeat = 1 if name.startswith("bvhio") else args.repeat
@@ -170,19 +194,24 @@ def run_all(work: Path) -> None:
     channels = args.frames * 96 * 8
     print(
         f"\ninput: {args.frames} frames x 96 channels, {big.stat().st_size / 1e6:.1f} MB of text; "
-        f"float64 channel array {channels / 1e6:.1f} MB; cpus {os.cpu_count()}"
+        f"float64 channel array {channels / 1e6:.1f} MB; cpus {os.cpu_count()}; best of {args.repeat}"
     )
     print(f"load average (1, 5, 15 min): before {_load(load_before)}, after {_load(load_after)}")
-    print(f"{'task':42s} {'seconds':>9s} {'cpu s':>9s} {'peak MB':>9s}")
+    if args.busy:
+        print(f"with {args.busy} core(s) kept busy by a spinning process")
+    print(f"{'task':42s} {'seconds':>9s} {'cpu s':>9s} {'peak MB':>9s} {'faults':>8s}")
     for name, res in results.items():
         note = f"  ({res['note']})" if "note" in res else ""
         if res["children_cpu"]:
             note += f"  (child processes: {res['children_cpu']:.3f} cpu s)"
-        print(f"{name:42s} {res['seconds']:9.3f} {res['cpu']:9.3f} {res['peak_bytes'] / 1e6:9.1f}{note}")
+        print(
+            f"{name:42s} {res['seconds']:9.3f} {res['cpu']:9.3f} {res['peak_bytes'] / 1e6:9.1f}"
+            f" {res['faults']:8d}{note}"
+        )
 
-    def ratio(peer: str, ours: str) -> str:
+    def ratio(peer: str, ours: str, key: str = "seconds") -> str:
         if peer in results and ours in results:
-            return f"{results[peer]['seconds'] / results[ours]['seconds']:.2f}x"
+            return f"{results[peer][key] / results[ours][key]:.2f}x"
         return "n/a"
 
     print("\nratios (peer time / kinema time; higher is better for kinema):")
@@ -193,9 +222,11 @@ def run_all(work: Path) -> None:
         print(f"  read  vs pybvh in CPU time:  {cpu_ratio:.2f}x")
     print(f"  read  vs bvhio:  {ratio('bvhio read', 'kinema read')}")
     print(f"  read  vs numpy floor: {ratio('numpy floor (loadtxt of MOTION rows)', 'kinema read')}")
-    print(f"  FK    vs pybvh:  {ratio('pybvh FK', 'kinema FK')}   (goal >= 10x)")
+    print(f"  FK    vs pybvh:  {ratio('pybvh FK', 'kinema FK')}   (goal >= 10x at a load <= 1)")
+    print(f"  FK    vs pybvh in CPU time (kinema's threads summed):  {ratio('pybvh FK', 'kinema FK', 'cpu')}")
     print(f"  FK    vs bvhio:  {ratio('bvhio FK', 'kinema FK')}")
     print(f"  write vs pybvh:  {ratio('pybvh write', 'kinema write')}   (goal >= 5x)")
+    print(f"  write vs pybvh in CPU time (kinema's threads summed):  {ratio('pybvh write', 'kinema write', 'cpu')}")
     print(f"  write vs bvhio:  {ratio('bvhio write', 'kinema write')}")
     if "kinema read" in results:
         print(
@@ -203,7 +234,7 @@ def run_all(work: Path) -> None:
             "   (goal <= 2x)"
         )
     if args.joints and not args.only:
-        hostile_headers(args.joints, work, args.repeat)
+        hostile_headers(args.joints, work, min(args.repeat, 3))
         print(f"load average after the hostile headers: {_load(os.getloadavg())}")
 
 

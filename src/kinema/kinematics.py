@@ -128,11 +128,11 @@ def world_from_blocks(
 
     def block(start: int, stop: int) -> None:
         n = stop - start
-        local_rot = _frames_last(scratch, "local rotations", (joints, 3, 3), n)
-        local_pos = _frames_last(scratch, "local translations", (joints, 3), n)
+        local_rot = scratch.array("local rotations", (joints, 3, 3, n))
+        local_pos = scratch.array("local translations", (joints, 3, n))
         local(start, stop, local_rot, local_pos)
-        world_rot = _frames_last(scratch, "rotations", (joints, 3, 3), n)
-        world_pos = _frames_last(scratch, "positions", (joints, 3), n)
+        world_rot = scratch.array("rotations", (joints, 3, 3, n))
+        world_pos = scratch.array("positions", (joints, 3, n))
         product = scratch.array("product", (3, 3, n))
         for j, p in enumerate(order):
             if p < 0:
@@ -155,20 +155,12 @@ def world_from_blocks(
     return WorldPose(positions, rotations, end_positions, ends)
 
 
-def _frames_last(scratch: Scratch, name: str, shape: tuple[int, ...], frames: int) -> np.ndarray:
-    """A work array ``shape + (frames,)`` whose runs of frames lie an odd number of cache lines
-    apart: at a power-of-two distance (2,048 frames) the runs that a transpose to frames-first
-    reads together all fall in the same cache set and evict each other (3x slower)."""
-    run = -(-frames // 16) * 16 + 8  # a multiple of 8 doubles (64 bytes), an odd one
-    return scratch.array(name, shape + (run,))[..., :frames]
-
-
 def _end_sites(
     scratch: Scratch, world_rot: np.ndarray, world_pos: np.ndarray, ends: np.ndarray, tips: np.ndarray
 ) -> np.ndarray:
     """End Site positions of one block, frames last ``(E, 3, n)``: ``R[joint] @ offset + p[joint]``."""
     n = world_rot.shape[-1]
-    sites = _frames_last(scratch, "end sites", (len(ends), 3), n)
+    sites = scratch.array("end sites", (len(ends), 3, n))
     turned = scratch.array("product", (3, 3, n))
     for e, j in enumerate(ends.tolist()):
         np.multiply(world_rot[j], tips[e][None, :, None], out=turned)
