@@ -215,7 +215,7 @@ def measure(args: argparse.Namespace, work: Path) -> None:
         return "n/a"
 
     print("\nratios (peer time / kinema time; higher is better for kinema):")
-    one = "" if results.get("kinema read", {}).get("children_cpu", 1) == 0 else "  NOT ONE PROCESS"
+    one = "  NOT ONE PROCESS" if results.get("kinema read", {}).get("children_cpu", 0) else ""
     print(f"  read  vs pybvh:  {ratio('pybvh read', 'kinema read')}   (goal >= 1.2x, one process){one}")
     if "pybvh read" in results and "kinema read" in results:  # both one thread: CPU time shows past the load
         cpu_ratio = results["pybvh read"]["cpu"] / results["kinema read"]["cpu"]

@@ -133,7 +133,6 @@ def world_from_blocks(
         local(start, stop, local_rot, local_pos)
         world_rot = scratch.array("rotations", (joints, 3, 3, n))
         world_pos = scratch.array("positions", (joints, 3, n))
-        product = scratch.array("product", (3, 3, n))
         for j, p in enumerate(order):
             if p < 0:
                 world_rot[j] = local_rot[j]
@@ -142,8 +141,7 @@ def world_from_blocks(
                 parent = world_rot[p]
                 # (R_p @ R_j)[r, c] = sum_k R_p[r, k] R_j[k, c], each entry a run of frames
                 np.einsum("rkn,kcn->rcn", parent, local_rot[j], out=world_rot[j])
-                np.multiply(parent, local_pos[j][None, :, :], out=product)
-                np.sum(product, axis=1, out=world_pos[j])
+                np.einsum("rkn,kn->rn", parent, local_pos[j], out=world_pos[j])
                 world_pos[j] += world_pos[p]
         rotations[start:stop] = world_rot.transpose(3, 0, 1, 2)
         positions[start:stop] = world_pos.transpose(2, 0, 1)
@@ -161,10 +159,8 @@ def _end_sites(
     """End Site positions of one block, frames last ``(E, 3, n)``: ``R[joint] @ offset + p[joint]``."""
     n = world_rot.shape[-1]
     sites = scratch.array("end sites", (len(ends), 3, n))
-    turned = scratch.array("product", (3, 3, n))
     for e, j in enumerate(ends.tolist()):
-        np.multiply(world_rot[j], tips[e][None, :, None], out=turned)
-        np.sum(turned, axis=1, out=sites[e])
+        np.einsum("rkn,k->rn", world_rot[j], tips[e], out=sites[e])
         sites[e] += world_pos[j]
     return sites
 
