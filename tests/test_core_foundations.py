@@ -94,8 +94,10 @@ def _mixed_skeleton() -> Skeleton:
 def test_fk_of_many_blocks_matches_scipy_at_every_block_seam(threads):
     """Blocks reuse their thread's work arrays: nothing of one block may leak into the next
     (the last block is shorter), whatever the channel layout."""
+    from kinema.kinematics import FK_BLOCK
+
     skel = _mixed_skeleton()
-    frames = 2 * _blocks.BLOCK + 301
+    frames = 2 * FK_BLOCK + 301
     rng = np.random.default_rng(4)
     values = rng.uniform(-180, 180, (frames, skel.num_channels))
     motion = Motion(skel, values, 1 / 30)
@@ -106,7 +108,7 @@ def test_fk_of_many_blocks_matches_scipy_at_every_block_seam(threads):
         kinema.set_threads(None)
     from scipy.spatial.transform import Rotation
 
-    for f in [0, 1, _blocks.BLOCK - 1, _blocks.BLOCK, 2 * _blocks.BLOCK - 1, 2 * _blocks.BLOCK, frames - 1]:
+    for f in [0, 1, FK_BLOCK - 1, FK_BLOCK, 2 * FK_BLOCK - 1, 2 * FK_BLOCK, frames - 1]:
         world_r, world_p, col = [], [], 0
         for j, p in enumerate(skel.parents):
             names = skel.channels[j]

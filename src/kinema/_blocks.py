@@ -28,10 +28,7 @@ from typing import TypeVar
 import numpy as np
 import numpy.typing as npt
 
-# frames per block: the arrays of one block stay in cache. Not a power of two: runs of 2,048
-# float64 lie 16 KiB apart, all in the same cache set, and a transpose that reads many runs
-# at once (frames-last to frames-first) then evicts what it is about to use (30% slower)
-BLOCK = 2040
+BLOCK = 2048  # frames per block: the arrays of one block stay in cache
 T = TypeVar("T")
 
 _lock = threading.Lock()

@@ -22,8 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._blocks import Scratch, map_blocks
+from ._blocks import BLOCK, Scratch, map_blocks
 from .rotations import matrix_from_quat
+
+# FK's blocks of frames: 2,040, not 2,048. Runs of 2,048 float64 lie 16 KiB apart, all in one
+# cache set, and the transpose from frames-last to frames-first, which reads every run of a
+# block at once, then evicts what it is about to read (30% slower); 2,040 keeps them 255
+# cache lines apart and every array contiguous.
+FK_BLOCK = BLOCK - 8
 
 # fills one block's local transforms, frames last: local(start, stop, rotations (J, 3, 3, n), translations (J, 3, n))
 LocalBlock = Callable[[int, int, np.ndarray, np.ndarray], None]
@@ -148,7 +154,7 @@ def world_from_blocks(
         if len(ends):
             end_positions[start:stop] = _end_sites(scratch, world_rot, world_pos, ends, tips).transpose(2, 0, 1)
 
-    for _ in map_blocks(block, frames):
+    for _ in map_blocks(block, frames, FK_BLOCK):
         pass
     return WorldPose(positions, rotations, end_positions, ends)
 

@@ -134,18 +134,19 @@ def _format_columns(block: np.ndarray, precision: int | None, scratch: Scratch) 
     width = point + 1 + frac_width
     buf = scratch.array("text", (rows, cols * width + 1), np.uint8)
     field = buf[:, : cols * width].reshape(rows, cols, width)
-    field[:, :, 0] = _SPACE
+    start = point - count.max(axis=0) - np.any(negative, axis=0)  # first character a column needs
+    stop = np.where(decimals > 0, point + 1 + decimals, point)
+    start[1:] -= 1  # one space before every column but the first
+    if not start.all():  # a column keeps the pad before a 7-digit, negative integer part
+        field[:, :, 0] = _SPACE
     _write_digits(field[:, :, 1:point], whole, -(-t // 4), scratch)
     _sign_and_spaces(field[:, :, 1:point], count, negative, scratch)
     field[:, :, point] = _POINT
     _write_digits(field[:, :, point + 1 :], frac, frac_width // 4, scratch)
     buf[:, -1] = _NEWLINE
-
-    col_digits = count.max(axis=0)
-    start = point - col_digits - np.any(negative, axis=0)  # first character a column needs
-    stop = np.where(decimals > 0, point + 1 + decimals, point)
-    start[1:] -= 1  # one space before every column but the first
-    keep = np.concatenate([c * width + np.arange(start[c], stop[c]) for c in range(cols)] + [[cols * width]])
+    at = np.arange(width)
+    keep = (np.arange(cols)[:, None] * width + at)[(at >= start[:, None]) & (at < stop[:, None])]
+    keep = np.append(keep, cols * width)  # and the line break
     return np.take(buf, keep, axis=1)  # a new array: the caller may keep it while this thread goes on
 
 
