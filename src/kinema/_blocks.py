@@ -176,12 +176,16 @@ class Scratch:
 
     def array(self, name: str, shape: tuple[int, ...], dtype: npt.DTypeLike = np.float64) -> np.ndarray:
         """A C-contiguous array ``shape`` of ``dtype`` for this thread, its memory reused under ``name``."""
-        buffers = self._local.__dict__  # this thread's own attributes
+        buffers = self._local.__dict__  # this thread's own attributes: name -> (bytes, last view)
+        raw, last = buffers.get(name, (None, None))
+        if last is not None and last.shape == shape and last.dtype == dtype:
+            return last  # the same block size as last time (every block but the last)
         size = math.prod(shape) * np.dtype(dtype).itemsize
-        raw = buffers.get(name)
         if raw is None or raw.size < size:
-            raw = buffers[name] = np.empty(size, np.uint8)
-        return raw[:size].view(dtype).reshape(shape)
+            raw = np.empty(size, np.uint8)
+        view = raw[:size].view(dtype).reshape(shape)
+        buffers[name] = (raw, view)
+        return view
 
 
 def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray, block: int = BLOCK) -> np.ndarray:

@@ -164,11 +164,10 @@ def _end_sites(
 ) -> np.ndarray:
     """End Site positions of one block, frames last ``(E, 3, n)``: ``R[joint] @ offset + p[joint]``."""
     n = world_rot.shape[-1]
-    sites = scratch.array("end sites", (len(ends), 3, n))
-    for e, j in enumerate(ends.tolist()):
-        np.einsum("rkn,k->rn", world_rot[j], tips[e], out=sites[e])
-        sites[e] += world_pos[j]
-    return sites
+    turns = np.take(world_rot, ends, axis=0, out=scratch.array("end turns", (len(ends), 3, 3, n)), mode="clip")
+    sites = np.einsum("erkn,ek->ern", turns, tips, out=scratch.array("end sites", (len(ends), 3, n)))
+    sites += np.take(world_pos, ends, axis=0, out=scratch.array("end joints", (len(ends), 3, n)), mode="clip")
+    return sites  # (clip: np.take then writes straight into `out`; the indices are valid)
 
 
 def transform_points(

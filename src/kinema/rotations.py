@@ -21,6 +21,8 @@ in NumPy so they broadcast and stay fast; the numerically delicate inverse maps
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -80,12 +82,14 @@ def euler_matrix_into(
     shape, axes = out.shape[2:], len(order)
     work = np.empty((2 * axes + 5,) + shape) if work is None else work
     cos, sin, terms = work[:axes], work[axes : 2 * axes], work[2 * axes :]
-    for n in range(axes):
-        if degrees:
+    if not degrees:
+        np.cos(angles, out=cos)
+        np.sin(angles, out=sin)
+    elif math.prod(shape) < 4096:  # few angles: all axes at once, in a third of the calls
+        _cos_sin_degrees(angles, cos, sin, np.empty((5, axes) + shape))
+    else:  # one axis at a time: a third of the work arrays
+        for n in range(axes):
             _cos_sin_degrees(angles[n, ...], cos[n, ...], sin[n, ...], terms)
-        else:
-            np.cos(angles[n, ...], out=cos[n, ...])
-            np.sin(angles[n, ...], out=sin[n, ...])
     products = terms[:2]
     known: list[list[float | None]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # None: in `out`
     for n, axis in enumerate(order):
@@ -119,22 +123,27 @@ _SIN_TABLE, _COS_TABLE = _cos_sin_tables()
 def _cos_sin_degrees(angles: np.ndarray, cos: np.ndarray, sin: np.ndarray, work: np.ndarray) -> None:
     """Cosine and sine of ``angles`` in degrees, into ``cos`` and ``sin``; ``work`` ``(5, ...)``.
 
-    The angle is split exactly into a multiple of ``_STEP`` and a remainder ``r`` below
-    0.044 degrees (``a - k * _STEP`` is exact: both are multiples of the ulp of ``a`` for
-    ``|a| < 2**43``; larger angles lose their whole turns first, by the exact ``fmod``), so
-    whole turns and right angles cost no accuracy, unlike rounding ``a * pi / 180`` first.
+    The angle is split exactly into a multiple ``k`` of ``_STEP`` and a remainder ``r`` below
+    0.044 degrees (``k * _STEP`` is exact while ``k * 45 < 2**53``, and then so is
+    ``a - k * _STEP``, a small multiple of the smaller of the two ulps; beyond ``|k| = 2**46``
+    whole turns go first, by the exact ``fmod``), so whole turns and right angles cost no
+    accuracy, unlike rounding ``a * pi / 180`` first.
     Then ``sin(a) = S + (S (cos r - 1) + C sin r)`` with ``S, C`` from a table and ``r``
     short Taylor series (their next terms are below 1e-21): within 2 ulps, and 3x faster
     than NumPy's scalar ``sin`` and ``cos`` on float64.
     """
-    if not (np.max(angles, initial=0.0) < 2.0**43 and np.min(angles, initial=0.0) > -(2.0**43)):
-        angles = np.fmod(angles, 360.0)  # huge angles, infinity or NaN
     k, x, z, sin_r = (work[i, ...] for i in range(4))
     index = work[4, ...].view(np.int64)
     np.multiply(angles, 1 / _STEP, out=k)
     np.rint(k, out=k)
-    with np.errstate(invalid="ignore"):  # NaN: any index (the remainder is NaN)
+    limit = 2.0**46
+    if -limit < np.minimum.reduce(k, axis=None, initial=0.0) and np.maximum.reduce(k, axis=None, initial=0.0) < limit:
         np.copyto(index, k, casting="unsafe")
+    else:  # huge angles, infinity or NaN: whole turns out first (fmod is exact), any index for NaN
+        angles = np.fmod(angles, 360.0)
+        np.rint(np.multiply(angles, 1 / _STEP, out=k), out=k)
+        with np.errstate(invalid="ignore"):
+            np.copyto(index, k, casting="unsafe")
     index &= len(_SIN_TABLE) - 1
     np.subtract(angles, np.multiply(k, _STEP, out=x), out=x)
     x *= np.pi / 180.0  # the remainder in radians
