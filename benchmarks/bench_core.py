@@ -6,8 +6,9 @@
 Input: ``../shared/bench/make_big_bvh.py`` (a CMU skeleton, 31 joints, rows repeated).
 Peers (pybvh, bvhio) install from PyPI into their own virtual environment
 (``benchmarks/out/peers``), never into kinema's. Every measurement runs in a fresh
-process, in one run, and the best of ``--repeat`` runs is reported, with the machine's
-load average before and after (other work on the machine slows every figure).
+process, in one run, the tasks taking turns (so that kinema and its peers meet the same
+spells of load), and the best of ``--repeat`` runs is reported, with the machine's load
+average before and after (other work on the machine slows every figure).
 
 Goals: read >= 1.2x faster than pybvh in one process (no child process, no thread) and
 peak memory while reading <= 2x the float64 channel array (issue 7); FK >= 10x faster than
@@ -110,18 +111,18 @@ def ensure_peers(python: str) -> str | None:
     return str(exe)
 
 
-def run_task(python: str, name: str, path: Path, out: Path, subset: int, repeat: int) -> dict | None:
+def run_once(python: str, name: str, path: Path, out: Path, subset: int) -> dict | None:
+    """One fresh process for task ``name``: no warm caches inside the library."""
     _, setup, run = TASKS[name]
     code = WORKER.format(setup=textwrap.dedent(setup).strip(), run=run)
-    runs = []
-    for _ in range(repeat):  # a fresh process each time: no warm caches inside the library
-        proc = subprocess.run(
-            [python, "-c", code, str(path), str(out), str(subset), "1"], capture_output=True, text=True
-        )
-        if proc.returncode != 0:
-            print(f"  {name}: failed: {proc.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
-            return None
-        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    proc = subprocess.run([python, "-c", code, str(path), str(out), str(subset), "1"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        print(f"  {name}: failed: {proc.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        return None
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def best(runs: list[dict]) -> dict:
     return {
         "seconds": min(r["seconds"] for r in runs),
         "cpu": min(r["cpu"] for r in runs),
@@ -174,21 +175,35 @@ def measure(args: argparse.Namespace, work: Path) -> None:
         if peer:
             pythons["peers"] = peer
 
+    names = [
+        name
+        for name, (env, _, _) in TASKS.items()
+        if env in pythons and args.only in name and not (args.no_bvhio and name.startswith("bvhio"))
+    ]
+    runs: dict[str, list[dict]] = {name: [] for name in names}
+    failed: set[str] = set()  # reported once, not run again
+    # round robin: every task once, then every task again, so that each sees the same spells
+    # of load on the shared machine; bvhio takes many seconds a call: once is enough for it
+    for rep in range(args.repeat):
+        for i, name in enumerate(names):
+            if name in failed or (rep and name.startswith("bvhio")):
+                continue
+            one = run_once(pythons[TASKS[name][0]], name, big, work / f"out-{i}.bvh", args.subset)
+            if one is None:
+                failed.add(name)
+                continue
+            runs[name].append(one)
+            print(f"  {name:40s} {one['seconds']:8.3f} s  (run {rep + 1})", file=sys.stderr)
     results: dict[str, dict] = {}
-    for name, (env, _, _) in TASKS.items():
-        if env not in pythons or args.only not in name or (args.no_bvhio and name.startswith("bvhio")):
+    for name in names:
+        if not runs[name]:
             continue
-        # bvhio takes seconds per call: once is enough to see where it stands
-        repeat = 1 if name.startswith("bvhio") else args.repeat
-        res = run_task(pythons[env], name, big, work / f"out-{len(results)}.bvh", args.subset, repeat)
-        if res is None:
-            continue
+        res = best(runs[name])
         if name == "bvhio FK":
             res["seconds"] *= args.frames / args.subset
             res["cpu"] *= args.frames / args.subset
             res["note"] = f"measured on {args.subset} frames, scaled"
         results[name] = res
-        print(f"  {name:40s} {res['seconds']:8.3f} s  peak +{res['peak_bytes'] / 1e6:7.1f} MB", file=sys.stderr)
     load_after = os.getloadavg()
 
     channels = args.frames * 96 * 8
