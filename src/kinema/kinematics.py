@@ -22,11 +22,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._blocks import map_blocks
+from ._blocks import BLOCK, Scratch, map_blocks
 from .rotations import matrix_from_quat
 
-# one block of local transforms in the frames-last layout: rotations (J, 3, 3, n), translations (J, 3, n)
-LocalBlock = Callable[[int, int], tuple[np.ndarray, np.ndarray]]
+# FK's blocks of frames: 2,040, not 2,048. Runs of 2,048 float64 lie 16 KiB apart, all in one
+# cache set, and the transpose from frames-last to frames-first, which reads every run of a
+# block at once, then evicts what it is about to read (30% slower); 2,040 keeps them 255
+# cache lines apart and every array contiguous.
+FK_BLOCK = BLOCK - 8
+
+# fills one block's local transforms, frames last: local(start, stop, rotations (J, 3, 3, n), translations (J, 3, n))
+LocalBlock = Callable[[int, int, np.ndarray, np.ndarray], None]
 
 
 @dataclass(frozen=True)
@@ -91,9 +97,10 @@ def forward_kinematics(
     rot = np.broadcast_to(rotations, lead + rot_tail).reshape((-1,) + rot_tail)
     trans = np.broadcast_to(translations, lead + (joints, 3)).reshape(-1, joints, 3)
 
-    def local(start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    def local(start: int, stop: int, rotations: np.ndarray, translations: np.ndarray) -> None:
         r = matrix_from_quat(rot[start:stop]) if quats else rot[start:stop]
-        return r.transpose(1, 2, 3, 0), trans[start:stop].transpose(1, 2, 0)
+        rotations[...] = r.transpose(1, 2, 3, 0)
+        translations[...] = trans[start:stop].transpose(1, 2, 0)
 
     pose = world_from_blocks(parents, len(trans), local, end_parents, end_offsets)
     return WorldPose(
@@ -111,9 +118,10 @@ def world_from_blocks(
     end_parents: np.ndarray | None = None,
     end_offsets: np.ndarray | None = None,
 ) -> WorldPose:
-    """The world pose of ``frames`` frames whose local transforms ``local(start, stop)`` gives
-    block by block, in the frames-last layout. Callers that can build that layout directly
-    (a motion decoding its Euler channels) skip a transpose."""
+    """The world pose of ``frames`` frames whose local transforms ``local(start, stop, rotations,
+    translations)`` writes block by block, in the frames-last layout. Callers that can build
+    that layout directly (a motion decoding its Euler channels) skip a transpose. Each
+    thread's work arrays are reused from block to block (:class:`~kinema._blocks.Scratch`)."""
     parents = np.asarray(parents, dtype=np.int64)
     order = parents.tolist()
     joints = len(order)
@@ -122,12 +130,15 @@ def world_from_blocks(
     rotations = np.empty((frames, joints, 3, 3))
     positions = np.empty((frames, joints, 3))
     end_positions = np.empty((frames, len(ends), 3))
-    tip_columns = tips[:, None, :, None]
+    scratch = Scratch()
 
     def block(start: int, stop: int) -> None:
-        local_rot, local_pos = local(start, stop)
-        world_rot = np.empty(local_rot.shape)
-        world_pos = np.empty(local_pos.shape)
+        n = stop - start
+        local_rot = scratch.array("local rotations", (joints, 3, 3, n))
+        local_pos = scratch.array("local translations", (joints, 3, n))
+        local(start, stop, local_rot, local_pos)
+        world_rot = scratch.array("rotations", (joints, 3, 3, n))
+        world_pos = scratch.array("positions", (joints, 3, n))
         for j, p in enumerate(order):
             if p < 0:
                 world_rot[j] = local_rot[j]
@@ -136,17 +147,27 @@ def world_from_blocks(
                 parent = world_rot[p]
                 # (R_p @ R_j)[r, c] = sum_k R_p[r, k] R_j[k, c], each entry a run of frames
                 np.einsum("rkn,kcn->rcn", parent, local_rot[j], out=world_rot[j])
-                np.sum(parent * local_pos[j][None, :, :], axis=1, out=world_pos[j])
+                np.einsum("rkn,kn->rn", parent, local_pos[j], out=world_pos[j])
                 world_pos[j] += world_pos[p]
         rotations[start:stop] = world_rot.transpose(3, 0, 1, 2)
         positions[start:stop] = world_pos.transpose(2, 0, 1)
         if len(ends):
-            site = np.sum(world_rot[ends] * tip_columns, axis=2) + world_pos[ends]
-            end_positions[start:stop] = site.transpose(2, 0, 1)
+            end_positions[start:stop] = _end_sites(scratch, world_rot, world_pos, ends, tips).transpose(2, 0, 1)
 
-    for _ in map_blocks(block, frames):
+    for _ in map_blocks(block, frames, FK_BLOCK):
         pass
     return WorldPose(positions, rotations, end_positions, ends)
+
+
+def _end_sites(
+    scratch: Scratch, world_rot: np.ndarray, world_pos: np.ndarray, ends: np.ndarray, tips: np.ndarray
+) -> np.ndarray:
+    """End Site positions of one block, frames last ``(E, 3, n)``: ``R[joint] @ offset + p[joint]``."""
+    n = world_rot.shape[-1]
+    turns = np.take(world_rot, ends, axis=0, out=scratch.array("end turns", (len(ends), 3, 3, n)), mode="clip")
+    sites = np.einsum("erkn,ek->ern", turns, tips, out=scratch.array("end sites", (len(ends), 3, n)))
+    sites += np.take(world_pos, ends, axis=0, out=scratch.array("end joints", (len(ends), 3, n)), mode="clip")
+    return sites  # (clip: np.take then writes straight into `out`; the indices are valid)
 
 
 def transform_points(
