@@ -28,7 +28,7 @@ import pytest
 
 import kinema
 from kinema.cli import main
-from kinema.datasets import Dataset, Options, find_clips, read_manifest, run_batch
+from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch
 from kinema.datasets.executors import PoolExecutor
 from kinema.datasets.manifest import COLUMNS
 
@@ -207,7 +207,7 @@ def test_the_combined_datasets(serial):
     assert files == sorted(f"dataset-{g}.npz" for g in groups)
     cmu = [r for r in rows if r["path"].startswith("cmu/")]
     assert len({r["skeleton"] for r in cmu}) == 1  # CMU's and Xia's clips share one skeleton
-    ds = Dataset(serial / f"dataset-{cmu[0]['skeleton']}.npz")
+    ds = read_dataset(serial / f"dataset-{cmu[0]['skeleton']}.npz")
     assert ds.names == [r["path"] + ("+" + r["augment"].split(" ")[0] if r["augment"] else "") for r in cmu]
     assert isinstance(ds["positions"], np.memmap) and not ds["positions"].flags.writeable
     assert ds.clip_start.tolist() == [0, *np.cumsum([int(r["frames"]) for r in cmu]).tolist()]
@@ -224,7 +224,7 @@ def test_the_combined_datasets(serial):
     plain = np.load(serial / f"dataset-{cmu[0]['skeleton']}.npz")  # an ordinary NPZ too
     np.testing.assert_array_equal(plain["positions"], ds["positions"])
     with pytest.raises(kinema.DatasetError, match="one dataset per skeleton"):
-        Dataset(serial)
+        read_dataset(serial)
 
 
 def test_one_skeleton_one_dataset_and_resample_upright(clips, tmp_path):
@@ -239,7 +239,7 @@ def test_one_skeleton_one_dataset_and_resample_upright(clips, tmp_path):
     assert len(games) == 3 and all(rows[p]["status"] == "ok" and rows[p]["fps"] == "30" for p in games)
     assert rows["cmu/cmu_12_01.bvh"]["error"].startswith("does not match the reference skeleton: no joint 'RootJoint'")
     assert sorted(p.name for p in out.glob("dataset*.npz")) == ["dataset.npz"]
-    ds = Dataset(out)
+    ds = read_dataset(out)
     assert ds.names == games and list(ds["joint_names"]) == list(kinema.read_bvh(ref).skeleton.names)
     assert proc.returncode == status_of(out)
     # --up y turns the Z-up file upright (said in its notes); --fps resamples
@@ -545,7 +545,7 @@ def test_given_scale_and_up_axis_and_one_clips_file(clips, tmp_path, capsys):
     (row,) = read_manifest(out / "manifest.csv")
     assert row["metres_per_unit"] == "0.05" and row["units"] == "unknown" and row["up"] == "+Y"
     motion = kinema.read_bvh(clips / "cmu/cmu_12_01.bvh")
-    clip = Dataset(out / row["output"])  # one clip's file opens like a dataset
+    clip = read_dataset(out / row["output"])  # one clip's file opens like a dataset
     assert clip.names == ["cmu_12_01"] and clip.num_clips == 1 and clip["positions"].dtype == np.float32
     np.testing.assert_array_equal(clip.clip(0)["positions"], (motion.world().positions * 0.05).astype(np.float32))
     assert float(clip.clip(0)["fps"]) == motion.fps

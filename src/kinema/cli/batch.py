@@ -129,13 +129,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
         bar.close()
         raise CommandError(f"{exc.filename or args.output}: cannot write: {exc.strerror or exc}") from None
     bar.close()
-    state = report.progress
-    failed = report.failed_rows
-    made = state.done - state.skipped
+    done = report.summary()
+    failed = done["failed_clips"]
     print(
-        f"{state.files} files: {made} made, {state.skipped} skipped (done before), {report.failed_files} failed "
-        f"({failed} of {len(report.rows)} clips); {state.frames} frames in {state.seconds:.1f} s "
-        f"{report.executor}; wrote {_listed(args.output, report.written)}",
+        f"{done['files']} files: {done['made']} made, {done['skipped']} skipped (done before), "
+        f"{done['failed_files']} failed ({failed} of {done['clips']} clips); {done['frames']} frames in "
+        f"{done['seconds']:.1f} s {done['executor']}; wrote {_listed(args.output, done['written'])}",
         file=sys.stderr,
     )
     return FAILED_BASE + min(failed, MAX_REPORTED) if failed else 0
@@ -171,7 +170,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="run on a Dask cluster: the address of a running scheduler, tcp://HOST:PORT (pip install 'kinema[dask]')",
+        help="run on a Dask cluster: the address of a running scheduler, tcp://HOST:PORT (pip install "
+        "'kinema[dask]'); its workers read IN_DIR and write OUT_DIR themselves, at the same paths",
     )
     p.add_argument("--resume", action="store_true", help="skip files whose MD5 and options match OUT_DIR's manifest")
     p.add_argument("--overwrite", action="store_true", help="start afresh over a previous batch in OUT_DIR")

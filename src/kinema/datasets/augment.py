@@ -5,23 +5,24 @@ parameters from ``numpy.random.default_rng(seed)`` and returns the new motion wi
 parameters it drew (a dict, for the manifest); the same motion and seed always give the same
 clip, and the input is never changed.
 
-* :func:`mirror`: left and right swapped (:func:`kinema.editing.mirror`; no randomness).
-* :func:`rotate`: turned about the up axis by an angle drawn from ``degrees`` (uniform), about
-  the body's first ground point (:func:`kinema.editing.rotate`).
-* :func:`speed`: played faster or slower by a factor drawn log-uniformly from ``factors``
-  (:func:`kinema.editing.time_warp`, same frame rate, more or fewer frames).
-* :func:`translate`: moved on the ground plane by a point drawn uniformly from a disc of
-  ``radius`` metres (:func:`kinema.editing.translate`).
-* :func:`noise`: Gaussian noise on rotations (each joint's local rotation turned by a rotation
-  vector with ``rotation_degrees`` standard deviation per component) and on positions (each
-  position channel's translation, ``position_metres`` per component).
-* :func:`drop_frames`: each frame after the first dropped with probability ``rate``; the rest
-  keep the clip's frame time (a capture that lost frames).
+* :func:`left_right_mirror` (recipe ``mirror``): left and right swapped
+  (:func:`kinema.editing.mirror`; no randomness).
+* :func:`random_rotation` (``rotate``): turned about the up axis by an angle drawn from
+  ``degrees`` (uniform), about the body's first ground point (:func:`kinema.editing.rotate`).
+* :func:`random_speed` (``speed``): played faster or slower by a factor drawn log-uniformly
+  from ``factors`` (:func:`kinema.editing.time_warp`, same frame rate, more or fewer frames).
+* :func:`random_translation` (``translate``): moved on the ground plane by a point drawn
+  uniformly from a disc of ``radius`` metres (:func:`kinema.editing.translate`).
+* :func:`random_noise` (``noise``): Gaussian noise on rotations (each joint's local rotation
+  turned by a rotation vector with ``rotation_degrees`` standard deviation per component) and
+  on positions (each position channel's translation, ``position_metres`` per component).
+* :func:`random_frame_drop` (``drop``): each frame after the first dropped with probability
+  ``rate``; the rest keep the clip's frame time (a capture that lost frames).
 
 A recipe such as ``mirror,rotate:4`` (:func:`parse_recipe`) asks a batch for augmented copies:
 ``rotate:4`` is four rotated copies, each with its own seed drawn from the batch seed, the
 clip's path and the copy's place in the recipe (:func:`copy_seed`), so any copy can be made
-again alone: ``rotate(motion, seed)`` with the seed the manifest records.
+again alone: ``random_rotation(motion, seed)`` with the seed the manifest records.
 """
 
 from __future__ import annotations
@@ -32,8 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..editing import mirror as _mirror
-from ..editing import root, timing
+from ..editing import mirror, root, timing
 from ..editing.sampling import decode, encode
 from ..errors import DatasetError, suggest
 from ..figure import UpAxis, guess_units, up_axis
@@ -47,12 +47,12 @@ def _rng(seed: Seed) -> np.random.Generator:
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
-def mirror(motion: Motion, seed: Seed | None = None) -> tuple[Motion, dict]:
+def left_right_mirror(motion: Motion, seed: Seed | None = None) -> tuple[Motion, dict]:
     """The clip mirrored left to right (the seed is not used: there is nothing to draw)."""
-    return _mirror(motion), {}
+    return mirror(motion), {}
 
 
-def rotate(
+def random_rotation(
     motion: Motion, seed: Seed, *, degrees: tuple[float, float] = (-180.0, 180.0), up: UpAxis | str | None = None
 ) -> tuple[Motion, dict]:
     """The clip turned about the up axis by an angle drawn uniformly from ``degrees``; and the angle."""
@@ -60,7 +60,7 @@ def rotate(
     return root.rotate(motion, angle, up=up), {"degrees": angle}
 
 
-def speed(motion: Motion, seed: Seed, *, factors: tuple[float, float] = (0.8, 1.25)) -> tuple[Motion, dict]:
+def random_speed(motion: Motion, seed: Seed, *, factors: tuple[float, float] = (0.8, 1.25)) -> tuple[Motion, dict]:
     """The clip played ``factor`` times as fast (drawn log-uniformly from ``factors``); and the factor."""
     lo, hi = factors
     if not 0 < lo <= hi:
@@ -69,7 +69,7 @@ def speed(motion: Motion, seed: Seed, *, factors: tuple[float, float] = (0.8, 1.
     return timing.time_warp(motion, speed=factor), {"factor": factor}
 
 
-def translate(
+def random_translation(
     motion: Motion,
     seed: Seed,
     *,
@@ -89,7 +89,7 @@ def translate(
     return root.translate(motion, offset / mpu), {"offset_m": offset.tolist()}
 
 
-def noise(
+def random_noise(
     motion: Motion,
     seed: Seed,
     *,
@@ -114,7 +114,7 @@ def noise(
     return encode(motion, quats, trans), {"rotation_degrees": rotation_degrees, "position_metres": position_metres}
 
 
-def drop_frames(motion: Motion, seed: Seed, *, rate: float = 0.1) -> tuple[Motion, dict]:
+def random_frame_drop(motion: Motion, seed: Seed, *, rate: float = 0.1) -> tuple[Motion, dict]:
     """The clip with each frame after the first dropped with probability ``rate``; and how many went."""
     if not 0 <= rate < 1:
         raise DatasetError(f"the frame drop rate must be at least 0 and less than 1, got {rate}")
@@ -124,13 +124,13 @@ def drop_frames(motion: Motion, seed: Seed, *, rate: float = 0.1) -> tuple[Motio
     return motion[kept], {"dropped": int(motion.num_frames - len(kept))}
 
 
-AUGMENTATIONS: dict[str, Callable[..., tuple[Motion, dict]]] = {
-    "mirror": mirror,
-    "rotate": rotate,
-    "speed": speed,
-    "translate": translate,
-    "noise": noise,
-    "drop": drop_frames,
+AUGMENTATIONS: dict[str, Callable[..., tuple[Motion, dict]]] = {  # by recipe name
+    "mirror": left_right_mirror,
+    "rotate": random_rotation,
+    "speed": random_speed,
+    "translate": random_translation,
+    "noise": random_noise,
+    "drop": random_frame_drop,
 }
 _NEEDS_UP = ("rotate", "translate")
 _NEEDS_UNITS = ("translate", "noise")

@@ -1,9 +1,11 @@
-"""Where a batch's jobs run: in this process, on a local process pool, or on a Dask cluster.
+"""Where a batch's tasks run: in this process, on a local process pool, or on a Dask cluster.
 
-Every executor takes jobs one by one and gives back their results as they finish; the batch
-puts them in order itself, so outputs never depend on which executor ran or in what order jobs
-finished. At most a few jobs per worker are in flight at once, so the files read ahead and the
-results waiting to be written stay few however many files there are.
+Every executor takes tasks one by one (a chunk of files, or one array of a combined dataset to
+copy) and gives back their results as they finish; the batch puts them in order itself, so
+outputs never depend on which executor ran or in what order tasks finished. At most a few tasks
+per worker are in flight at once, so the results waiting stay few however many files there are.
+Wherever a task runs, it reads its files and writes its outputs itself, at the paths the batch
+gives: the executors send tasks and small results, never a file's bytes.
 
 **The local process pool is the one place kinema starts processes.** It is made only when a
 batch asks for more than one worker (``--workers N``), as
@@ -13,16 +15,16 @@ Each worker sets its kinema thread count to 1 (:func:`kinema.set_threads`), so N
 N CPUs, not N times the CPUs. The default size is the CPUs this process may use
 (:func:`kinema._blocks.available_cpus`).
 
-**Dask** (``--scheduler tcp://HOST:PORT``, the ``kinema[dask]`` extra) sends each file to a
-running distributed scheduler as one task; its workers need kinema installed but no shared
-file system (a job carries the file's bytes, its result the bytes to write). Each task runs
-kinema in its own thread only (:func:`kinema._blocks.in_this_thread`): the Dask worker's
-threads are the parallelism. This module imports Dask only when a scheduler is given.
+**Dask** (``--scheduler tcp://HOST:PORT``, the ``kinema[dask]`` extra) sends the tasks to a
+running distributed scheduler; its workers need kinema installed and the input and output
+folders at the same paths as the batch (a shared file system: NFS, Lustre, CephFS, ...; or
+one machine). Each task runs kinema in its own thread only
+(:func:`kinema._blocks.in_this_thread`): the Dask worker's threads are the parallelism. This
+module imports Dask only when a scheduler is given.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing
 import socket
 import urllib.parse
@@ -32,12 +34,10 @@ from typing import Any, Protocol
 
 from .._blocks import available_cpus, in_this_thread, set_threads
 from ..errors import DatasetError
-from .jobs import Job, Result
 
-Task = Callable[[Any], Any]  # a batch's job function (a Job to its Result), or a dataset's copy task
+Task = Callable[[Any], Any]  # a chunk of jobs to their results, or a combined dataset's copy task
 IN_FLIGHT_PER_WORKER = 2
 CONNECT_TIMEOUT = 10.0  # seconds to reach a Dask scheduler
-LARGE_FILE = 1 << 20  # bytes: larger files go to Dask workers directly (scatter), not through the scheduler
 
 
 class Executor(Protocol):
@@ -45,7 +45,6 @@ class Executor(Protocol):
 
     workers: int
     description: str
-    local: bool  # do the jobs run on this machine (reading and writing its files themselves)?
 
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]: ...
 
@@ -57,7 +56,6 @@ class SerialExecutor:
 
     workers = 1
     description = "in this process"
-    local = True
 
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         for job in jobs:
@@ -90,8 +88,6 @@ def _bounded(submit: Callable[[Any], Future], jobs: Iterable[Any], limit: int) -
 class PoolExecutor:
     """A local pool of ``workers`` spawned processes (see the module's description)."""
 
-    local = True
-
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or available_cpus()
         self.description = f"on {self.workers} local worker processes"
@@ -109,10 +105,8 @@ class PoolExecutor:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_on_dask_worker(task: Task, job: Job, data: bytes | None = None) -> Result:
-    """A Dask task: one job, with kinema's block work kept in this task's thread."""
-    if data is not None:
-        job = dataclasses.replace(job, data=data)
+def _run_on_dask_worker(task: Task, job: Any) -> Any:
+    """A Dask task: one task, with kinema's block work kept in this task's thread."""
     with in_this_thread():
         return task(job)
 
@@ -138,8 +132,6 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
 class DaskExecutor:
     """Jobs as tasks on a running Dask distributed scheduler (see the module's description)."""
 
-    local = False  # its workers may be other machines: jobs carry the files' bytes and return the outputs'
-
     def __init__(self, address: str, timeout: float = CONNECT_TIMEOUT) -> None:
         try:
             import distributed
@@ -157,24 +149,18 @@ class DaskExecutor:
         self.workers = max(1, threads)
         self.description = f"on the Dask scheduler at {address} ({threads} worker threads)"
 
-    def _submit(self, task: Task, job: Job) -> Any:
-        if job.data is not None and len(job.data) > LARGE_FILE:
-            data = self._client.scatter(job.data, hash=False)
-            return self._client.submit(_run_on_dask_worker, task, dataclasses.replace(job, data=b""), data, pure=False)
-        return self._client.submit(_run_on_dask_worker, task, job, pure=False)
-
-    def map(self, task: Task, jobs: Iterable[Job]) -> Iterator[Result]:
+    def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         finished = self._distributed.as_completed(loop=self._client.loop)
         limit = 2 * IN_FLIGHT_PER_WORKER * self.workers  # more in flight: each task waits on the network too
         for job in jobs:
             while finished.count() >= limit:
                 yield self._collect(next(finished))
-            finished.add(self._submit(task, job))
+            finished.add(self._client.submit(_run_on_dask_worker, task, job, pure=False))
         for future in finished:
             yield self._collect(future)
 
     @staticmethod
-    def _collect(future: Any) -> Result:
+    def _collect(future: Any) -> Any:
         result = future.result()
         future.release()
         return result

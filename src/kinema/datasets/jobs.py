@@ -1,26 +1,27 @@
-"""One file's work in a batch: a BVH file in, its manifest rows and output files out.
+"""One file's work in a batch: a BVH file in, its output files and manifest rows out.
 
-:func:`process` runs wherever the executor puts it: in this process or a local pool's worker
-it reads the file and writes the outputs itself (one machine, one file system); on a Dask
-worker, which may be another machine, the job carries the file's bytes and the result the
-outputs' bytes, which the batch writes, so workers need kinema but no shared file system.
-A :class:`~kinema.errors.KinemaError` fails that clip only (its row says why); anything else
-is a bug and propagates.
+:func:`process` runs wherever the executor puts it (this process, a local pool's worker, a Dask
+worker on another machine): it reads the file from the input folder and writes its outputs
+below the output folder itself, both at the paths the batch gives (storage every worker sees
+at those paths: one machine's disk, or a cluster's shared file system), and sends back only
+the rows and a small description of each features file (:class:`~.combined.ClipArrays`). A
+resumed batch's job also decides there whether the previous run's rows still stand (the
+file's MD5, the options, the outputs). :func:`process_chunk` runs several jobs as one task. A
+:class:`~kinema.errors.KinemaError` fails that clip only (its row says why); anything else is a
+bug and propagates.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
-import io
 import json
 import os
-import tempfile
 import threading
 import warnings
-from collections.abc import Callable, Iterator
+import zipfile
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
-from typing import BinaryIO
 
 import numpy as np
 
@@ -28,15 +29,15 @@ from .. import __version__
 from ..errors import DatasetError, KinemaError
 from ..figure import UpAxis, guess_units, guess_up_axis
 from ..io._npz import write_arrays
-from ..io._output import output_path
 from ..io.bvh import BVHWarning, parse_bvh, write_bvh
 from ..io.export import write_csv, write_npz
 from ..motion import Motion
 from . import augment as aug
+from .combined import ClipArrays, clip_arrays, read_clip_arrays
 from .features import DTYPES, FEATURES, compute_features, parse_features
 from .folders import md5, read_clip
 from .manifest import Row, number, row
-from .prepare import harmonize, resample, skeleton_signature, upright
+from .prepare import conform_frame_rate, harmonize, skeleton_signature, upright
 
 COMMANDS = ("features", "convert", "stats")
 FORMATS = ("npz", "bvh", "csv")
@@ -110,48 +111,34 @@ class Options:
 
 @dataclass(frozen=True)
 class Job:
-    """One input file, by its path relative to the input folder.
-
-    The file comes as its ``data`` (bytes; sent to a worker on another machine) or, when that is
-    None, is read from ``source`` (a path on the worker's own disk). With a ``target`` (the
-    output folder, on the worker's own disk) the worker writes the outputs there itself; without
-    one it returns their bytes.
-    """
+    """One input file: its ``path`` relative to the input folder, the file itself (``source``) and
+    the output folder (``target``), both absolute paths on storage the worker sees; ``previous``:
+    the rows a previous run made for it, which stand if the file and the options have not changed."""
 
     path: str
     options: Options
-    data: bytes | None = None
-    source: str = ""
-    target: str = ""
-    md5: str = ""
+    source: str
+    target: str
+    previous: tuple[Row, ...] = ()
 
 
 @dataclass
 class Result:
-    """What one job made: its manifest rows (the clip, then its copies) and the files it made
-    (name below the output folder, and the bytes when the job did not write them itself)."""
+    """What one job made: its manifest rows (the clip, then its copies), whether they are the previous
+    run's (``skipped``), the frames made, and each features file's :class:`~.combined.ClipArrays` by
+    output name (for the combined dataset)."""
 
     path: str
     rows: list[Row]
-    outputs: list[tuple[str, bytes | None]] = field(default_factory=list)
+    skipped: bool = False
     frames: int = 0
+    clips: dict[str, ClipArrays] = field(default_factory=dict)
 
 
 def unreadable(path: str, options: Options, exc: OSError) -> Row:
     """The row of a file that cannot be read."""
     reason = exc.strerror or str(exc)
     return row(path=path, status="failed", options=options.key(), error=f"{path}: cannot read: {reason}")
-
-
-def write_output(out_dir: str, name: str, data: bytes | Callable[[BinaryIO], object]) -> None:
-    """Write one output file below ``out_dir`` (its bytes, or a function that writes them), whole or not at all."""
-    target = os.path.join(out_dir, *name.split("/"))
-    os.makedirs(os.path.dirname(target), exist_ok=True)
-    with output_path(target) as tmp, open(tmp, "wb") as f:
-        if callable(data):
-            data(f)
-        else:
-            f.write(data)
 
 
 _warnings_lock = threading.Lock()
@@ -212,58 +199,86 @@ def _prepare(motion: Motion, o: Options, up: UpAxis) -> tuple[Motion, UpAxis, li
         notes.append(f"turned from {up.name} up to {o.up.name} up")
         motion, up = upright(motion, up, o.up), o.up
     if o.fps is not None:
-        motion = resample(motion, o.fps)
+        motion = conform_frame_rate(motion, o.fps)
     return motion, up, notes
 
 
-def _encode(motion: Motion, o: Options, up: UpAxis, mpu: float) -> tuple[str, Callable[[BinaryIO], None], list[str]]:
-    """The output's extension, a function that writes it to a binary file, and notes."""
+def _write(motion: Motion, o: Options, up: UpAxis, mpu: float, target: str) -> tuple[list[str], ClipArrays | None]:
+    """Write one clip's output file at ``target`` (whole or not at all); notes, and its arrays for features."""
+    os.makedirs(os.path.dirname(target), exist_ok=True)
     if o.command == "features":
         arrays, notes = compute_features(motion, o.features, up=up, metres_per_unit=mpu, dtype=o.dtype)
-        return "npz", lambda f: write_arrays(f, arrays), notes
+        return notes, clip_arrays(write_arrays(target, arrays), arrays)
     if o.format == "bvh":
-        text = io.StringIO()
-        write_bvh(motion, text, precision=o.precision)
-        data = text.getvalue().encode()
-        return "bvh", lambda f: f.write(data), []
-    writer = write_npz if o.format == "npz" else write_csv
-    with tempfile.TemporaryDirectory(prefix="kinema-batch-") as folder:
-        target = os.path.join(folder, f"clip.{o.format}")
-        writer(motion, target)
-        with open(target, "rb") as f:
-            data = f.read()
-    return o.format, lambda f: f.write(data), []
+        write_bvh(motion, target, precision=o.precision)
+    else:
+        (write_npz if o.format == "npz" else write_csv)(motion, target)
+    return [], None
 
 
-def process(job: Job) -> Result:
-    """Read one file and make its rows and outputs; a :class:`~kinema.KinemaError` fails that clip only.
+def _reused(job: Job, digest: str) -> Result | None:
+    """The previous run's result for this file, if it stands: the same bytes and options, as many rows
+    as the options make, every output still there (and, for features, readable); else None."""
+    rows, o = job.previous, job.options
+    expected = 1 + sum(r.count for r in o.augment) if rows[0]["status"] == "ok" else 1
+    key = o.key()
+    if len(rows) != expected or any(r["md5"] != digest or r["options"] != key for r in rows):
+        return None
+    clips = {}
+    for r in rows:
+        if r["status"] == "failed":
+            continue
+        target = os.path.join(job.target, *r["output"].split("/"))
+        if not os.path.isfile(target):
+            return None
+        if o.command == "features":
+            try:
+                clips[r["output"]] = read_clip_arrays(target)
+            except (OSError, ValueError, zipfile.BadZipFile):
+                return None  # cut short or damaged since: made again
+    return Result(job.path, list(rows), skipped=True, clips=clips)
 
-    Anything else raised here is a bug in kinema and is not caught.
-    """
+
+def _read_motion(job: Job, data: bytes, base: dict) -> tuple[Motion, list[str]] | Result:
+    """The file's motion and a note on the reader's warnings, or the failed result."""
     o = job.options
-    data = job.data
-    if data is None:
-        try:
-            data = read_clip(job.source)
-        except OSError as exc:
-            return Result(job.path, [unreadable(job.path, o, exc)])
-    base = {"path": job.path, "md5": job.md5 or md5(data), "options": o.key()}
     try:
         with _reader_warnings() as read_notes:
             motion = parse_bvh(data, source=job.path, offsets=o.offsets, strict=o.strict)
     except KinemaError as exc:
         return Result(job.path, [row(**base, status="failed", error=str(exc))])
-    notes = []
-    if read_notes:
-        more = f" (and {len(read_notes) - 1} more)" if len(read_notes) > 1 else ""
-        notes.append(f"warning: {read_notes[0]}{more}")
+    if not read_notes:
+        return motion, []
+    more = f" (and {len(read_notes) - 1} more)" if len(read_notes) > 1 else ""
+    return motion, [f"warning: {read_notes[0]}{more}"]
+
+
+def process(job: Job) -> Result:
+    """Read one file, write its outputs and make its rows; a :class:`~kinema.KinemaError` fails that clip only.
+
+    Anything else raised here is a bug in kinema (or the storage failing) and is not caught.
+    """
+    o = job.options
+    try:
+        data = read_clip(job.source)
+    except OSError as exc:
+        return Result(job.path, [unreadable(job.path, o, exc)])
+    digest = md5(data)
+    reused = _reused(job, digest) if job.previous else None
+    if reused is not None:
+        return reused
+    base: dict = {"path": job.path, "md5": digest, "options": o.key()}
+    read = _read_motion(job, data, base)
+    if isinstance(read, Result):
+        return read
+    motion, notes = read
     up = o.file_up or guess_up_axis(motion)
     units = guess_units(motion, up)
     mpu = o.metres_per_unit if o.metres_per_unit is not None else units.metres_per_unit
     base.update(up=up.name, units=units.name, metres_per_unit=number(mpu))
     if o.command == "stats":
         return Result(
-            job.path, [row(**base, **_describe(motion), status="ok", notes="; ".join(notes))], [], motion.num_frames
+            job.path, [row(**base, **_describe(motion), status="ok", notes="; ".join(notes))], frames=motion.num_frames
         )
     try:
         prepared, up_after, prep_notes = _prepare(motion, o, up)
@@ -271,48 +286,47 @@ def process(job: Job) -> Result:
         return Result(
             job.path, [row(**base, **_describe(motion), status="failed", notes="; ".join(notes), error=str(exc))]
         )
-    notes += prep_notes
+    return _make_copies(job, prepared, up_after, mpu, base, notes + prep_notes)
+
+
+def _make_copies(job: Job, prepared: Motion, up: UpAxis, mpu: float, base: dict, notes: list[str]) -> Result:
+    """The clip's output and its augmented copies', each written (or failed) on its own."""
+    o = job.options
     result = Result(job.path, [])
+    ext = "npz" if o.command == "features" else o.format
     copies: list[tuple[str, aug.Recipe | None, int]] = [("", None, 0)]
     copies += [(recipe.tag(k), recipe, k) for recipe in o.augment for k in range(recipe.count)]
     for tag, recipe, k in copies:
         clip, recipe_text = prepared, ""
+        name = output_name(job.path, ext, tag)
         try:
             if recipe is not None:
                 seed = aug.copy_seed(o.seed, job.path, recipe, k)
                 recipe_text = aug.describe(tag, seed, {})
-                clip, params = aug.apply(recipe, prepared, seed, up=up_after, metres_per_unit=mpu)
+                clip, params = aug.apply(recipe, prepared, seed, up=up, metres_per_unit=mpu)
                 recipe_text = aug.describe(tag, seed, params)
-            ext, write, feature_notes = _encode(clip, o, up_after, mpu)
+            feature_notes, arrays = _write(clip, o, up, mpu, os.path.join(job.target, *name.split("/")))
         except KinemaError as exc:
-            result.rows.append(
-                row(
-                    **base,
-                    **_describe(clip),
-                    augment=recipe_text,
-                    status="failed",
-                    notes="; ".join(notes),
-                    error=str(exc),
-                )
+            failed = row(
+                **base, **_describe(clip), augment=recipe_text, status="failed", notes="; ".join(notes), error=str(exc)
             )
+            result.rows.append(failed)
             continue
-        name = output_name(job.path, ext, tag)
-        if job.target:
-            write_output(job.target, name, write)
-            result.outputs.append((name, None))
-        else:
-            buffer = io.BytesIO()
-            write(buffer)
-            result.outputs.append((name, buffer.getvalue()))
+        if arrays is not None:
+            result.clips[name] = arrays
         result.frames += clip.num_frames
-        result.rows.append(
-            row(
-                **base,
-                **_describe(clip),
-                augment=recipe_text,
-                status="ok",
-                output=name,
-                notes="; ".join(notes + feature_notes),
-            )
+        made = row(
+            **base,
+            **_describe(clip),
+            augment=recipe_text,
+            status="ok",
+            output=name,
+            notes="; ".join(notes + feature_notes),
         )
+        result.rows.append(made)
     return result
+
+
+def process_chunk(jobs: list[Job]) -> list[Result]:
+    """Several jobs as one task: small files share a task's cost (sending it, scheduling it)."""
+    return [process(job) for job in jobs]

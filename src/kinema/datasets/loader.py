@@ -1,7 +1,7 @@
 """Reading a dataset for training without holding it in memory: its arrays mapped from the file.
 
 A batch writes ``dataset.npz`` with every member stored uncompressed and its data aligned
-(:mod:`kinema.io._npz`), so :class:`Dataset` maps each array straight from the file
+(:mod:`kinema.io._npz`), so :func:`read_dataset` maps each array straight from the file
 (``numpy.memmap``, read-only): opening costs nothing, a slice reads only its pages, and many
 training processes share one copy in the page cache. The same file is an ordinary NPZ for
 ``numpy.load``, or for anyone without kinema. Why one NPZ rather than a folder of ``.npy``
@@ -19,39 +19,47 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DatasetError
-from ..io._npz import npz_members
-from .batch import DATASET
+from ..io._npz import Member, npz_members
+from .combined import DATASET
 from .features import FEATURES as _FRAME_ARRAYS
 
 
+def read_dataset(path: str | os.PathLike) -> Dataset:
+    """The dataset at ``path``, memory-mapped: a ``dataset.npz``, a batch's output folder (its one
+    dataset), or one clip's ``.npz``. Nothing is read but the file's directory until an array is used."""
+    path = Path(path)
+    if path.is_dir():
+        candidates = sorted(path.glob("dataset*.npz"))
+        if (path / DATASET).is_file():
+            path = path / DATASET
+        elif len(candidates) == 1:
+            path = candidates[0]
+        elif candidates:
+            names = ", ".join(c.name for c in candidates)
+            raise DatasetError(f"{path}: holds one dataset per skeleton ({names}): read one of them")
+        else:
+            raise DatasetError(f"{path}: no dataset.npz here (run kinema batch features first)")
+    try:
+        members = npz_members(path)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such file") from None
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise DatasetError(f"{path}: not a dataset: {exc}") from None
+    return Dataset(path, members)
+
+
 class Dataset(Mapping[str, np.ndarray]):
-    """A combined dataset's arrays by name, each memory-mapped read-only; and its clips.
+    """A combined dataset's arrays by name, each memory-mapped read-only; and its clips (made by
+    :func:`read_dataset`).
 
     ``ds["positions"]`` is ``(total frames, J, 3)``; ``ds.clip(i)`` gives clip ``i``'s frames of
     every per-frame array (views into the map); ``ds.names`` the clip names. Works for a single
     clip's ``.npz`` as well (one clip, no ``clip_start``).
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
-        path = Path(path)
-        if path.is_dir():
-            candidates = sorted(path.glob("dataset*.npz"))
-            if (path / DATASET).is_file():
-                path = path / DATASET
-            elif len(candidates) == 1:
-                path = candidates[0]
-            elif candidates:
-                names = ", ".join(c.name for c in candidates)
-                raise DatasetError(f"{path}: holds one dataset per skeleton ({names}): open one of them")
-            else:
-                raise DatasetError(f"{path}: no dataset.npz here (run kinema batch features first)")
+    def __init__(self, path: Path, members: dict[str, Member]) -> None:
         self.path = path
-        try:
-            self._members = npz_members(path)
-        except FileNotFoundError:
-            raise DatasetError(f"{path}: no such file") from None
-        except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise DatasetError(f"{path}: not a dataset: {exc}") from None
+        self._members = members
         self._cache: dict[str, np.ndarray] = {}
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -114,8 +122,3 @@ class Dataset(Mapping[str, np.ndarray]):
     def __repr__(self) -> str:
         frames = int(self.clip_start[-1])
         return f"Dataset({str(self.path)!r}: {self.num_clips} clips, {frames} frames, {', '.join(self.frame_arrays)})"
-
-
-def open_dataset(path: str | os.PathLike) -> Dataset:
-    """The dataset at ``path``: a ``dataset.npz`` (or a batch's output folder), memory-mapped."""
-    return Dataset(path)

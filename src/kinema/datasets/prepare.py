@@ -8,7 +8,7 @@
   coordinate axes maps each axis onto an axis, so every channel is relabelled (``Zrotation``
   becomes ``Yrotation``, negated where the axis flips) and every OFFSET turned; no angle is
   re-encoded and no rounding is added.
-* :func:`resample`: the core's :func:`kinema.editing.resample`.
+* :func:`conform_frame_rate`: the clip at the batch's frame rate (:func:`kinema.editing.resample`).
 * :func:`skeleton_signature`: what the manifest groups clips by (joint names and hierarchy).
 """
 
@@ -171,8 +171,9 @@ def upright(motion: Motion, up: UpAxis | str, target: UpAxis | str = "y") -> Mot
     return Motion(turned, motion.values * signs, motion.frame_time, offset_rule=motion.offset_rule)
 
 
-def resample(motion: Motion, fps: float) -> Motion:
-    """The clip at ``fps`` (:func:`kinema.editing.resample`); a clip without frames just takes the rate."""
+def conform_frame_rate(motion: Motion, fps: float) -> Motion:
+    """The clip at ``fps``: resampled (:func:`kinema.editing.resample`) unless it is at that rate already;
+    a clip without frames just takes the rate."""
     if motion.num_frames == 0:
         return motion.replace(frame_time=1.0 / fps)
     if abs(motion.fps - fps) <= 1e-9 * fps:

@@ -5,7 +5,10 @@ The ZIP structure is written here (PKWARE's APPNOTE: local headers, central dire
 records for members or files past 2 GiB), so that a member's place in the file is known before
 its bytes are: :func:`plan` lays the members out, and their data can then be written by several
 processes at once (:func:`write_member`) before :func:`finish` writes the headers with their
-CRCs. :func:`write_arrays` does all three in order.
+CRCs. :func:`write_arrays` does all three in order. A member copied together from other files'
+arrays gets its CRC from theirs (:func:`crc32_combine`, zlib's algorithm): its bytes are never
+read back, and :func:`write_member` copies them inside the kernel where it can
+(``copy_file_range``; on NFS 4.2 the server copies them itself).
 
 Every member is stored uncompressed, dated 1980-01-01 00:00 (the earliest a ZIP entry can hold;
 also what ``zipfile`` gives the members ``numpy.savez`` writes), with fixed permissions, in the
@@ -17,6 +20,7 @@ each array lies and a reader can map it with ``numpy.memmap``. ``numpy.load``, `
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 import re
@@ -24,7 +28,7 @@ import struct
 import zipfile
 import zlib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import BinaryIO
 
 import numpy as np
@@ -68,6 +72,51 @@ def npy_header(dtype: np.dtype, shape: tuple[int, ...]) -> bytes:
         out = io.BytesIO()
         np.lib.format.write_array_header_2_0(out, header)
     return out.getvalue()
+
+
+# CRC-32 arithmetic (as zlib's crc32_combine, which Python's zlib module does not expose): a CRC is
+# a polynomial over GF(2), bit-reflected (bit 31 is x^0), and n more bytes after a piece multiply its
+# CRC by x^(8n) modulo the CRC polynomial; so the CRC of pieces one after another follows from theirs
+_CRC_POLY = 0xEDB88320
+
+
+def _multmodp(a: int, b: np.ndarray | int) -> np.ndarray | int:
+    """``a * b`` modulo the CRC polynomial, for one ``a`` and one or many ``b`` (uint64)."""
+    out = b ^ b  # zero, of b's kind
+    m = 1 << 31
+    while m:
+        if a & m:
+            out ^= b
+        b = (b >> 1) ^ (_CRC_POLY * (b & 1))  # times x
+        m >>= 1
+    return out
+
+
+_X2N = [1 << 30]  # x^(2^k): x^1, x^2, x^4, ...; x^(2^32) is x^(2^0) again, x's order being 2^32 - 1
+for _ in range(31):
+    _X2N.append(int(_multmodp(_X2N[-1], _X2N[-1])))
+
+
+def crc32_shift(crcs: np.ndarray | Sequence[int], lengths: np.ndarray | Sequence[int]) -> np.ndarray:
+    """Each CRC times ``x^(8 n)``, ``n`` its length: what a piece's CRC becomes when ``n`` bytes follow it,
+    before theirs is added (``zlib.crc32(A + B) == crc32_shift([crc32(A)], [len(B)])[0] ^ crc32(B)``)."""
+    p = np.array(crcs, dtype=np.uint64).reshape(-1)
+    n = np.array(lengths, dtype=np.uint64).reshape(-1)
+    k = 3  # 8n = n * 2^3
+    while n.any():
+        odd = (n & np.uint64(1)).astype(bool)
+        if odd.any():
+            p[odd] = _multmodp(_X2N[k % 32], p[odd])
+        n >>= np.uint64(1)
+        k += 1
+    return p
+
+
+def crc32_concat(crcs: np.ndarray | Sequence[int], lengths: np.ndarray | Sequence[int]) -> int:
+    """The CRC-32 of pieces one after another, from each piece's CRC-32 and length (none of their bytes)."""
+    n = np.asarray(lengths, dtype=np.uint64).reshape(-1)
+    after = np.concatenate([np.cumsum(n[::-1])[::-1][1:], np.zeros(1, np.uint64)]) if len(n) else n
+    return int(np.bitwise_xor.reduce(crc32_shift(crcs, after), initial=0))
 
 
 @dataclass(frozen=True)
@@ -155,26 +204,49 @@ def write_data(f: BinaryIO, entry: Entry, chunks: Iterable[np.ndarray | bytes | 
     return crc
 
 
-def write_member(path: str | os.PathLike, entry: Entry, sources: Sequence[tuple[str, int, int]]) -> int:
-    """Copy ``entry``'s data into the file at ``path`` (made by :func:`allocate`) from ``sources``,
-    ``(file, offset, nbytes)`` one after another; the member's CRC-32. Processes may write different
-    members of one file at once."""
-
-    def pieces() -> Iterable[memoryview]:
-        buffer = bytearray(_COPY)  # through one small buffer: cache-hot, no page faults
+def write_member(path: str | os.PathLike, entry: Entry, sources: Sequence[tuple[str, int, int]]) -> None:
+    """Write ``entry``'s ``.npy`` header into the file at ``path`` (made by :func:`allocate`) and copy its
+    data from ``sources``, ``(file, offset, nbytes)`` one after another. Processes may write different
+    members of one file at once. The bytes are copied inside the kernel where it can (never through
+    this process's memory) and not read: the member's CRC comes from the sources' (:func:`crc32_concat`)."""
+    with open(path, "r+b", buffering=0) as f:
+        f.seek(entry.npy_offset)
+        f.write(entry.npy)
+        at = entry.data_offset
         for source, offset, nbytes in sources:
             with open(source, "rb", buffering=0) as src:
-                src.seek(offset)
-                left = nbytes
-                while left:
-                    got = src.readinto(memoryview(buffer)[: min(left, _COPY)])
-                    if not got:
-                        raise OSError(f"{source}: ends before its {nbytes} bytes at {offset}")
-                    left -= got
-                    yield memoryview(buffer)[:got]
+                _copy_range(src, f, offset, at, nbytes)
+            at += nbytes
+        if at != entry.end:
+            raise ValueError(
+                f"member {entry.name!r}: its sources hold {at - entry.data_offset} bytes, not {entry.nbytes}"
+            )
 
-    with open(path, "r+b") as f:
-        return write_data(f, entry, pieces())
+
+def _copy_range(src: BinaryIO, dst: BinaryIO, offset: int, at: int, nbytes: int) -> None:
+    """``nbytes`` of ``src`` from ``offset`` to ``dst`` at ``at``: ``copy_file_range`` where there is one
+    (Linux; on NFS 4.2 the server copies), else through one small buffer."""
+    kernel = getattr(os, "copy_file_range", None)
+    while nbytes and kernel is not None:
+        try:
+            got = kernel(src.fileno(), dst.fileno(), nbytes, offset, at)
+        except OSError as exc:
+            if exc.errno not in (errno.EXDEV, errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP, errno.EPERM):
+                raise
+            kernel = None  # this pair of file systems cannot: copy it here
+            break
+        if not got:
+            raise OSError(errno.EIO, f"ends before its {nbytes} bytes at {offset}", src.name)
+        offset, at, nbytes = offset + got, at + got, nbytes - got
+    src.seek(offset)
+    dst.seek(at)
+    buffer = memoryview(bytearray(min(nbytes, _COPY)))
+    while nbytes:
+        got = src.readinto(buffer[: min(nbytes, _COPY)])
+        if not got:
+            raise OSError(errno.EIO, f"ends before its {nbytes} bytes at {offset}", src.name)
+        dst.write(buffer[:got])
+        offset, nbytes = offset + got, nbytes - got
 
 
 def allocate(path: str | os.PathLike, entries: Sequence[Entry]) -> None:
@@ -222,8 +294,9 @@ def _as_member(value: np.ndarray | Streamed) -> Streamed:
     return Streamed(array.dtype, array.shape, [array])
 
 
-def write_arrays(file: str | os.PathLike | BinaryIO, members: Mapping[str, np.ndarray | Streamed]) -> None:
-    """Write ``members`` (name -> array) as an NPZ file: ``name.npy`` entries in the order given.
+def write_arrays(file: str | os.PathLike | BinaryIO, members: Mapping[str, np.ndarray | Streamed]) -> dict[str, Member]:
+    """Write ``members`` (name -> array) as an NPZ file: ``name.npy`` entries in the order given;
+    where each array lies in it (what :func:`npz_members` would read back).
 
     ``file`` is a path (written whole or not at all) or a seekable binary file. The bytes
     depend only on the names, dtypes, shapes and values: never on the time, the machine or
@@ -232,7 +305,7 @@ def write_arrays(file: str | os.PathLike | BinaryIO, members: Mapping[str, np.nd
     streamed = {name: _as_member(value) for name, value in members.items()}
     entries = plan([(name, m.dtype, m.shape) for name, m in streamed.items()])
 
-    def write(f: BinaryIO) -> None:
+    def write(f: BinaryIO) -> dict[str, Member]:
         base = f.tell()
         if base:  # a file that already holds something: lay out from where it stands
             raise ValueError("write_arrays writes a whole file: give it an empty one")
@@ -243,22 +316,28 @@ def write_arrays(file: str | os.PathLike | BinaryIO, members: Mapping[str, np.nd
             )
             crcs.append(write_data(f, entry, chunks))
         finish(f, entries, crcs)
+        return {
+            e.name: Member(e.data_offset, m.dtype, m.shape, False, crc, zlib.crc32(e.npy))
+            for e, m, crc in zip(entries, streamed.values(), crcs)
+        }
 
     if isinstance(file, (str, os.PathLike)):
         with output_path(file) as tmp, open(tmp, "wb") as f:  # whole or not at all
-            write(f)
-    else:
-        write(file)
+            return write(f)
+    return write(file)
 
 
 @dataclass(frozen=True)
 class Member:
-    """Where one array of an NPZ file lies: its data ``offset`` from the start of the file."""
+    """Where one array of an NPZ file lies: its data ``offset`` from the start of the file; and the
+    CRC-32 of the member (its ``.npy`` header and data, as the ZIP records it) and of the header."""
 
     offset: int
     dtype: np.dtype
     shape: tuple[int, ...]
     fortran_order: bool
+    crc: int = 0
+    header_crc: int = 0
 
     @property
     def nbytes(self) -> int:
@@ -266,7 +345,7 @@ class Member:
 
 
 def npz_members(path: str | os.PathLike) -> dict[str, Member]:
-    """The arrays of an NPZ file by name (``.npy`` dropped) and where their data lies.
+    """The arrays of an NPZ file by name (``.npy`` dropped), where their data lies, and their CRCs.
 
     Raises ``ValueError`` for a member that is compressed (it cannot be mapped; ``numpy.load``
     still reads it) or is not an ``.npy`` array.
@@ -282,7 +361,10 @@ def npz_members(path: str | os.PathLike) -> dict[str, Member]:
             fields = _LOCAL.unpack(f.read(_LOCAL.size))
             start = info.header_offset + _LOCAL.size + fields[-2] + fields[-1]
             f.seek(start)
-            out[info.filename[: -len(".npy")]] = _read_npy_header(f, start)
+            member = _read_npy_header(f, start)
+            f.seek(start)
+            header_crc = zlib.crc32(f.read(member.offset - start))
+            out[info.filename[: -len(".npy")]] = replace(member, crc=info.CRC, header_crc=header_crc)
     return out
 
 

@@ -1,0 +1,194 @@
+"""The combined datasets of a features batch: every clip's arrays concatenated along frames, one file per skeleton.
+
+The layout is planned from what the jobs reported about the clip files they wrote
+(:class:`ClipArrays`: where each array lies, its CRC, the small per-clip arrays), so planning
+opens no clip file. The batch writes the small arrays and the ZIP headers; each concatenated
+array is copied from the clips' files by one task on the batch's executor (a worker, on a
+cluster), inside the kernel where it can, and never read: its CRC follows from the clips'
+(:func:`kinema.io._npz.crc32_concat`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..io._npz import Entry, Member, allocate, crc32_concat, crc32_shift, finish, npz_members, plan, write_data
+from ..io._npz import write_member as _write_member
+from ..io._output import output_path
+from .executors import Executor, SerialExecutor
+from .manifest import Row
+
+DATASET = "dataset.npz"
+PER_CLIP = ("joint_names", "parents", "offsets", "fps", "contact_joints")  # not concatenated along frames
+
+Copy = tuple[str, Entry, list[tuple[str, int, int]]]  # a combined file, one of its members, its pieces
+
+
+@dataclass(frozen=True)
+class ClipArrays:
+    """One clip's features file as a combined dataset needs it: where its per-frame arrays lie
+    (with their CRCs) and its small per-clip arrays (:data:`PER_CLIP`)."""
+
+    members: dict[str, Member]
+    small: dict[str, np.ndarray]
+
+    @property
+    def frames(self) -> int:
+        return next((m.shape[0] for m in self.members.values()), 0)
+
+
+def clip_arrays(members: Mapping[str, Member], arrays: Mapping[str, np.ndarray]) -> ClipArrays:
+    """What a job that has just written a clip's ``arrays`` (laid out as ``members``) reports of it."""
+    return ClipArrays(
+        {k: m for k, m in members.items() if k not in PER_CLIP},
+        {k: np.asarray(arrays[k]) for k in PER_CLIP if k in arrays},
+    )
+
+
+def read_clip_arrays(path: str | os.PathLike) -> ClipArrays:
+    """:class:`ClipArrays` of a clip's features file already on disk (a batch resumed)."""
+    members = npz_members(path)
+    small = {}
+    with open(path, "rb") as f:
+        for key in PER_CLIP:
+            if key in members:
+                info = members[key]
+                f.seek(info.offset)
+                small[key] = np.frombuffer(f.read(info.nbytes), dtype=info.dtype).reshape(info.shape)
+    return clip_arrays(members, small)
+
+
+def clip_name(r: Row) -> str:
+    """A clip's name in a combined dataset: its path, with ``+tag`` for an augmented copy."""
+    tag = r["augment"].split(" ", 1)[0]
+    return r["path"] + (f"+{tag}" if tag else "")
+
+
+def write_combined(
+    out_dir: str | os.PathLike,
+    rows: list[Row],
+    clips: Mapping[str, ClipArrays] | None = None,
+    executor: Executor | None = None,
+) -> list[str]:
+    """Write the combined datasets of a features batch in ``out_dir``; their file names.
+
+    The ``ok`` rows are grouped by skeleton signature, in manifest order. Each group's
+    ``dataset.npz`` (``dataset-<signature>.npz`` when there are several groups) holds every
+    feature all its clips have, concatenated along frames, with ``clip_names`` (N,),
+    ``clip_start`` (N + 1,) (clip ``i`` is frames ``clip_start[i]:clip_start[i + 1]``),
+    ``fps`` (N,), ``offsets`` (N, J, 3) in metres, ``joint_names`` and ``parents`` (J,) and,
+    with contacts, ``contact_joints`` (K,). ``clips`` (by output name, as the jobs reported
+    them) saves reading the clips' files here; each concatenated array is copied by one task on
+    ``executor`` (default: here), the largest first.
+    """
+    out_dir = os.fspath(out_dir)
+    clips = dict(clips or {})
+    groups: dict[str, list[Row]] = {}
+    for r in rows:
+        if r["status"] == "ok" and r["output"]:
+            groups.setdefault(r["skeleton"], []).append(r)
+            if r["output"] not in clips:
+                clips[r["output"]] = read_clip_arrays(os.path.join(out_dir, *r["output"].split("/")))
+    written: list[str] = []
+    copies: list[Copy] = []
+    headers: list[tuple[str, list[Entry], list[int]]] = []
+    with contextlib.ExitStack() as stack:
+        for signature, members in groups.items():
+            name = DATASET if len(groups) == 1 else f"dataset-{signature}.npz"
+            tmp = stack.enter_context(output_path(os.path.join(out_dir, name)))
+            files = [os.path.join(out_dir, *r["output"].split("/")) for r in members]
+            entries, crcs, pieces = _start_group(tmp, files, [clips[r["output"]] for r in members], members)
+            copies += [(tmp, entries[k], sources) for k, sources in pieces.items()]
+            headers.append((tmp, entries, crcs))
+            written.append(name)
+        copies.sort(key=lambda c: -c[1].nbytes)  # the largest first: the workers finish together
+        for _ in (executor or SerialExecutor()).map(write_member, copies):
+            pass
+        for tmp, entries, crcs in headers:
+            with open(tmp, "r+b") as f:
+                finish(f, entries, crcs)
+    return written
+
+
+def write_member(copy: Copy) -> None:
+    """One combined array copied from its clips' files (a task on the batch's executor)."""
+    path, entry, sources = copy
+    _write_member(path, entry, sources)
+
+
+def _start_group(
+    tmp: str, files: list[str], clips: list[ClipArrays], rows: list[Row]
+) -> tuple[list[Entry], list[int], dict[int, list[tuple[str, int, int]]]]:
+    """Lay out one combined dataset in ``tmp`` and write its small arrays; its entries, every
+    member's CRC, and the pieces of the clips' files each concatenated member is made of."""
+    small = _small_arrays(clips, rows)
+    joined = _joined(clips, with_contacts="contact_joints" in small)
+    total = sum(c.frames for c in clips)
+    specs = [(k, a.dtype, a.shape) for k, a in small.items() if k != "contact_joints"]
+    specs += [(k, m.dtype, (total, *m.shape[1:])) for k, m in joined.items()]
+    if "contacts" in joined and "contact_joints" in small:
+        specs.append(("contact_joints", small["contact_joints"].dtype, small["contact_joints"].shape))
+    entries = plan(specs)
+    allocate(tmp, entries)
+    crcs = [0] * len(entries)
+    pieces: dict[int, list[tuple[str, int, int]]] = {}
+    with open(tmp, "r+b") as f:
+        for k, entry in enumerate(entries):
+            if entry.name in joined:
+                parts = [c.members[entry.name] for c in clips]
+                pieces[k] = [(file, m.offset, m.nbytes) for file, m in zip(files, parts)]
+                crcs[k] = _concatenated_crc(entry, parts)
+            else:
+                crcs[k] = write_data(f, entry, [small[entry.name]])
+    return entries, crcs, pieces
+
+
+def _small_arrays(clips: list[ClipArrays], rows: list[Row]) -> dict[str, np.ndarray]:
+    """The arrays a combined dataset holds besides the concatenated ones (``contact_joints`` last, if
+    every clip has the same)."""
+    first = clips[0].small
+    frames = [c.frames for c in clips]
+    out = {
+        "clip_names": np.array([clip_name(r) for r in rows], dtype=str),
+        "clip_start": np.concatenate([[0], np.cumsum(frames)]).astype(np.int64),
+        "fps": np.array([float(c.small["fps"]) for c in clips]),
+        "joint_names": first["joint_names"],
+        "parents": first["parents"],
+        "offsets": np.stack([c.small["offsets"] for c in clips]),
+    }
+    contact_joints = {tuple(c.small["contact_joints"].tolist()) if "contact_joints" in c.small else None for c in clips}
+    if len(contact_joints) == 1 and "contact_joints" in first:
+        out["contact_joints"] = first["contact_joints"]
+    return out
+
+
+def _joined(clips: list[ClipArrays], with_contacts: bool) -> dict[str, Member]:
+    """The per-frame arrays every clip has with the same dtype and the same shape past frames (contacts
+    only ``with_contacts``: every clip has the same contact joints): those the combined dataset concatenates."""
+    first = clips[0]
+    joined = {}
+    for key, info in first.members.items():
+        same = all(
+            key in c.members
+            and c.members[key].dtype == info.dtype
+            and c.members[key].shape[1:] == info.shape[1:]
+            and not c.members[key].fortran_order
+            for c in clips
+        )
+        if same and (key != "contacts" or with_contacts):
+            joined[key] = info  # a feature some clips lack (contacts without feet) is left out
+    return joined
+
+
+def _concatenated_crc(entry: Entry, parts: list[Member]) -> int:
+    """The CRC-32 of a concatenated member (its ``.npy`` header, then every part's data) from the parts'."""
+    nbytes = np.array([m.nbytes for m in parts], dtype=np.uint64)
+    # a part's data CRC from its member's: crc(header + data) = shift(crc(header), len(data)) ^ crc(data)
+    data = np.array([m.crc for m in parts], dtype=np.uint64) ^ crc32_shift([m.header_crc for m in parts], nbytes)
+    return crc32_concat(np.concatenate([[zlib.crc32(entry.npy)], data]), np.concatenate([[len(entry.npy)], nbytes]))
