@@ -1,4 +1,6 @@
-"""Augmentation (kinema.datasets.augment): reproducible from a seed, pure, and the core's edits underneath."""
+"""Augmentation (kinema.datasets.augment): reproducible from a seed, pure, and each copy what its definition
+says, checked on world positions (the core's forward kinematics, which the corpus tests hold to Blender's)
+against the geometry written here: a reflection, a turn (scipy), linear interpolation (numpy), a shift."""
 
 from __future__ import annotations
 
@@ -8,12 +10,11 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 import kinema
-from kinema import editing
 from kinema.datasets import augment
 from kinema.datasets.augment import Recipe, copy_seed, parse_recipe
-from kinema.editing.root import body_joint
 from kinema.errors import DatasetError
 from kinema.figure import guess_units
 
@@ -44,40 +45,69 @@ def test_same_seed_same_clip_other_seed_other_clip(walk, name):
     np.testing.assert_array_equal(fn(walk, g1)[0].values, fn(walk, g2)[0].values)  # a Generator works too
 
 
-def test_mirror_is_the_editing_mirror(walk):
-    out, params = augment.mirror(walk, 7)
-    np.testing.assert_array_equal(out.values, editing.mirror(walk).values)
+def _counterpart(name: str) -> str:
+    """CMU's names swapped side for side, written here from the names themselves: LeftArm and RightArm,
+    LHipJoint and RHipJoint, LThumb and RThumb."""
+    for a, b in (("Left", "Right"), ("Right", "Left")):
+        if name.startswith(a):
+            return b + name[len(a) :]
+    if len(name) > 1 and name[0] in "LR" and name[1].isupper():
+        return {"L": "R", "R": "L"}[name[0]] + name[1:]
+    return name
+
+
+def test_left_right_mirror_reflects_every_joint_onto_its_counterpart(walk):
+    """The definition, in the world: with S the reflection in the plane x = 0 (CMU's figure is Y up, its sides
+    apart along X), the mirrored clip's joint j is turned as S R S, R the clip's counterpart of j's world
+    rotation, and its root goes along the reflected path. (Positions below the root follow the skeleton's own
+    bone lengths, which are not quite the same on both sides.)"""
+    out, params = augment.left_right_mirror(walk, 7)
     assert params == {}
+    names = list(walk.skeleton.names)
+    pair = [names.index(_counterpart(n)) for n in names]
+    assert sum(p != j for j, p in enumerate(pair)) == 24  # twelve pairs of sides
+    reflect = np.diag([-1.0, 1.0, 1.0])
+    before, after = walk.world(), out.world()
+    np.testing.assert_allclose(after.rotations, reflect @ before.rotations[:, pair] @ reflect, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(after.positions[:, 0], before.positions[:, 0] @ reflect, rtol=0, atol=1e-9)
 
 
-def test_rotate_is_the_editing_rotate_by_the_drawn_angle(walk):
-    out, params = augment.rotate(walk, 42)
-    assert -180 <= params["degrees"] < 180
-    assert params["degrees"] == np.random.default_rng(42).uniform(-180.0, 180.0)
-    np.testing.assert_array_equal(out.values, editing.rotate(walk, params["degrees"]).values)
+def test_random_rotation_turns_every_point_about_the_first_ground_point(walk):
+    out, params = augment.random_rotation(walk, 42)
+    assert params["degrees"] == np.random.default_rng(42).uniform(-180.0, 180.0)  # the angle drawn
+    before = walk.world().positions
+    pivot = before[0, 0] * [1.0, 0.0, 1.0]  # the hips' first point on the ground (Y up)
+    turn = Rotation.from_rotvec(np.radians(params["degrees"]) * np.array([0.0, 1.0, 0.0]))
+    expected = turn.apply((before - pivot).reshape(-1, 3)).reshape(before.shape) + pivot
+    np.testing.assert_allclose(out.world().positions, expected, rtol=0, atol=1e-9 * np.ptp(before))
 
 
-def test_speed_is_a_time_warp_and_changes_the_length(walk):
-    out, params = augment.speed(walk, 3)
-    assert 0.8 <= params["factor"] <= 1.25
-    np.testing.assert_array_equal(out.values, editing.time_warp(walk, speed=params["factor"]).values)
-    assert out.num_frames == pytest.approx(walk.num_frames / params["factor"], abs=2)
+def test_random_speed_samples_the_clip_at_the_drawn_rate(walk):
+    """Constant speed s: output frame k is the clip at frame k * s; the root's translation is interpolated
+    linearly between frames (numpy's interp here), and the clip lasts 1/s as long."""
+    out, params = augment.random_speed(walk, 3)
+    s = params["factor"]
+    assert 0.8 <= s <= 1.25 and s == pytest.approx(np.exp(np.random.default_rng(3).uniform(np.log(0.8), np.log(1.25))))
+    assert out.fps == walk.fps and out.num_frames == pytest.approx(walk.num_frames / s, abs=2)
+    at = np.arange(out.num_frames) * s
+    root = walk.root_translations()
+    expected = np.stack([np.interp(at, np.arange(walk.num_frames), root[:, c]) for c in range(3)], axis=1)
+    np.testing.assert_allclose(out.root_translations(), expected, rtol=0, atol=1e-9)
     with pytest.raises(DatasetError):
-        augment.speed(walk, 3, factors=(1.5, 1.0))
+        augment.random_speed(walk, 3, factors=(1.5, 1.0))
 
 
-def test_translate_moves_on_the_ground_within_the_radius(walk):
-    out, params = augment.translate(walk, 11, radius=2.0)
+def test_random_translation_moves_every_joint_on_the_ground_within_the_radius(walk):
+    out, params = augment.random_translation(walk, 11, radius=2.0)
     offset = np.array(params["offset_m"])
     assert offset[1] == 0.0 and np.linalg.norm(offset) <= 2.0
     mpu = guess_units(walk).metres_per_unit
-    b = body_joint(walk)
-    moved = (out.world().positions[:, b] - walk.world().positions[:, b]) * mpu
+    moved = (out.world().positions - walk.world().positions) * mpu
     np.testing.assert_allclose(moved, np.broadcast_to(offset, moved.shape), rtol=0, atol=1e-9)
 
 
-def test_noise_has_the_asked_spread(walk):
-    out, params = augment.noise(walk, 8, rotation_degrees=2.0, position_metres=0.05)
+def test_random_noise_has_the_asked_spread(walk):
+    out, params = augment.random_noise(walk, 8, rotation_degrees=2.0, position_metres=0.05)
     q0, q1 = walk.local_quaternions(), out.local_quaternions()
     dots = np.abs(np.sum(q0 * q1, axis=-1)).clip(0, 1)
     angles = np.degrees(2 * np.arccos(dots))  # the turn between the noisy and the clean rotation
@@ -89,8 +119,8 @@ def test_noise_has_the_asked_spread(walk):
     assert shift.std() == pytest.approx(0.05, rel=0.1)
 
 
-def test_drop_frames_keeps_order_first_frame_and_frame_time(walk):
-    out, params = augment.drop_frames(walk, 5, rate=0.25)
+def test_random_frame_drop_keeps_order_first_frame_and_frame_time(walk):
+    out, params = augment.random_frame_drop(walk, 5, rate=0.25)
     assert out.frame_time == walk.frame_time and out.num_frames == walk.num_frames - params["dropped"]
     assert 0.18 < params["dropped"] / walk.num_frames < 0.32
     np.testing.assert_array_equal(out.values[0], walk.values[0])
@@ -98,7 +128,7 @@ def test_drop_frames_keeps_order_first_frame_and_frame_time(walk):
     kept = [rows[r.tobytes()] for r in out.values]
     assert kept == sorted(kept)
     with pytest.raises(DatasetError):
-        augment.drop_frames(walk, 5, rate=1.0)
+        augment.random_frame_drop(walk, 5, rate=1.0)
 
 
 def test_recipes():

@@ -1,7 +1,8 @@
 """Feature arrays (kinema.datasets.features) and clip preparation (harmonize, upright, resample) on real files.
 
 Positions are checked against the core's forward kinematics and Blender's (the corpus oracles), 6D
-rotations against the local rotation matrices (1e-12), velocities against their definitions, the root
+rotations against the local rotation matrices and scipy's Euler matrices (1e-12), contacts against a
+figure whose feet are planted, sliding and held up by construction, velocities against their definitions, the root
 velocity by integrating it back and by turning and moving the clip (it must not change), the upright
 turn against the rotation of every world point, harmonizing by reordering real rigs' joints.
 """
@@ -10,15 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 import kinema
 from kinema import editing
 from kinema.datasets import compute_features, harmonize, parse_features, root_velocity, upright, velocities
-from kinema.datasets.prepare import resample, skeleton_signature
+from kinema.datasets.prepare import conform_frame_rate, skeleton_signature
 from kinema.editing.root import body_joint, ground, heading, yaw_quat
 from kinema.errors import DatasetError
 from kinema.figure import UpAxis, guess_units, guess_up_axis
-from kinema.ik.contacts import detect_contacts
 from kinema.rotations import matrix_from_sixd, quat_from_matrix, quat_rotate
 
 from .conftest import corpus_file, mocap_file, oracle_path
@@ -69,6 +70,24 @@ def test_rotations_6d_round_trip_to_the_local_matrices(name):
     np.testing.assert_array_equal(sixd[..., :3], local[..., :, 0])  # Zhou et al.: the first two columns
     np.testing.assert_array_equal(sixd[..., 3:], local[..., :, 1])
     assert np.abs(matrix_from_sixd(sixd) - local).max() <= 1e-12
+
+
+@pytest.mark.parametrize("name", CLIPS)
+def test_rotations_6d_are_scipys_euler_matrices(name):
+    """Each joint's rotation channels, in the order the file lists them, are intrinsic Euler angles (BVH's
+    convention): scipy's matrices of them, first two columns, match the feature."""
+    motion = kinema.read_bvh(corpus_file(name))
+    sixd = _features(motion, features=["rotations_6d"])[0]["rotations_6d"]
+    skel = motion.skeleton
+    for j, channels in enumerate(skel.channels):
+        axes = [(k, c[0].upper()) for k, c in enumerate(channels) if c.lower().endswith("rotation")]
+        if not axes:
+            np.testing.assert_array_equal(sixd[:, j], np.broadcast_to([1.0, 0, 0, 0, 1, 0], sixd[:, j].shape))
+            continue
+        angles = motion.values[:, [skel.channel_starts[j] + k for k, _ in axes]]
+        matrices = Rotation.from_euler("".join(a for _, a in axes), angles, degrees=True).as_matrix()
+        expected = np.concatenate([matrices[:, :, 0], matrices[:, :, 1]], axis=1)
+        np.testing.assert_allclose(sixd[:, j], expected, rtol=0, atol=1e-12)
 
 
 def test_joint_velocities_are_forward_differences():
@@ -127,14 +146,59 @@ def test_parse_features():
         parse_features("position")
 
 
-def test_contacts_are_the_ik_detectors():
-    motion = kinema.read_bvh(corpus_file("cmu_12_01.bvh"))
-    mpu = guess_units(motion).metres_per_unit
-    arrays, notes = compute_features(motion, ["contacts"], up="y", metres_per_unit=mpu)
-    found = detect_contacts(motion, up="y", metres_per_unit=mpu)
-    np.testing.assert_array_equal(arrays["contacts"], found.contact)
+def _leg(side: str, x: float) -> str:
+    return f"""  JOINT {side}UpLeg
+  {{
+    OFFSET {x} 0 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT {side}Foot
+    {{
+      OFFSET 0 -0.9 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT {side}ToeBase
+      {{
+        OFFSET 0 -0.05 0.1
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {{
+          OFFSET 0 0 0.05
+        }}
+      }}
+    }}
+  }}
+"""
+
+
+def _five_phases() -> tuple[kinema.Motion, np.ndarray]:
+    """A figure in metres at 30 fps, a second in each of five phases, and whether its feet touch the ground
+    in each, by the definition (under 5 cm above their planted level and slower than 0.4 m/s): standing
+    (yes), sliding at 1 m/s (no), sliding at 0.2 m/s (yes), held 10 cm up (no), held 3 cm up (yes)."""
+    frames = np.arange(150)
+    phase = frames // 30
+    t = (frames % 30) / 30.0
+    x = np.select([phase == 1, phase == 2], [t * 1.0, 1.0 + t * 0.2], default=0.0)
+    x[phase >= 3] = 1.2
+    y = 0.95 + np.select([phase == 3, phase == 4], [0.10, 0.03], default=0.0)
+    values = np.zeros((150, 3 + 3 + 6 * 3))
+    values[:, 0], values[:, 1] = x, y
+    rows = "\n".join(" ".join(f"{v:.6f}" for v in r) for r in values)
+    text = (
+        "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0.95 0\n"
+        "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+        f"{_leg('Left', 0.1)}{_leg('Right', -0.1)}}}\n"
+        f"MOTION\nFrames: 150\nFrame Time: {1 / 30:.10f}\n{rows}\n"
+    )
+    return kinema.parse_bvh(text.encode(), source="five-phases.bvh"), np.isin(phase, [0, 2, 4])
+
+
+def test_contacts_are_the_feet_on_the_ground_and_slow():
+    motion, touching = _five_phases()
+    arrays, notes = compute_features(motion, ["contacts"], up="y", metres_per_unit=1.0)
     assert list(arrays["contact_joints"]) == ["LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"]
-    assert arrays["contacts"].dtype == bool and 0.1 < arrays["contacts"].mean() < 0.9 and notes == []
+    assert arrays["contacts"].dtype == bool and arrays["contacts"].shape == (150, 4) and notes == []
+    settled = np.abs(np.arange(150)[:, None] - [30, 60, 90, 120]).min(axis=1) > 2  # away from the phases' edges
+    expected = np.broadcast_to(touching[:, None], (150, 4))
+    np.testing.assert_array_equal(arrays["contacts"][settled], expected[settled])
     assert "positions" not in arrays and "rotations_6d" not in arrays
 
 
@@ -227,10 +291,10 @@ def test_harmonize_aliases_and_failures():
         harmonize(cmu, ["LeftUpLeg", "LeftLeg"], [-1, 0])
 
 
-def test_resample_and_frames():
+def test_conform_frame_rate_and_frames():
     motion = kinema.read_bvh(corpus_file("cmu_12_01.bvh"))
-    out = resample(motion, 30.0)
+    out = conform_frame_rate(motion, 30.0)
     assert out.fps == 30.0 and out.num_frames == int(np.floor((motion.num_frames - 1) / motion.fps * 30 + 1e-6)) + 1
-    assert resample(out, 30.0) is out
+    assert conform_frame_rate(out, 30.0) is out
     empty = kinema.read_bvh(corpus_file("noitom_PNS.bvh"))
-    assert resample(empty, 30.0).num_frames == 0 and resample(empty, 30.0).fps == 30.0
+    assert conform_frame_rate(empty, 30.0).num_frames == 0 and conform_frame_rate(empty, 30.0).fps == 30.0

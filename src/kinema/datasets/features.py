@@ -39,7 +39,7 @@ from ..figure import UpAxis
 from ..ik.contacts import detect_contacts
 from ..kinematics import WorldPose
 from ..motion import Motion
-from ..rotations import quat_from_matrix, quat_rotate, sixd_from_matrix
+from ..rotations import euler_matrix_entries, quat_from_matrix, quat_rotate
 
 FEATURES = ("positions", "rotations_6d", "root_velocity", "joint_velocities", "contacts")
 DTYPES = ("float64", "float32")
@@ -67,6 +67,25 @@ def velocities(x: np.ndarray, fps: float) -> np.ndarray:
         out[:-1] *= fps
         out[-1] = out[-2]
     return out
+
+
+def local_sixd(motion: Motion) -> np.ndarray:
+    """``(F, J, 6)``: each joint's local rotation as its matrix's first two columns, column 0 then 1.
+
+    The same numbers as ``sixd_from_matrix(motion.local_rotations())``, made from the Euler
+    channels' matrix entries directly (joints grouped by channel order, every frame at once):
+    no ``(F, J, 3, 3)`` matrices in between, a third less to compute and to move.
+    """
+    skel = motion.skeleton
+    out = np.empty((skel.num_joints, 6, motion.num_frames))  # frames last: each entry one contiguous run
+    out[skel.joints_without_rotation] = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0])[:, None]
+    by_channel = motion.values.T
+    for order, joints, cols in skel.rotation_groups:
+        entries = euler_matrix_entries(np.radians(by_channel[cols.T]), order)
+        for column in range(2):
+            for r in range(3):
+                out[joints, 3 * column + r] = entries[r][column]
+    return np.ascontiguousarray(out.transpose(2, 0, 1))
 
 
 def ground_axes(up: UpAxis) -> list[int]:
@@ -124,7 +143,7 @@ def compute_features(
     if "positions" in wanted:
         out["positions"] = positions
     if "rotations_6d" in wanted:
-        out["rotations_6d"] = sixd_from_matrix(motion.local_rotations())
+        out["rotations_6d"] = local_sixd(motion)
     if "root_velocity" in wanted:
         out["root_velocity"] = root_velocity(motion, pose, up, metres_per_unit)
     if "joint_velocities" in wanted:
