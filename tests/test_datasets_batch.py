@@ -27,8 +27,11 @@ import numpy as np
 import pytest
 
 import kinema
+import kinema.datasets.combined
+import kinema.datasets.jobs
 from kinema.cli import main
 from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch
+from kinema.datasets.batch import CHUNK_BYTES, CHUNK_FILES, chunks
 from kinema.datasets.executors import PoolExecutor
 from kinema.datasets.manifest import COLUMNS
 
@@ -192,12 +195,54 @@ def test_dask_cluster_gives_the_same_bytes(serial, clips, tmp_path, dask_cluster
     assert len(dask_cluster.workers) == 2
 
 
-def test_dask_convert_returns_the_same_files(clips, tmp_path, dask_cluster, capsys):
-    """Dask workers send the outputs' bytes back (no shared file system): convert's BVH files as well."""
-    args = ("batch", "convert", str(clips), "--format", "bvh", "--fps", "30", "-o")
-    kinema_main(capsys, *args, str(tmp_path / "serial"))
-    kinema_main(capsys, *args, str(tmp_path / "dask"), "--scheduler", dask_cluster.scheduler_address)
+def test_dask_workers_read_and_write_the_files_themselves(clips, tmp_path, dask_cluster, monkeypatch):
+    """On a cluster the batch (here, this process) only schedules and merges: it opens no clip and writes
+    none, here made impossible in this process alone; the workers' processes read and write them."""
+    args = (Options("convert", format="bvh", fps=30.0),)
+    run_batch(clips, tmp_path / "serial", *args)
+
+    def refuse(*a, **kw):
+        raise AssertionError("the batch's own process touched a clip")
+
+    for module, name in [
+        (kinema.datasets.jobs, "read_clip"),
+        (kinema.datasets.jobs, "write_bvh"),
+        (kinema.datasets.jobs, "write_arrays"),
+        (kinema.datasets.combined, "read_clip_arrays"),
+        (kinema.datasets.combined, "_write_member"),
+    ]:
+        monkeypatch.setattr(module, name, refuse)
+    report = run_batch(clips, tmp_path / "dask", *args, scheduler=dask_cluster.scheduler_address)
+    assert report.executor.startswith("on the Dask scheduler")
     assert_same_tree(tmp_path / "serial", tmp_path / "dask")
+    features = Options("features", augment=kinema.datasets.augment.parse_recipe("mirror"))
+    monkeypatch.undo()
+    run_batch(clips, tmp_path / "serial-features", features)
+    monkeypatch.setattr(kinema.datasets.jobs, "write_arrays", refuse)
+    monkeypatch.setattr(kinema.datasets.combined, "_write_member", refuse)  # the datasets' arrays too
+    run_batch(clips, tmp_path / "dask-features", features, scheduler=dask_cluster.scheduler_address)
+    assert_same_tree(tmp_path / "serial-features", tmp_path / "dask-features")
+
+
+def test_chunks_share_out_the_bytes_and_end_small():
+    """Guided self-scheduling: every job once, in order; a chunk holds about a quarter of the bytes left per
+    worker, never more than CHUNK_BYTES (beyond its last file) or CHUNK_FILES files."""
+    rng = np.random.default_rng(2)
+    sizes = [int(s) for s in rng.choice([700, 20_000, 400_000, 5_000_000], size=800)]
+    jobs = [(k, n) for k, n in enumerate(sizes)]
+    total = sum(sizes)
+    for workers in (1, 2, 8):
+        parts = list(chunks(iter(jobs), total, workers))
+        assert [k for part in parts for k in part] == list(range(800))
+        left = total
+        for part in parts:
+            size = sum(sizes[k] for k in part)
+            last = sizes[part[-1]]
+            assert size - last < min(CHUNK_BYTES, left / (4 * workers)) and len(part) <= CHUNK_FILES
+            assert size >= min(CHUNK_BYTES, left / (4 * workers)) or len(part) == CHUNK_FILES or part is parts[-1]
+            left -= size
+    small = list(chunks(((k, 700) for k in range(1000)), 700_000, 2))  # 1,000 small files: 63 tasks, not 1,000
+    assert [len(p) for p in small[:4]] == [CHUNK_FILES] * 4 and len(small) < 70 and len(small[-1]) == 1
 
 
 def test_the_combined_datasets(serial):
@@ -382,6 +427,10 @@ def test_resume_redoes_changed_files_and_options(tiled, tmp_path, capsys):
         assert f" 1 made, {total - 1} skipped" in kinema_main(capsys, *args)[1]
     finally:
         changed.write_bytes(data)
+    damaged = out / "clips/copy2/games/games105_walk60.npz"  # an output cut short since: made again
+    damaged.write_bytes(damaged.read_bytes()[:1000])
+    assert f" 2 made, {total - 2} skipped" in kinema_main(capsys, *args)[1]  # and the file changed back
+    assert_same_tree(reference, out)
     assert f" {total} made, 0 skipped" in kinema_main(capsys, *args, "--features", "positions")[1]
     assert "rotations_6d" not in np.load(out / "clips/copy1/cmu/cmu_12_01.npz")
     kinema_main(capsys, *args)
@@ -459,6 +508,13 @@ def test_run_batch_in_python(clips, tmp_path, serial):
     report = run_batch(clips, tmp_path / "o", Options("features", augment=recipe, seed=3), progress=seen.append)
     assert report.failed_files == UNREADABLE + 1 and report.failed_rows == UNREADABLE + 2
     assert seen[-1].done == seen[-1].files == len(find_clips(clips)) and seen[-1].frames > 0
+    rows = read_manifest(tmp_path / "o" / "manifest.csv")
+    summary = report.summary()
+    assert json.loads(json.dumps(summary)) == summary  # plain data
+    assert summary["files"] == len({r["path"] for r in rows}) == summary["made"] and summary["skipped"] == 0
+    assert (summary["clips"], summary["failed_clips"]) == (len(rows), sum(r["status"] == "failed" for r in rows))
+    assert summary["frames"] == sum(int(r["frames"]) for r in rows if r["status"] == "ok")
+    assert summary["written"][0] == "manifest.csv" and summary["executor"] == "in this process"
     assert_same_tree(serial, tmp_path / "o")
 
 

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
+import os
 import shutil
 import subprocess
 import time
 import zipfile
+import zlib
 
 import numpy as np
 import pytest
 
 import kinema
 from kinema.io import _npz
-from kinema.io._npz import ALIGN, Streamed, npz_members, write_arrays
+from kinema.io._npz import ALIGN, Streamed, crc32_concat, crc32_shift, npz_members, write_arrays
 
 
 def _arrays():
@@ -47,10 +50,13 @@ def test_same_arrays_same_bytes_whatever_the_clock(tmp_path, monkeypatch):
 def test_numpy_reads_it_and_every_array_is_aligned_and_mappable(tmp_path):
     path = tmp_path / "a.npz"
     arrays = _arrays()
-    write_arrays(path, arrays)
+    written = write_arrays(path, arrays)
     loaded = np.load(path)
     assert list(loaded.files) == list(arrays)
     members = npz_members(path)
+    assert written == members  # what the writer says it wrote is what the file holds, CRCs too
+    with zipfile.ZipFile(path) as zf:
+        assert [m.crc for m in members.values()] == [i.CRC for i in zf.infolist()]
     for name, array in arrays.items():
         np.testing.assert_array_equal(loaded[name], array)
         info = members[name]
@@ -148,3 +154,49 @@ def test_write_npz_is_deterministic(tmp_path, monkeypatch):
         tmp_path / "a.npz", dtype=positions.dtype, mode="r", offset=positions.offset, shape=positions.shape
     )
     np.testing.assert_array_equal(mapped, motion.world().positions)
+
+
+# -- concatenated members: copied, never read, their CRCs from the pieces' --------------------------------------
+
+
+def test_crc_of_pieces_from_theirs_is_zlibs_crc_of_the_whole():
+    rng = np.random.default_rng(3)
+    pieces = [rng.bytes(int(n)) for n in (0, 1, 7, 4096, 100_003, 0, 2**20 + 5)]
+    assert crc32_concat([zlib.crc32(p) for p in pieces], [len(p) for p in pieces]) == zlib.crc32(b"".join(pieces))
+    assert crc32_concat([], []) == 0
+    a, b = rng.bytes(1000), rng.bytes(3000)
+    assert int(crc32_shift([zlib.crc32(a)], [len(b)])[0]) ^ zlib.crc32(b) == zlib.crc32(a + b)
+
+
+@pytest.mark.parametrize("kernel", [True, False])
+def test_member_copied_from_clips_files(tmp_path, monkeypatch, kernel):
+    """A member copied together from other files' arrays (copy_file_range, or without it through a buffer):
+    zipfile's CRC check and numpy read the concatenation; the CRC is computed from the pieces' alone."""
+    if not kernel:
+
+        def refuse(*args):
+            raise OSError(errno.EXDEV, "cross-device link")
+
+        monkeypatch.setattr(os, "copy_file_range", refuse, raising=False)
+    rng = np.random.default_rng(5)
+    parts = [rng.normal(size=(n, 4, 6)) for n in (3, 0, 250, 17)]
+    files = []
+    for k, part in enumerate(parts):
+        files.append(tmp_path / f"clip{k}.npz")
+        write_arrays(files[-1], {"name": np.array(f"clip{k}"), "x": part})
+    members = [npz_members(f)["x"] for f in files]
+    entries = _npz.plan([("x", np.dtype(np.float64), (270, 4, 6))])
+    target = tmp_path / "all.npz"
+    _npz.allocate(target, entries)
+    _npz.write_member(target, entries[0], [(str(f), m.offset, m.nbytes) for f, m in zip(files, members)])
+    data = np.array([m.crc for m in members], np.uint64) ^ crc32_shift(
+        [m.header_crc for m in members], [m.nbytes for m in members]
+    )
+    crc = crc32_concat([zlib.crc32(entries[0].npy), *data], [len(entries[0].npy), *(m.nbytes for m in members)])
+    with open(target, "r+b") as f:
+        _npz.finish(f, entries, [crc])
+    with zipfile.ZipFile(target) as zf:
+        assert zf.testzip() is None
+    np.testing.assert_array_equal(np.load(target)["x"], np.concatenate(parts))
+    with pytest.raises(ValueError, match="sources hold"):
+        _npz.write_member(target, entries[0], [(str(files[0]), members[0].offset, members[0].nbytes)])
