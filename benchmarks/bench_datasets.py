@@ -1,24 +1,33 @@
 #!/usr/bin/env python3
-"""Datasets benchmark: a folder of clips to feature arrays, serial vs a local pool vs Dask, beside pybvh.
+"""Datasets benchmark: folders of clips to feature arrays, serial vs a local pool vs Dask, beside pybvh.
 
-    python benchmarks/bench_datasets.py [--files 1000] [--small 100] [--repeat 3] [--no-peers] [--no-dask]
+    python benchmarks/bench_datasets.py [--files 1000] [--small-files 756] [--memory 100] [--repeat 3]
+                                        [--no-peers] [--no-dask] [--scaling-only]
 
-Input: the BVH corpus (``../shared/bvh-corpus``, 54 real files from many tools, one malformed)
-tiled to ``--files`` files in one folder (symbolic links; mocopi's ``.BVH`` named ``.bvh`` so
-pybvh's pattern sees them too). Each run is a fresh process timing ``kinema.datasets.run_batch``
-(reading, features, writing every clip's NPZ, the manifest and the combined datasets):
+Two inputs, made in a temporary folder that is removed afterwards:
 
-* serial (``workers=1``), a local pool of 2 spawned processes (``workers=2``, start-up included),
-  a Dask ``LocalCluster`` of 2 worker processes with one thread each (started before the clock:
-  a cluster is already running when a user points a batch at it);
-* ``--features rotations_6d`` serial, the closest to what the peer computes;
-* the parent's peak resident memory at ``--small`` and at ``--files`` files (goal: flat);
-* pybvh (PyPI, in the peers' own virtual environment ``benchmarks/out/peers``, >= 0.9 for these
-  functions): ``read_bvh_directory`` then ``batch_to_numpy(representation="6d")`` per skeleton
-  (it needs one skeleton per call), in memory, writing nothing.
+* ``big``: the BVH corpus (``../shared/bvh-corpus``, 54 real files from many tools, one malformed)
+  tiled to ``--files`` files in one folder (symbolic links; mocopi's ``.BVH`` named ``.bvh`` so
+  pybvh's pattern sees them too);
+* ``small``: the corpus's files under 400 KB (37 files from 20 tools, 96 KB on average) copied
+  round robin to ``--small-files`` files, where a file's own work is short and what each file
+  costs besides (sending it to a worker, its result back, its manifest row) shows.
 
-Goal (issue 11): 2 workers >= 1.7x serial. The machine's load is printed before and after: on a
-shared 2-core machine another busy process takes the second core the pool needs.
+Each run is a fresh process timing ``kinema.datasets.run_batch`` (reading, features, writing every
+clip's NPZ, the manifest and the combined datasets): serial (``workers=1``), a local pool of 2
+spawned processes (``workers=2``, start-up included), and a Dask ``LocalCluster`` of 2 worker
+processes with one thread each (started before the clock: a cluster is already running when a user
+points a batch at it; its workers read and write the files themselves, as on shared storage). Also:
+``--features rotations_6d`` serial, the closest to what the peer computes; the parent's peak
+resident memory at ``--memory`` files and at ``--files`` (goal: flat); and pybvh (PyPI, in the
+peers' own virtual environment ``benchmarks/out/peers``, >= 0.9 for these functions):
+``read_bvh_directory`` then ``batch_to_numpy(representation="6d")`` per skeleton (it needs one
+skeleton per call), in memory, writing nothing; it reads fewer of the files than kinema (it skips
+what it cannot read), so frames per second are printed besides the times.
+
+Goals (issue 14): 2 workers, pool and Dask, >= 1.6x serial on both inputs; kinema's 6D batch,
+written, faster than pybvh's in memory. The machine's load is printed before and after: on a
+shared 2-core machine another busy process takes the second core the workers need.
 """
 
 from __future__ import annotations
@@ -37,6 +46,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 CORPUS = Path(os.environ.get("KINEMA_BVH_CORPUS", ROOT.parent / "shared" / "bvh-corpus"))
 PEERS = HERE / "out" / "peers"
+SMALL_BYTES = 400_000  # the small-files input: corpus files under this size
 
 # the peak resident memory of this process since it started: VmHWM is per address space, so unlike
 # ru_maxrss it does not include what the launching process held when it forked this one
@@ -61,11 +71,12 @@ report = d.run_batch(src, out, options, workers=int(workers), scheduler=schedule
 seconds = time.perf_counter() - t
 me = resource.getrusage(resource.RUSAGE_SELF)
 kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+summary = report.summary()
 print(json.dumps({
     "seconds": seconds,
-    "files": report.progress.files,
-    "frames": report.progress.frames,
-    "failed": report.failed_files,
+    "files": summary["files"],
+    "frames": summary["frames"],
+    "failed": summary["failed_files"],
     "peak_bytes": peak_bytes(),
     "cpu": me.ru_utime + me.ru_stime,
     "children_cpu": kids.ru_utime + kids.ru_stime,
@@ -97,13 +108,27 @@ print(json.dumps({
 """
 
 
+def corpus_files() -> list[Path]:
+    return sorted(p for p in CORPUS.iterdir() if p.suffix.lower() == ".bvh")
+
+
 def tile(folder: Path, files: int) -> Path:
     """``files`` links to the corpus's BVH files, round robin, in one folder."""
-    sources = sorted(p for p in CORPUS.iterdir() if p.suffix.lower() == ".bvh")
+    sources = corpus_files()
     folder.mkdir(parents=True, exist_ok=True)
     for k in range(files):
         src = sources[k % len(sources)]
         (folder / f"{k:05d}_{src.stem}.bvh").symlink_to(src)
+    return folder
+
+
+def small_files(folder: Path, files: int) -> Path:
+    """``files`` copies of the corpus's files under :data:`SMALL_BYTES`, round robin, in one folder."""
+    sources = [p for p in corpus_files() if p.stat().st_size < SMALL_BYTES]
+    folder.mkdir(parents=True, exist_ok=True)
+    for k in range(files):
+        src = sources[k % len(sources)]
+        shutil.copyfile(src, folder / f"{k:05d}_{src.stem}.bvh")
     return folder
 
 
@@ -129,14 +154,101 @@ def run(python: str, code: str, *args: str) -> dict | None:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def process_cpu(pids: list[int]) -> float:
+    """CPU seconds (user and system) the processes ``pids`` have used so far (Linux's /proc)."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / ticks
+        except OSError:
+            pass
+    return total
+
+
+def start_cluster():
+    """A Dask LocalCluster of 2 worker processes with one thread each, or None without Dask."""
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        print("  Dask is not installed (pip install 'kinema[dask]'): no Dask run", file=sys.stderr)
+        return None
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50)
+    cluster.wait_for_workers(2)
+    return cluster
+
+
+def report(results: dict[str, dict], args: argparse.Namespace, load_before, load_after) -> None:
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(
+        f"\ninputs: big, the corpus ({CORPUS.name}) tiled to {args.files} files; small, its files under "
+        f"{SMALL_BYTES // 1000} KB copied to {args.small_files} files; cpus this process may use: {cpus}"
+    )
+    print(
+        f"load average before: {' '.join(f'{x:.2f}' for x in load_before)}; "
+        f"after: {' '.join(f'{x:.2f}' for x in load_after)}"
+    )
+    print(
+        f"{'run':44s} {'files':>6s} {'seconds':>8s} {'files/s':>8s} {'frames/s':>10s} {'peak MB':>8s} "
+        f"{'CPU s':>7s} {'workers':>8s}"
+    )
+    for name, r in results.items():
+        print(
+            f"{name:44s} {r['files']:6d} {r['seconds']:8.2f} {r['files'] / r['seconds']:8.1f} "
+            f"{r['frames'] / r['seconds']:10.0f} {r['peak_bytes'] / 1e6:8.1f} {r['cpu']:7.1f} "
+            f"{r.get('children_cpu', 0.0):8.1f}"
+        )
+    print("  (CPU s: the batch's own process; workers: its pool's processes, or the Dask workers')")
+
+    def ratio(a: str, b: str, key: str = "seconds") -> str:
+        if a not in results or b not in results:
+            return "n/a"
+        x, y = results[a], results[b]
+        return (
+            f"{x[key] / y[key]:.2f}x"
+            if key == "seconds"
+            else f"{(y['frames'] / y['seconds']) / (x['frames'] / x['seconds']):.2f}x"
+        )
+
+    print("\nratios (time of the first / time of the second; higher is faster):")
+    for label in ("big", "small"):
+        serial = f"{label}: serial"
+        print(f"  {label:5s} --workers 2 vs serial:   {ratio(serial, f'{label}: --workers 2')}   (goal >= 1.6x)")
+        print(f"  {label:5s} Dask 2 workers vs serial: {ratio(serial, f'{label}: Dask, 2 workers')}   (goal >= 1.6x)")
+    peer, six = "big: pybvh read_bvh_directory + batch_to_numpy(6d)", "big: serial, rotations_6d only"
+    print(
+        f"  kinema serial (6D, written) vs pybvh (6D, in memory): {ratio(peer, six)} in time, "
+        f"{ratio(peer, six, 'frames')} in frames per second   (goal > 1x)"
+    )
+    print(f"  kinema serial (all features, written) vs pybvh (6D, in memory): {ratio(peer, 'big: serial')} in time")
+    for label, a, b in (
+        ("kinema serial", "big: serial", f"{args.memory} files: serial"),
+        ("kinema --workers 2", "big: --workers 2", f"{args.memory} files: --workers 2"),
+    ):
+        if a in results and b in results:
+            at_small, at_big = results[b]["peak_bytes"], results[a]["peak_bytes"]
+            print(
+                f"  parent peak memory, {label}: {at_small / 1e6:.0f} MB at {args.memory} files, "
+                f"{at_big / 1e6:.0f} MB at {args.files} ({at_big / at_small:.2f}x)"
+            )
+    if peer in results:
+        print(
+            f"  pybvh read {results[peer]['files']} of {args.files} files ({results[peer]['frames']} frames; "
+            f"kinema {results[six]['frames'] if six in results else '?'}): it skips what it cannot read"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--files", type=int, default=1000)
-    parser.add_argument("--small", type=int, default=100, help="files for the memory comparison")
+    parser.add_argument("--small-files", type=int, default=756)
+    parser.add_argument("--memory", type=int, default=100, help="files for the memory comparison")
     parser.add_argument("--no-peers", action="store_true")
     parser.add_argument("--no-dask", action="store_true")
     parser.add_argument(
-        "--scaling-only", action="store_true", help="serial and --workers 2 only (a short run for a quiet moment)"
+        "--scaling-only", action="store_true", help="serial, --workers 2 and Dask only (a short run for a quiet moment)"
     )
     parser.add_argument("--repeat", type=int, default=3, help="rounds of every run (the best of each is kept)")
     args = parser.parse_args()
@@ -145,9 +257,13 @@ def main() -> None:
 
     load_before = os.getloadavg()
     work = Path(tempfile.mkdtemp(prefix="kinema-bench-datasets-"))
-    big, small = tile(work / "big", args.files), tile(work / "small", args.small)
+    inputs = {"big": tile(work / "big", args.files), "small": small_files(work / "small", args.small_files)}
+    memory = tile(work / "memory", args.memory)
     all_features = "positions,rotations_6d,root_velocity,joint_velocities,contacts"
     results: dict[str, dict] = {}
+    peer = None if args.no_peers or args.scaling_only else ensure_peers(sys.executable)
+    cluster = None if args.no_dask else start_cluster()
+    dask_pids = [w.pid for w in cluster.workers.values()] if cluster is not None else []
 
     def keep(name: str, res: dict | None) -> None:
         if res and (name not in results or res["seconds"] < results[name]["seconds"]):
@@ -157,93 +273,34 @@ def main() -> None:
         print(f"  {name} ...", file=sys.stderr, flush=True)
         shutil.rmtree(work / "out", ignore_errors=True)  # every run writes afresh, nothing to replace
         os.sync()  # and starts with no other run's writes still to flush
-        keep(name, run(sys.executable, KINEMA_RUN, str(src), str(work / "out"), str(workers), scheduler, features))
+        before = process_cpu(dask_pids) if scheduler else 0.0
+        res = run(sys.executable, KINEMA_RUN, str(src), str(work / "out"), str(workers), scheduler, features)
+        if res and scheduler:
+            res["children_cpu"] = process_cpu(dask_pids) - before
+        keep(name, res)
 
-    peer = None if args.no_peers or args.scaling_only else ensure_peers(sys.executable)
-    cluster = None
-    if not (args.no_dask or args.scaling_only):
-        try:
-            from distributed import LocalCluster
-        except ImportError:
-            print("  Dask is not installed (pip install 'kinema[dask]'): no Dask run", file=sys.stderr)
-        else:
-            cluster = LocalCluster(
-                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
-            )
-            cluster.wait_for_workers(2)
     try:
         # every run once per round, rounds one after another: a busy spell on the shared machine slows
         # one round of everything, and the best of each is kept
         for _ in range(args.repeat):
-            kinema("kinema serial", big)
-            kinema("kinema --workers 2", big, workers=2)
-            if cluster is not None:
-                kinema("kinema Dask, 2 workers", big, scheduler=cluster.scheduler_address)
+            for label, src in inputs.items():
+                kinema(f"{label}: serial", src)
+                kinema(f"{label}: --workers 2", src, workers=2)
+                if cluster is not None:
+                    kinema(f"{label}: Dask, 2 workers", src, scheduler=cluster.scheduler_address)
             if args.scaling_only:
                 continue
-            kinema("kinema serial, rotations_6d only", big, features="rotations_6d")
-            kinema(f"kinema serial, {args.small} files", small)
-            kinema(f"kinema --workers 2, {args.small} files", small, workers=2)
+            kinema("big: serial, rotations_6d only", inputs["big"], features="rotations_6d")
+            kinema(f"{args.memory} files: serial", memory)
+            kinema(f"{args.memory} files: --workers 2", memory, workers=2)
             if peer:
                 print("  pybvh read_bvh_directory + batch_to_numpy ...", file=sys.stderr, flush=True)
-                keep("pybvh read_bvh_directory + batch_to_numpy(6d)", run(peer, PYBVH_RUN, str(big)))
-                keep(f"pybvh, {args.small} files", run(peer, PYBVH_RUN, str(small)))
+                keep("big: pybvh read_bvh_directory + batch_to_numpy(6d)", run(peer, PYBVH_RUN, str(inputs["big"])))
     finally:
         if cluster is not None:
             cluster.close()
         shutil.rmtree(work, ignore_errors=True)  # the outputs run to gigabytes
-    load_after = os.getloadavg()
-
-    print(
-        f"\ninput: the corpus ({CORPUS.name}) tiled to {args.files} files; cpus this process may use: "
-        f"{len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()}"
-    )
-    print(
-        f"load average before: {' '.join(f'{x:.2f}' for x in load_before)}; "
-        f"after: {' '.join(f'{x:.2f}' for x in load_after)}"
-    )
-    print(f"{'run':48s} {'files':>6s} {'seconds':>8s} {'files/s':>8s} {'frames/s':>10s} {'peak MB':>8s} {'CPU s':>7s}")
-    for name, r in results.items():
-        cpu = r["cpu"] + r.get("children_cpu", 0.0)
-        print(
-            f"{name:48s} {r['files']:6d} {r['seconds']:8.2f} {r['files'] / r['seconds']:8.1f} "
-            f"{r['frames'] / r['seconds']:10.0f} {r['peak_bytes'] / 1e6:8.1f} {cpu:7.1f}"
-        )
-
-    def ratio(a: str, b: str) -> str:
-        return f"{results[a]['seconds'] / results[b]['seconds']:.2f}x" if a in results and b in results else "n/a"
-
-    if "kinema serial" in results and "kinema --workers 2" in results:
-        serial_cpu = results["kinema serial"]["cpu"]
-        pool = results["kinema --workers 2"]
-        pool_cpu = pool["cpu"] + pool["children_cpu"]
-        print(
-            f"\nCPU: serial {serial_cpu:.1f} s, --workers 2 {pool_cpu:.1f} s in all ({pool['cpu']:.1f} s of it the "
-            f"parent's): the pool adds {100 * (pool_cpu / serial_cpu - 1):.0f}%; on two idle cores it could run "
-            f"{2 * serial_cpu / pool_cpu:.2f}x serial"
-        )
-    print("\nratios (time of the first / time of the second; higher is faster):")
-    print(f"  --workers 2 vs serial:        {ratio('kinema serial', 'kinema --workers 2')}   (goal >= 1.7x)")
-    print(f"  Dask 2 workers vs serial:     {ratio('kinema serial', 'kinema Dask, 2 workers')}")
-    peer = "pybvh read_bvh_directory + batch_to_numpy(6d)"
-    print(f"  kinema serial (all features, written) vs pybvh (6D, in memory): {ratio(peer, 'kinema serial')}")
-    print(
-        f"  kinema serial (6D, written) vs pybvh (6D, in memory):           "
-        f"{ratio(peer, 'kinema serial, rotations_6d only')}"
-    )
-    for label, a, b in (
-        ("kinema serial", "kinema serial", f"kinema serial, {args.small} files"),
-        ("kinema --workers 2", "kinema --workers 2", f"kinema --workers 2, {args.small} files"),
-        ("pybvh", peer, f"pybvh, {args.small} files"),
-    ):
-        if a in results and b in results:
-            at_small, at_big = results[b]["peak_bytes"], results[a]["peak_bytes"]
-            print(
-                f"  parent peak memory, {label}: {at_small / 1e6:.0f} MB at {args.small} files, "
-                f"{at_big / 1e6:.0f} MB at {args.files} ({at_big / at_small:.2f}x)"
-            )
-    if peer in results:
-        print(f"  pybvh read {results[peer]['files']} of {args.files} files (it skips what it cannot read)")
+    report(results, args, load_before, os.getloadavg())
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .._blocks import map_blocks
 from ..editing.root import body_joint, ground, heading, yaw_quat
 from ..errors import DatasetError, KinemaError, suggest
 from ..figure import UpAxis
@@ -69,23 +70,35 @@ def velocities(x: np.ndarray, fps: float) -> np.ndarray:
     return out
 
 
+_SIXD_BLOCK = 1024  # frames at a time: a block's temporaries stay in cache
+_SIXD_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+
+
 def local_sixd(motion: Motion) -> np.ndarray:
     """``(F, J, 6)``: each joint's local rotation as its matrix's first two columns, column 0 then 1.
 
     The same numbers as ``sixd_from_matrix(motion.local_rotations())``, made from the Euler
-    channels' matrix entries directly (joints grouped by channel order, every frame at once):
-    no ``(F, J, 3, 3)`` matrices in between, a third less to compute and to move.
+    channels' matrix entries directly (joints grouped by channel order, frames in blocks on
+    kinema's block pool): no ``(F, J, 3, 3)`` matrices in between, a third less to compute
+    and to move.
     """
     skel = motion.skeleton
-    out = np.empty((skel.num_joints, 6, motion.num_frames))  # frames last: each entry one contiguous run
-    out[skel.joints_without_rotation] = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0])[:, None]
-    by_channel = motion.values.T
-    for order, joints, cols in skel.rotation_groups:
-        entries = euler_matrix_entries(np.radians(by_channel[cols.T]), order)
-        for column in range(2):
-            for r in range(3):
-                out[joints, 3 * column + r] = entries[r][column]
-    return np.ascontiguousarray(out.transpose(2, 0, 1))
+    out = np.empty((motion.num_frames, skel.num_joints, 6))
+    out[:, skel.joints_without_rotation] = _SIXD_IDENTITY
+
+    def block(start: int, stop: int) -> None:
+        by_channel = motion.values[start:stop].T
+        for order, joints, cols in skel.rotation_groups:
+            entries = euler_matrix_entries(np.radians(by_channel[cols.T]), order)
+            part = np.empty((len(joints), 6, stop - start))  # frames last: each entry one contiguous run
+            for column in range(2):
+                for r in range(3):
+                    part[:, 3 * column + r] = entries[r][column]
+            out[start:stop, joints] = part.transpose(2, 0, 1)
+
+    for _ in map_blocks(block, motion.num_frames, _SIXD_BLOCK):
+        pass
+    return out
 
 
 def ground_axes(up: UpAxis) -> list[int]:
