@@ -31,8 +31,7 @@ import kinema.datasets.combined
 import kinema.datasets.jobs
 from kinema.cli import main
 from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch
-from kinema.datasets.batch import CHUNK_BYTES, CHUNK_FILES, chunks
-from kinema.datasets.executors import PoolExecutor
+from kinema.datasets.executors import CHUNK_BYTES, CHUNK_ITEMS, PoolExecutor, chunks
 from kinema.datasets.manifest import COLUMNS
 
 from .conftest import BVH_CORPUS, require_corpus
@@ -226,7 +225,7 @@ def test_dask_workers_read_and_write_the_files_themselves(clips, tmp_path, dask_
 
 def test_chunks_share_out_the_bytes_and_end_small():
     """Guided self-scheduling: every job once, in order; a chunk holds about a quarter of the bytes left per
-    worker, never more than CHUNK_BYTES (beyond its last file) or CHUNK_FILES files."""
+    worker, never more than CHUNK_BYTES (beyond its last file) or CHUNK_ITEMS files."""
     rng = np.random.default_rng(2)
     sizes = [int(s) for s in rng.choice([700, 20_000, 400_000, 5_000_000], size=800)]
     jobs = [(k, n) for k, n in enumerate(sizes)]
@@ -238,11 +237,11 @@ def test_chunks_share_out_the_bytes_and_end_small():
         for part in parts:
             size = sum(sizes[k] for k in part)
             last = sizes[part[-1]]
-            assert size - last < min(CHUNK_BYTES, left / (4 * workers)) and len(part) <= CHUNK_FILES
-            assert size >= min(CHUNK_BYTES, left / (4 * workers)) or len(part) == CHUNK_FILES or part is parts[-1]
+            assert size - last < min(CHUNK_BYTES, left / (4 * workers)) and len(part) <= CHUNK_ITEMS
+            assert size >= min(CHUNK_BYTES, left / (4 * workers)) or len(part) == CHUNK_ITEMS or part is parts[-1]
             left -= size
     small = list(chunks(((k, 700) for k in range(1000)), 700_000, 2))  # 1,000 small files: 63 tasks, not 1,000
-    assert [len(p) for p in small[:4]] == [CHUNK_FILES] * 4 and len(small) < 70 and len(small[-1]) == 1
+    assert [len(p) for p in small[:4]] == [CHUNK_ITEMS] * 4 and len(small) < 70 and len(small[-1]) == 1
 
 
 def test_the_combined_datasets(serial):

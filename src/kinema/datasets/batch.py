@@ -26,20 +26,18 @@ import os
 import re
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 from ..errors import DatasetError
 from ..io._output import output_path
 from .combined import ClipArrays, write_combined
-from .executors import Executor, make_executor
+from .executors import Executor, chunks, make_executor
 from .folders import find_clips
 from .jobs import Job, Options, Result, output_names, process_chunk
 from .manifest import MANIFEST, PARTIAL, PartialManifest, Row, number, read_manifest, row, write_manifest
 
 SUMMARY = "summary.json"
-CHUNK_BYTES = 4 << 20  # a task's files hold at most this many bytes (about 0.1 s of work)...
-CHUNK_FILES = 64  # ... and at most this many files
 _DATASET_FILE = re.compile(r"dataset(-[0-9a-f]{12})?\.npz")
 _LEFT_BEHIND = re.compile(r"\..+\.[0-9a-f]{8}\.(npz|bvh|csv|json)")  # a write cut short (kinema.io._output's names)
 
@@ -116,22 +114,6 @@ def _file_size(path: str) -> int:
         return os.stat(path).st_size
     except OSError:
         return 0
-
-
-def chunks(jobs: Iterable[tuple[Job, int]], total: int, workers: int) -> Iterator[list[Job]]:
-    """``(job, bytes)`` pairs grouped into tasks, by guided self-scheduling: each chunk holds about a
-    ``4 * workers``-th of the bytes left (at most :data:`CHUNK_BYTES` and :data:`CHUNK_FILES`), so
-    small files share a task's cost and the last tasks are small enough for the workers to end together."""
-    chunk: list[Job] = []
-    size, left = 0, total
-    for job, nbytes in jobs:
-        chunk.append(job)
-        size += nbytes
-        if size >= min(CHUNK_BYTES, left / (4 * workers)) or len(chunk) >= CHUNK_FILES:
-            yield chunk
-            chunk, left, size = [], left - size, 0
-    if chunk:
-        yield chunk
 
 
 class _Batch:

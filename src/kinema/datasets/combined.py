@@ -21,10 +21,11 @@ import numpy as np
 from ..io._npz import Entry, Member, allocate, crc32_concat, crc32_shift, finish, npz_members, plan, write_data
 from ..io._npz import write_member as _write_member
 from ..io._output import output_path
-from .executors import Executor, SerialExecutor
+from .executors import Executor, SerialExecutor, chunks
 from .manifest import Row
 
 DATASET = "dataset.npz"
+COPY_BYTES = 256 << 20  # a copy task's arrays hold at most this many bytes (copied in the kernel: fast)
 PER_CLIP = ("joint_names", "parents", "offsets", "fps", "contact_joints")  # not concatenated along frames
 
 Copy = tuple[str, Entry, list[tuple[str, int, int]]]  # a combined file, one of its members, its pieces
@@ -107,8 +108,11 @@ def write_combined(
             copies += [(tmp, entries[k], sources) for k, sources in pieces.items()]
             headers.append((tmp, entries, crcs))
             written.append(name)
-        copies.sort(key=lambda c: -c[1].nbytes)  # the largest first: the workers finish together
-        for _ in (executor or SerialExecutor()).map(write_member, copies):
+        copies.sort(key=lambda c: -c[1].nbytes)  # the largest first, in chunks: the workers finish together
+        executor = executor or SerialExecutor()
+        sized = [(c, c[1].nbytes) for c in copies]
+        total = sum(n for _, n in sized)
+        for _ in executor.map(write_members, chunks(sized, total, executor.workers, most=COPY_BYTES)):
             pass
         for tmp, entries, crcs in headers:
             with open(tmp, "r+b") as f:
@@ -116,10 +120,10 @@ def write_combined(
     return written
 
 
-def write_member(copy: Copy) -> None:
-    """One combined array copied from its clips' files (a task on the batch's executor)."""
-    path, entry, sources = copy
-    _write_member(path, entry, sources)
+def write_members(copies: list[Copy]) -> None:
+    """Combined arrays copied from their clips' files (a task on the batch's executor)."""
+    for path, entry, sources in copies:
+        _write_member(path, entry, sources)
 
 
 def _start_group(

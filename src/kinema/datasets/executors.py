@@ -30,7 +30,7 @@ import socket
 import urllib.parse
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 from .._blocks import available_cpus, in_this_thread, set_threads
 from ..errors import DatasetError
@@ -38,6 +38,25 @@ from ..errors import DatasetError
 Task = Callable[[Any], Any]  # a chunk of jobs to their results, or a combined dataset's copy task
 IN_FLIGHT_PER_WORKER = 2
 CONNECT_TIMEOUT = 10.0  # seconds to reach a Dask scheduler
+CHUNK_BYTES = 4 << 20  # a task's files hold at most this many bytes (about 0.1 s of work)...
+CHUNK_ITEMS = 64  # ... and it has at most this many files
+T = TypeVar("T")
+
+
+def chunks(items: Iterable[tuple[T, int]], total: int, workers: int, most: int = CHUNK_BYTES) -> Iterator[list[T]]:
+    """``(item, bytes)`` pairs grouped into tasks by guided self-scheduling: each chunk holds about a
+    ``4 * workers``-th of the ``total`` bytes left (at most ``most`` and :data:`CHUNK_ITEMS` items), so
+    small files share a task's cost and the last tasks are small enough for the workers to end together."""
+    chunk: list[T] = []
+    size, left = 0, total
+    for item, nbytes in items:
+        chunk.append(item)
+        size += nbytes
+        if size >= min(most, left / (4 * workers)) or len(chunk) >= CHUNK_ITEMS:
+            yield chunk
+            chunk, left, size = [], left - size, 0
+    if chunk:
+        yield chunk
 
 
 class Executor(Protocol):
