@@ -31,7 +31,7 @@ import kinema.datasets.combined
 import kinema.datasets.jobs
 from kinema.cli import main
 from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch
-from kinema.datasets.executors import CHUNK_BYTES, CHUNK_ITEMS, PoolExecutor, chunks
+from kinema.datasets.executors import CHUNK_BYTES, CHUNK_ITEMS, DaskExecutor, PoolExecutor, chunks
 from kinema.datasets.manifest import COLUMNS
 
 from .conftest import BVH_CORPUS, require_corpus
@@ -221,6 +221,12 @@ def test_dask_workers_read_and_write_the_files_themselves(clips, tmp_path, dask_
     monkeypatch.setattr(kinema.datasets.combined, "_write_member", refuse)  # the datasets' arrays too
     run_batch(clips, tmp_path / "dask-features", features, scheduler=dask_cluster.scheduler_address)
     assert_same_tree(tmp_path / "serial-features", tmp_path / "dask-features")
+    executor = DaskExecutor(dask_cluster.scheduler_address)  # workers that do not see a folder: one line, at once
+    try:
+        with pytest.raises(kinema.DatasetError, match=r"does not see /nowhere/mocap: .* storage every worker sees"):
+            executor.check_folders(str(clips), "/nowhere/mocap")
+    finally:
+        executor.close()
 
 
 def test_chunks_share_out_the_bytes_and_end_small():

@@ -192,6 +192,7 @@ def run_batch(
     own_executor = executor is None
     executor = executor or make_executor(workers, scheduler)
     try:
+        executor.check_folders(batch.in_dir, out_dir)
         batch.partial = PartialManifest(os.path.join(out_dir, PARTIAL), keep=resume)
         written = _run(batch, executor, resume)
     finally:

@@ -26,6 +26,7 @@ module imports Dask only when a scheduler is given.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import socket
 import urllib.parse
 from collections.abc import Callable, Iterable, Iterator
@@ -65,6 +66,8 @@ class Executor(Protocol):
     workers: int
     description: str
 
+    def check_folders(self, *folders: str) -> None: ...
+
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]: ...
 
     def close(self) -> None: ...
@@ -75,6 +78,9 @@ class SerialExecutor:
 
     workers = 1
     description = "in this process"
+
+    def check_folders(self, *folders: str) -> None:
+        pass  # this process made or listed them
 
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         for job in jobs:
@@ -117,6 +123,9 @@ class PoolExecutor:
             initargs=(1,),
         )
 
+    def check_folders(self, *folders: str) -> None:
+        pass  # the workers are this machine's processes
+
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         return _bounded(lambda job: self._pool.submit(task, job), jobs, IN_FLIGHT_PER_WORKER * self.workers)
 
@@ -128,6 +137,11 @@ def _run_on_dask_worker(task: Task, job: Any) -> Any:
     """A Dask task: one task, with kinema's block work kept in this task's thread."""
     with in_this_thread():
         return task(job)
+
+
+def _missing(folders: tuple[str, ...]) -> list[str]:
+    """The folders a worker does not see (run on every Dask worker)."""
+    return [f for f in folders if not os.path.isdir(f)]
 
 
 def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -167,6 +181,15 @@ class DaskExecutor:
         threads = sum(self._client.nthreads().values())
         self.workers = max(1, threads)
         self.description = f"on the Dask scheduler at {address} ({threads} worker threads)"
+
+    def check_folders(self, *folders: str) -> None:
+        """Fail in one line unless every worker sees ``folders`` (absolute paths) at those paths."""
+        for worker, missing in sorted(self._client.run(_missing, folders).items()):
+            if missing:
+                raise DatasetError(
+                    f"the Dask worker at {worker} does not see {missing[0]}: the input and output folders must "
+                    "be on storage every worker sees at the same path (a shared file system)"
+                )
 
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         finished = self._distributed.as_completed(loop=self._client.loop)
