@@ -223,7 +223,7 @@ def write_member(path: str | os.PathLike, entry: Entry, sources: Sequence[tuple[
             )
 
 
-def _copy_range(src: BinaryIO, dst: BinaryIO, offset: int, at: int, nbytes: int) -> None:
+def _copy_range(src: io.FileIO, dst: io.FileIO, offset: int, at: int, nbytes: int) -> None:
     """``nbytes`` of ``src`` from ``offset`` to ``dst`` at ``at``: ``copy_file_range`` where there is one
     (Linux; on NFS 4.2 the server copies), else through one small buffer."""
     kernel = getattr(os, "copy_file_range", None)
