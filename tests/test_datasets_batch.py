@@ -30,7 +30,7 @@ import kinema
 import kinema.datasets.combined
 import kinema.datasets.jobs
 from kinema.cli import main
-from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch
+from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch, write_combined
 from kinema.datasets.executors import CHUNK_BYTES, CHUNK_ITEMS, DaskExecutor, PoolExecutor, chunks
 from kinema.datasets.manifest import COLUMNS
 
@@ -520,6 +520,10 @@ def test_run_batch_in_python(clips, tmp_path, serial):
     assert (summary["clips"], summary["failed_clips"]) == (len(rows), sum(r["status"] == "failed" for r in rows))
     assert summary["frames"] == sum(int(r["frames"]) for r in rows if r["status"] == "ok")
     assert summary["written"][0] == "manifest.csv" and summary["executor"] == "in this process"
+    assert_same_tree(serial, tmp_path / "o")
+    for dataset in (tmp_path / "o").glob("dataset*.npz"):  # written again from the clips' files alone
+        dataset.unlink()
+    assert sorted(write_combined(tmp_path / "o", rows)) == sorted(summary["written"][1:])
     assert_same_tree(serial, tmp_path / "o")
 
 
