@@ -83,6 +83,32 @@ print(json.dumps({
 }))
 """
 
+PROFILE_RUN = """
+import cProfile, json, pstats, sys, time, warnings
+warnings.simplefilter("ignore")
+import kinema.datasets as d
+src, out = sys.argv[1:3]
+STAGES = {  # where a 6D batch's time goes, by the functions that do each stage
+    "reading the files": ("folders.py", "read_clip"),
+    "MD5": ("folders.py", "md5"),
+    "parsing BVH": ("bvh.py", "parse_bvh"),
+    "up axis and unit guesses": [("figure.py", "guess_up_axis"), ("figure.py", "guess_units")],
+    "6D conversion": ("features.py", "local_sixd"),
+    "writing the clips' NPZ": ("_npz.py", "write_arrays"),
+    "combined dataset": ("combined.py", "write_combined"),
+    "manifest (partial and final)": [("manifest.py", "append"), ("manifest.py", "write_manifest")],
+}
+profile = cProfile.Profile()
+t = time.perf_counter()
+profile.runcall(d.run_batch, src, out, d.Options("features", features=["rotations_6d"]))
+total = time.perf_counter() - t
+stats = pstats.Stats(profile).stats
+def cumulative(file, name):
+    return sum(v[3] for (f, _, n), v in stats.items() if f.endswith(file) and n == name)
+stages = {k: sum(cumulative(*w) for w in (v if isinstance(v, list) else [v])) for k, v in STAGES.items()}
+print(json.dumps({"total": total, "stages": stages}))
+"""
+
 PYBVH_RUN = """
 import json, sys, time, warnings
 warnings.simplefilter("ignore")
@@ -240,6 +266,27 @@ def report(results: dict[str, dict], args: argparse.Namespace, load_before, load
         )
 
 
+def profile(args: argparse.Namespace) -> None:
+    """Where the 6D batch's time goes, by stage (cumulative time under cProfile, which slows Python code
+    more than NumPy's: the shares are a guide, not a measurement)."""
+    load_before = os.getloadavg()
+    work = Path(tempfile.mkdtemp(prefix="kinema-bench-datasets-"))
+    try:
+        res = run(sys.executable, PROFILE_RUN, str(tile(work / "big", args.files)), str(work / "out"))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    if res is None:
+        return
+    print(f"kinema batch features --features rotations_6d, {args.files} files, serial, under cProfile")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in load_before)}")
+    for stage, seconds in sorted(res["stages"].items(), key=lambda kv: -kv[1]):
+        print(f"  {stage:32s} {seconds:7.2f} s  {100 * seconds / res['total']:5.1f}%")
+    rest = res["total"] - sum(res["stages"].values())
+    print(
+        f"  {'the rest':32s} {rest:7.2f} s  {100 * rest / res['total']:5.1f}%\n  {'in all':32s} {res['total']:7.2f} s"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--files", type=int, default=1000)
@@ -251,10 +298,15 @@ def main() -> None:
         "--scaling-only", action="store_true", help="serial, --workers 2 and Dask only (a short run for a quiet moment)"
     )
     parser.add_argument("--repeat", type=int, default=3, help="rounds of every run (the best of each is kept)")
+    parser.add_argument(
+        "--profile", action="store_true", help="only where the 6D batch's time goes (cProfile, one run on big)"
+    )
     args = parser.parse_args()
     if not CORPUS.is_dir():
         sys.exit(f"the BVH corpus is not at {CORPUS}: set KINEMA_BVH_CORPUS")
 
+    if args.profile:
+        return profile(args)
     load_before = os.getloadavg()
     work = Path(tempfile.mkdtemp(prefix="kinema-bench-datasets-"))
     inputs = {"big": tile(work / "big", args.files), "small": small_files(work / "small", args.small_files)}
