@@ -16,8 +16,12 @@ Two inputs, made in a temporary folder that is removed afterwards:
 Each run is a fresh process timing ``kinema.datasets.run_batch`` (reading, features, writing every
 clip's NPZ, the manifest and the combined datasets): serial (``workers=1``), a local pool of 2
 spawned processes (``workers=2``, start-up included), and a Dask ``LocalCluster`` of 2 worker
-processes with one thread each (started before the clock: a cluster is already running when a user
-points a batch at it; its workers read and write the files themselves, as on shared storage). Also:
+processes with one thread each (started, and kinema imported on its workers, before the clock: a
+cluster is already running when a user points a batch at it; its workers read and write the files
+themselves, as on shared storage; stopped between runs, as its idle workers use CPU). The Dask runs
+are made twice: with the workers started as the README advises (without Dask's
+``MALLOC_TRIM_THRESHOLD_=65536``, which costs kinema's array code about 45% more CPU), and with
+Dask's default worker environment. Also:
 ``--features rotations_6d`` serial, the closest to what the peer computes; the parent's peak
 resident memory at ``--memory`` files and at ``--files`` (goal: flat); and pybvh (PyPI, in the
 peers' own virtual environment ``benchmarks/out/peers``, >= 0.9 for these functions):
@@ -33,6 +37,7 @@ shared 2-core machine another busy process takes the second core the workers nee
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import shutil
@@ -194,15 +199,25 @@ def process_cpu(pids: list[int]) -> float:
     return total
 
 
-def start_cluster():
-    """A Dask LocalCluster of 2 worker processes with one thread each, or None without Dask."""
-    try:
-        from distributed import LocalCluster
-    except ImportError:
-        print("  Dask is not installed (pip install 'kinema[dask]'): no Dask run", file=sys.stderr)
-        return None
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50)
+def _import_kinema() -> None:
+    import kinema.datasets.jobs  # noqa: F401
+
+
+def start_cluster(untrimmed: bool):
+    """A Dask LocalCluster of 2 worker processes with one thread each that has imported kinema.
+    ``untrimmed``: its workers start without Dask's ``MALLOC_TRIM_THRESHOLD_=65536``
+    (glibc's own default, as the README advises), else with Dask's default worker environment."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    setting = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None} if untrimmed else {}
+    with dask.config.set(setting):
+        cluster = LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50
+        )
     cluster.wait_for_workers(2)
+    with Client(cluster) as client:
+        client.run(_import_kinema)
     return cluster
 
 
@@ -243,6 +258,8 @@ def report(results: dict[str, dict], args: argparse.Namespace, load_before, load
         serial = f"{label}: serial"
         print(f"  {label:5s} --workers 2 vs serial:   {ratio(serial, f'{label}: --workers 2')}   (goal >= 1.6x)")
         print(f"  {label:5s} Dask 2 workers vs serial: {ratio(serial, f'{label}: Dask, 2 workers')}   (goal >= 1.6x)")
+        trimmed = ratio(serial, f"{label}: Dask, 2 workers, Dask's trim")
+        print(f"  {label:5s}   with Dask's MALLOC_TRIM_THRESHOLD_=65536: {trimmed}")
     peer, six = "big: pybvh read_bvh_directory + batch_to_numpy(6d)", "big: serial, rotations_6d only"
     print(
         f"  kinema serial (6D, written) vs pybvh (6D, in memory): {ratio(peer, six)} in time, "
@@ -314,21 +331,29 @@ def main() -> None:
     all_features = "positions,rotations_6d,root_velocity,joint_velocities,contacts"
     results: dict[str, dict] = {}
     peer = None if args.no_peers or args.scaling_only else ensure_peers(sys.executable)
-    cluster = None if args.no_dask else start_cluster()
-    dask_pids = [w.pid for w in cluster.workers.values()] if cluster is not None else []
+    if not args.no_dask and importlib.util.find_spec("distributed") is None:
+        print("  Dask is not installed (pip install 'kinema[dask]'): no Dask run", file=sys.stderr)
+        args.no_dask = True
 
     def keep(name: str, res: dict | None) -> None:
         if res and (name not in results or res["seconds"] < results[name]["seconds"]):
             results[name] = res  # the best of the repeats: the run least slowed by other work
 
-    def kinema(name: str, src: Path, workers: int = 1, scheduler: str = "", features: str = all_features) -> None:
+    def kinema(name: str, src: Path, workers: int = 1, dask: str = "", features: str = all_features) -> None:
         print(f"  {name} ...", file=sys.stderr, flush=True)
         shutil.rmtree(work / "out", ignore_errors=True)  # every run writes afresh, nothing to replace
-        os.sync()  # and starts with no other run's writes still to flush
-        before = process_cpu(dask_pids) if scheduler else 0.0
-        res = run(sys.executable, KINEMA_RUN, str(src), str(work / "out"), str(workers), scheduler, features)
-        if res and scheduler:
-            res["children_cpu"] = process_cpu(dask_pids) - before
+        cluster = start_cluster(dask == "untrimmed") if dask else None  # idle otherwise: its workers use CPU
+        os.sync()  # every run starts with no other run's writes still to flush
+        try:
+            pids = [w.pid for w in cluster.workers.values()] if cluster is not None else []
+            before = process_cpu(pids)
+            address = cluster.scheduler_address if cluster is not None else ""
+            res = run(sys.executable, KINEMA_RUN, str(src), str(work / "out"), str(workers), address, features)
+            if res and cluster is not None:
+                res["children_cpu"] = process_cpu(pids) - before
+        finally:
+            if cluster is not None:
+                cluster.close()
         keep(name, res)
 
     try:
@@ -338,8 +363,9 @@ def main() -> None:
             for label, src in inputs.items():
                 kinema(f"{label}: serial", src)
                 kinema(f"{label}: --workers 2", src, workers=2)
-                if cluster is not None:
-                    kinema(f"{label}: Dask, 2 workers", src, scheduler=cluster.scheduler_address)
+                if not args.no_dask:
+                    kinema(f"{label}: Dask, 2 workers", src, dask="untrimmed")
+                    kinema(f"{label}: Dask, 2 workers, Dask's trim", src, dask="default")
             if args.scaling_only:
                 continue
             kinema("big: serial, rotations_6d only", inputs["big"], features="rotations_6d")
@@ -349,8 +375,6 @@ def main() -> None:
                 print("  pybvh read_bvh_directory + batch_to_numpy ...", file=sys.stderr, flush=True)
                 keep("big: pybvh read_bvh_directory + batch_to_numpy(6d)", run(peer, PYBVH_RUN, str(inputs["big"])))
     finally:
-        if cluster is not None:
-            cluster.close()
         shutil.rmtree(work, ignore_errors=True)  # the outputs run to gigabytes
     report(results, args, load_before, os.getloadavg())
 
