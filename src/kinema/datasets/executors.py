@@ -1,9 +1,11 @@
-"""Where a batch's jobs run: in this process, on a local process pool, or on a Dask cluster.
+"""Where a batch's tasks run: in this process, on a local process pool, or on a Dask cluster.
 
-Every executor takes jobs one by one and gives back their results as they finish; the batch
-puts them in order itself, so outputs never depend on which executor ran or in what order jobs
-finished. At most a few jobs per worker are in flight at once, so the files read ahead and the
-results waiting to be written stay few however many files there are.
+Every executor takes tasks one by one (a chunk of files, or one array of a combined dataset to
+copy) and gives back their results as they finish; the batch puts them in order itself, so
+outputs never depend on which executor ran or in what order tasks finished. At most a few tasks
+per worker are in flight at once, so the results waiting stay few however many files there are.
+Wherever a task runs, it reads its files and writes its outputs itself, at the paths the batch
+gives: the executors send tasks and small results, never a file's bytes.
 
 **The local process pool is the one place kinema starts processes.** It is made only when a
 batch asks for more than one worker (``--workers N``), as
@@ -13,31 +15,49 @@ Each worker sets its kinema thread count to 1 (:func:`kinema.set_threads`), so N
 N CPUs, not N times the CPUs. The default size is the CPUs this process may use
 (:func:`kinema._blocks.available_cpus`).
 
-**Dask** (``--scheduler tcp://HOST:PORT``, the ``kinema[dask]`` extra) sends each file to a
-running distributed scheduler as one task; its workers need kinema installed but no shared
-file system (a job carries the file's bytes, its result the bytes to write). Each task runs
-kinema in its own thread only (:func:`kinema._blocks.in_this_thread`): the Dask worker's
-threads are the parallelism. This module imports Dask only when a scheduler is given.
+**Dask** (``--scheduler tcp://HOST:PORT``, the ``kinema[dask]`` extra) sends the tasks to a
+running distributed scheduler; its workers need kinema installed and the input and output
+folders at the same paths as the batch (a shared file system: NFS, Lustre, CephFS, ...; or
+one machine). Each task runs kinema in its own thread only
+(:func:`kinema._blocks.in_this_thread`): the Dask worker's threads are the parallelism. This
+module imports Dask only when a scheduler is given.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing
+import os
 import socket
 import urllib.parse
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 from .._blocks import available_cpus, in_this_thread, set_threads
 from ..errors import DatasetError
-from .jobs import Job, Result
 
-Task = Callable[[Any], Any]  # a batch's job function (a Job to its Result), or a dataset's copy task
+Task = Callable[[Any], Any]  # a chunk of jobs to their results, or a combined dataset's copy task
 IN_FLIGHT_PER_WORKER = 2
 CONNECT_TIMEOUT = 10.0  # seconds to reach a Dask scheduler
-LARGE_FILE = 1 << 20  # bytes: larger files go to Dask workers directly (scatter), not through the scheduler
+CHUNK_BYTES = 4 << 20  # a task's files hold at most this many bytes (about 0.1 s of work)...
+CHUNK_ITEMS = 64  # ... and it has at most this many files
+T = TypeVar("T")
+
+
+def chunks(items: Iterable[tuple[T, int]], total: int, workers: int, most: int = CHUNK_BYTES) -> Iterator[list[T]]:
+    """``(item, bytes)`` pairs grouped into tasks by guided self-scheduling: each chunk holds about a
+    ``4 * workers``-th of the ``total`` bytes left (at most ``most`` and :data:`CHUNK_ITEMS` items), so
+    small files share a task's cost and the last tasks are small enough for the workers to end together."""
+    chunk: list[T] = []
+    size, left = 0, total
+    for item, nbytes in items:
+        chunk.append(item)
+        size += nbytes
+        if size >= min(most, left / (4 * workers)) or len(chunk) >= CHUNK_ITEMS:
+            yield chunk
+            chunk, left, size = [], left - size, 0
+    if chunk:
+        yield chunk
 
 
 class Executor(Protocol):
@@ -45,7 +65,8 @@ class Executor(Protocol):
 
     workers: int
     description: str
-    local: bool  # do the jobs run on this machine (reading and writing its files themselves)?
+
+    def check_folders(self, *folders: str) -> None: ...
 
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]: ...
 
@@ -57,7 +78,9 @@ class SerialExecutor:
 
     workers = 1
     description = "in this process"
-    local = True
+
+    def check_folders(self, *folders: str) -> None:
+        pass  # this process made or listed them
 
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         for job in jobs:
@@ -90,8 +113,6 @@ def _bounded(submit: Callable[[Any], Future], jobs: Iterable[Any], limit: int) -
 class PoolExecutor:
     """A local pool of ``workers`` spawned processes (see the module's description)."""
 
-    local = True
-
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or available_cpus()
         self.description = f"on {self.workers} local worker processes"
@@ -102,6 +123,9 @@ class PoolExecutor:
             initargs=(1,),
         )
 
+    def check_folders(self, *folders: str) -> None:
+        pass  # the workers are this machine's processes
+
     def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         return _bounded(lambda job: self._pool.submit(task, job), jobs, IN_FLIGHT_PER_WORKER * self.workers)
 
@@ -109,12 +133,15 @@ class PoolExecutor:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_on_dask_worker(task: Task, job: Job, data: bytes | None = None) -> Result:
-    """A Dask task: one job, with kinema's block work kept in this task's thread."""
-    if data is not None:
-        job = dataclasses.replace(job, data=data)
+def _run_on_dask_worker(task: Task, job: Any) -> Any:
+    """A Dask task: one task, with kinema's block work kept in this task's thread."""
     with in_this_thread():
         return task(job)
+
+
+def _missing(folders: tuple[str, ...]) -> list[str]:
+    """The folders a worker does not see (run on every Dask worker)."""
+    return [f for f in folders if not os.path.isdir(f)]
 
 
 def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -138,8 +165,6 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
 class DaskExecutor:
     """Jobs as tasks on a running Dask distributed scheduler (see the module's description)."""
 
-    local = False  # its workers may be other machines: jobs carry the files' bytes and return the outputs'
-
     def __init__(self, address: str, timeout: float = CONNECT_TIMEOUT) -> None:
         try:
             import distributed
@@ -157,24 +182,27 @@ class DaskExecutor:
         self.workers = max(1, threads)
         self.description = f"on the Dask scheduler at {address} ({threads} worker threads)"
 
-    def _submit(self, task: Task, job: Job) -> Any:
-        if job.data is not None and len(job.data) > LARGE_FILE:
-            data = self._client.scatter(job.data, hash=False)
-            return self._client.submit(_run_on_dask_worker, task, dataclasses.replace(job, data=b""), data, pure=False)
-        return self._client.submit(_run_on_dask_worker, task, job, pure=False)
+    def check_folders(self, *folders: str) -> None:
+        """Fail in one line unless every worker sees ``folders`` (absolute paths) at those paths."""
+        for worker, missing in sorted(self._client.run(_missing, folders).items()):
+            if missing:
+                raise DatasetError(
+                    f"the Dask worker at {worker} does not see {missing[0]}: the input and output folders must "
+                    "be on storage every worker sees at the same path (a shared file system)"
+                )
 
-    def map(self, task: Task, jobs: Iterable[Job]) -> Iterator[Result]:
+    def map(self, task: Task, jobs: Iterable[Any]) -> Iterator[Any]:
         finished = self._distributed.as_completed(loop=self._client.loop)
         limit = 2 * IN_FLIGHT_PER_WORKER * self.workers  # more in flight: each task waits on the network too
         for job in jobs:
             while finished.count() >= limit:
                 yield self._collect(next(finished))
-            finished.add(self._submit(task, job))
+            finished.add(self._client.submit(_run_on_dask_worker, task, job, pure=False))
         for future in finished:
             yield self._collect(future)
 
     @staticmethod
-    def _collect(future: Any) -> Result:
+    def _collect(future: Any) -> Any:
         result = future.result()
         future.release()
         return result

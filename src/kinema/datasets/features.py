@@ -33,13 +33,14 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .._blocks import map_blocks
 from ..editing.root import body_joint, ground, heading, yaw_quat
 from ..errors import DatasetError, KinemaError, suggest
 from ..figure import UpAxis
 from ..ik.contacts import detect_contacts
 from ..kinematics import WorldPose
 from ..motion import Motion
-from ..rotations import quat_from_matrix, quat_rotate, sixd_from_matrix
+from ..rotations import euler_matrix_entries, quat_from_matrix, quat_rotate
 
 FEATURES = ("positions", "rotations_6d", "root_velocity", "joint_velocities", "contacts")
 DTYPES = ("float64", "float32")
@@ -66,6 +67,37 @@ def velocities(x: np.ndarray, fps: float) -> np.ndarray:
         np.subtract(x[1:], x[:-1], out=out[:-1])
         out[:-1] *= fps
         out[-1] = out[-2]
+    return out
+
+
+_SIXD_BLOCK = 1024  # frames at a time: a block's temporaries stay in cache
+_SIXD_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+
+
+def local_sixd(motion: Motion) -> np.ndarray:
+    """``(F, J, 6)``: each joint's local rotation as its matrix's first two columns, column 0 then 1.
+
+    The same numbers as ``sixd_from_matrix(motion.local_rotations())``, made from the Euler
+    channels' matrix entries directly (joints grouped by channel order, frames in blocks on
+    kinema's block pool): no ``(F, J, 3, 3)`` matrices in between, a third less to compute
+    and to move.
+    """
+    skel = motion.skeleton
+    out = np.empty((motion.num_frames, skel.num_joints, 6))
+    out[:, skel.joints_without_rotation] = _SIXD_IDENTITY
+
+    def block(start: int, stop: int) -> None:
+        by_channel = motion.values[start:stop].T
+        for order, joints, cols in skel.rotation_groups:
+            entries = euler_matrix_entries(np.radians(by_channel[cols.T]), order)
+            part = np.empty((len(joints), 6, stop - start))  # frames last: each entry one contiguous run
+            for column in range(2):
+                for r in range(3):
+                    part[:, 3 * column + r] = entries[r][column]
+            out[start:stop, joints] = part.transpose(2, 0, 1)
+
+    for _ in map_blocks(block, motion.num_frames, _SIXD_BLOCK):
+        pass
     return out
 
 
@@ -124,7 +156,7 @@ def compute_features(
     if "positions" in wanted:
         out["positions"] = positions
     if "rotations_6d" in wanted:
-        out["rotations_6d"] = sixd_from_matrix(motion.local_rotations())
+        out["rotations_6d"] = local_sixd(motion)
     if "root_velocity" in wanted:
         out["root_velocity"] = root_velocity(motion, pose, up, metres_per_unit)
     if "joint_velocities" in wanted:
