@@ -27,9 +27,11 @@ import numpy as np
 import pytest
 
 import kinema
+import kinema.datasets.combined
+import kinema.datasets.jobs
 from kinema.cli import main
-from kinema.datasets import Dataset, Options, find_clips, read_manifest, run_batch
-from kinema.datasets.executors import PoolExecutor
+from kinema.datasets import Options, find_clips, read_dataset, read_manifest, run_batch, write_combined
+from kinema.datasets.executors import CHUNK_BYTES, CHUNK_ITEMS, DaskExecutor, PoolExecutor, chunks
 from kinema.datasets.manifest import COLUMNS
 
 from .conftest import BVH_CORPUS, require_corpus
@@ -192,12 +194,60 @@ def test_dask_cluster_gives_the_same_bytes(serial, clips, tmp_path, dask_cluster
     assert len(dask_cluster.workers) == 2
 
 
-def test_dask_convert_returns_the_same_files(clips, tmp_path, dask_cluster, capsys):
-    """Dask workers send the outputs' bytes back (no shared file system): convert's BVH files as well."""
-    args = ("batch", "convert", str(clips), "--format", "bvh", "--fps", "30", "-o")
-    kinema_main(capsys, *args, str(tmp_path / "serial"))
-    kinema_main(capsys, *args, str(tmp_path / "dask"), "--scheduler", dask_cluster.scheduler_address)
+def test_dask_workers_read_and_write_the_files_themselves(clips, tmp_path, dask_cluster, monkeypatch):
+    """On a cluster the batch (here, this process) only schedules and merges: it opens no clip and writes
+    none, here made impossible in this process alone; the workers' processes read and write them."""
+    args = (Options("convert", format="bvh", fps=30.0),)
+    run_batch(clips, tmp_path / "serial", *args)
+
+    def refuse(*a, **kw):
+        raise AssertionError("the batch's own process touched a clip")
+
+    for module, name in [
+        (kinema.datasets.jobs, "read_clip"),
+        (kinema.datasets.jobs, "write_bvh"),
+        (kinema.datasets.jobs, "write_arrays"),
+        (kinema.datasets.combined, "read_clip_arrays"),
+        (kinema.datasets.combined, "_write_member"),
+    ]:
+        monkeypatch.setattr(module, name, refuse)
+    report = run_batch(clips, tmp_path / "dask", *args, scheduler=dask_cluster.scheduler_address)
+    assert report.executor.startswith("on the Dask scheduler")
     assert_same_tree(tmp_path / "serial", tmp_path / "dask")
+    features = Options("features", augment=kinema.datasets.augment.parse_recipe("mirror"))
+    monkeypatch.undo()
+    run_batch(clips, tmp_path / "serial-features", features)
+    monkeypatch.setattr(kinema.datasets.jobs, "write_arrays", refuse)
+    monkeypatch.setattr(kinema.datasets.combined, "_write_member", refuse)  # the datasets' arrays too
+    run_batch(clips, tmp_path / "dask-features", features, scheduler=dask_cluster.scheduler_address)
+    assert_same_tree(tmp_path / "serial-features", tmp_path / "dask-features")
+    executor = DaskExecutor(dask_cluster.scheduler_address)  # workers that do not see a folder: one line, at once
+    try:
+        with pytest.raises(kinema.DatasetError, match=r"does not see /nowhere/mocap: .* storage every worker sees"):
+            executor.check_folders(str(clips), "/nowhere/mocap")
+    finally:
+        executor.close()
+
+
+def test_chunks_share_out_the_bytes_and_end_small():
+    """Guided self-scheduling: every job once, in order; a chunk holds about a quarter of the bytes left per
+    worker, never more than CHUNK_BYTES (beyond its last file) or CHUNK_ITEMS files."""
+    rng = np.random.default_rng(2)
+    sizes = [int(s) for s in rng.choice([700, 20_000, 400_000, 5_000_000], size=800)]
+    jobs = [(k, n) for k, n in enumerate(sizes)]
+    total = sum(sizes)
+    for workers in (1, 2, 8):
+        parts = list(chunks(iter(jobs), total, workers))
+        assert [k for part in parts for k in part] == list(range(800))
+        left = total
+        for part in parts:
+            size = sum(sizes[k] for k in part)
+            last = sizes[part[-1]]
+            assert size - last < min(CHUNK_BYTES, left / (4 * workers)) and len(part) <= CHUNK_ITEMS
+            assert size >= min(CHUNK_BYTES, left / (4 * workers)) or len(part) == CHUNK_ITEMS or part is parts[-1]
+            left -= size
+    small = list(chunks(((k, 700) for k in range(1000)), 700_000, 2))  # 1,000 small files: 63 tasks, not 1,000
+    assert [len(p) for p in small[:4]] == [CHUNK_ITEMS] * 4 and len(small) < 70 and len(small[-1]) == 1
 
 
 def test_the_combined_datasets(serial):
@@ -207,7 +257,7 @@ def test_the_combined_datasets(serial):
     assert files == sorted(f"dataset-{g}.npz" for g in groups)
     cmu = [r for r in rows if r["path"].startswith("cmu/")]
     assert len({r["skeleton"] for r in cmu}) == 1  # CMU's and Xia's clips share one skeleton
-    ds = Dataset(serial / f"dataset-{cmu[0]['skeleton']}.npz")
+    ds = read_dataset(serial / f"dataset-{cmu[0]['skeleton']}.npz")
     assert ds.names == [r["path"] + ("+" + r["augment"].split(" ")[0] if r["augment"] else "") for r in cmu]
     assert isinstance(ds["positions"], np.memmap) and not ds["positions"].flags.writeable
     assert ds.clip_start.tolist() == [0, *np.cumsum([int(r["frames"]) for r in cmu]).tolist()]
@@ -224,7 +274,7 @@ def test_the_combined_datasets(serial):
     plain = np.load(serial / f"dataset-{cmu[0]['skeleton']}.npz")  # an ordinary NPZ too
     np.testing.assert_array_equal(plain["positions"], ds["positions"])
     with pytest.raises(kinema.DatasetError, match="one dataset per skeleton"):
-        Dataset(serial)
+        read_dataset(serial)
 
 
 def test_one_skeleton_one_dataset_and_resample_upright(clips, tmp_path):
@@ -239,7 +289,7 @@ def test_one_skeleton_one_dataset_and_resample_upright(clips, tmp_path):
     assert len(games) == 3 and all(rows[p]["status"] == "ok" and rows[p]["fps"] == "30" for p in games)
     assert rows["cmu/cmu_12_01.bvh"]["error"].startswith("does not match the reference skeleton: no joint 'RootJoint'")
     assert sorted(p.name for p in out.glob("dataset*.npz")) == ["dataset.npz"]
-    ds = Dataset(out)
+    ds = read_dataset(out)
     assert ds.names == games and list(ds["joint_names"]) == list(kinema.read_bvh(ref).skeleton.names)
     assert proc.returncode == status_of(out)
     # --up y turns the Z-up file upright (said in its notes); --fps resamples
@@ -382,6 +432,10 @@ def test_resume_redoes_changed_files_and_options(tiled, tmp_path, capsys):
         assert f" 1 made, {total - 1} skipped" in kinema_main(capsys, *args)[1]
     finally:
         changed.write_bytes(data)
+    damaged = out / "clips/copy2/games/games105_walk60.npz"  # an output cut short since: made again
+    damaged.write_bytes(damaged.read_bytes()[:1000])
+    assert f" 2 made, {total - 2} skipped" in kinema_main(capsys, *args)[1]  # and the file changed back
+    assert_same_tree(reference, out)
     assert f" {total} made, 0 skipped" in kinema_main(capsys, *args, "--features", "positions")[1]
     assert "rotations_6d" not in np.load(out / "clips/copy1/cmu/cmu_12_01.npz")
     kinema_main(capsys, *args)
@@ -465,6 +519,17 @@ def test_run_batch_in_python(clips, tmp_path, serial):
     report = run_batch(clips, tmp_path / "o", Options("features", augment=recipe, seed=3), progress=seen.append)
     assert report.failed_files == UNREADABLE + 1 and report.failed_rows == UNREADABLE + 2
     assert seen[-1].done == seen[-1].files == len(find_clips(clips)) and seen[-1].frames > 0
+    rows = read_manifest(tmp_path / "o" / "manifest.csv")
+    summary = report.summary()
+    assert json.loads(json.dumps(summary)) == summary  # plain data
+    assert summary["files"] == len({r["path"] for r in rows}) == summary["made"] and summary["skipped"] == 0
+    assert (summary["clips"], summary["failed_clips"]) == (len(rows), sum(r["status"] == "failed" for r in rows))
+    assert summary["frames"] == sum(int(r["frames"]) for r in rows if r["status"] == "ok")
+    assert summary["written"][0] == "manifest.csv" and summary["executor"] == "in this process"
+    assert_same_tree(serial, tmp_path / "o")
+    for dataset in (tmp_path / "o").glob("dataset*.npz"):  # written again from the clips' files alone
+        dataset.unlink()
+    assert sorted(write_combined(tmp_path / "o", rows)) == sorted(summary["written"][1:])
     assert_same_tree(serial, tmp_path / "o")
 
 
@@ -551,7 +616,7 @@ def test_given_scale_and_up_axis_and_one_clips_file(clips, tmp_path, capsys):
     (row,) = read_manifest(out / "manifest.csv")
     assert row["metres_per_unit"] == "0.05" and row["units"] == "unknown" and row["up"] == "+Y"
     motion = kinema.read_bvh(clips / "cmu/cmu_12_01.bvh")
-    clip = Dataset(out / row["output"])  # one clip's file opens like a dataset
+    clip = read_dataset(out / row["output"])  # one clip's file opens like a dataset
     assert clip.names == ["cmu_12_01"] and clip.num_clips == 1 and clip["positions"].dtype == np.float32
     np.testing.assert_array_equal(clip.clip(0)["positions"], (motion.world().positions * 0.05).astype(np.float32))
     assert float(clip.clip(0)["fps"]) == motion.fps

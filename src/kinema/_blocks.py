@@ -26,6 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 BLOCK = 2048  # frames per block: the arrays of one block stay in cache
 T = TypeVar("T")
@@ -146,14 +147,45 @@ def spans(frames: int, block: int = BLOCK) -> list[tuple[int, int]]:
 
 
 def map_blocks(fn: Callable[[int, int], T], frames: int, block: int = BLOCK) -> Iterator[T]:
-    """``fn(start, stop)`` for the blocks of :func:`spans`, results in order, on the shared pool."""
+    """``fn(start, stop)`` for the blocks of :func:`spans`, results in order, on the shared pool.
+
+    Every block is submitted at once; each result is there as soon as its block is done, so
+    a caller can use it (write it out) while later blocks still run.
+    """
     spans_ = spans(frames, block)
     if len(spans_) < 2 or getattr(_worker, "active", False):  # one block: no pool to ask about
         return iter([fn(a, b) for a, b in spans_])
     threads = min(len(spans_), get_threads())
     if threads < 2:
         return iter([fn(a, b) for a, b in spans_])
-    return iter(list(_shared_pool(get_threads()).map(lambda span: fn(*span), spans_)))
+    return _shared_pool(get_threads()).map(lambda span: fn(*span), spans_)
+
+
+class Scratch:
+    """Work arrays that each thread reuses from block to block, for one call's blocks.
+
+    Every block of a long motion needs the same temporaries. Allocated afresh for each
+    block, megabytes a block go back to the kernel when freed (glibc returns large free
+    memory) and come back as page faults on the next; here each thread allocates its
+    arrays once and later blocks write over them. Made per call, never shared between
+    calls: the arrays go with the object. Contents are whatever the last block left.
+    """
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+
+    def array(self, name: str, shape: tuple[int, ...], dtype: npt.DTypeLike = np.float64) -> np.ndarray:
+        """A C-contiguous array ``shape`` of ``dtype`` for this thread, its memory reused under ``name``."""
+        buffers = self._local.__dict__  # this thread's own attributes: name -> (bytes, last view)
+        raw, last = buffers.get(name, (None, None))
+        if last is not None and last.shape == shape and last.dtype == dtype:
+            return last  # the same block size as last time (every block but the last)
+        size = math.prod(shape) * np.dtype(dtype).itemsize
+        if raw is None or raw.size < size:
+            raw = np.empty(size, np.uint8)
+        view = raw[:size].view(dtype).reshape(shape)
+        buffers[name] = (raw, view)
+        return view
 
 
 def by_blocks(fn: Callable[..., np.ndarray], *arrays: np.ndarray, block: int = BLOCK) -> np.ndarray:

@@ -25,6 +25,8 @@ quaternion goes through ``scipy.spatial.transform`` (Shepperd's method).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -62,45 +64,156 @@ def matrix_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) 
         raise ValueError(f"angles must end in an axis of {len(order)} for order {order!r}, got {angles.shape}")
     if extrinsic:
         angles = angles[..., ::-1]
-    per_axis = np.moveaxis(angles, -1, 0)
-    if degrees:
-        per_axis = np.radians(per_axis)
-    entries = [np.broadcast_to(e, angles.shape[:-1]) for row in euler_matrix_entries(per_axis, order) for e in row]
-    return np.stack(entries, axis=-1).reshape(angles.shape[:-1] + (3, 3))
+    out = np.empty(angles.shape[:-1] + (3, 3))
+    euler_matrix_into(np.moveaxis(out, (-2, -1), (0, 1)), np.moveaxis(angles, -1, 0), order, degrees=degrees)
+    return out
 
 
-def euler_matrix_entries(angles: np.ndarray, order: str) -> list[list[np.ndarray | float]]:
-    """The nine entries of ``matrix_from_euler`` as separate arrays, for angles given
-    axis first (``angles[n]`` is the n-th angle of ``order``, radians).
+def euler_matrix_into(
+    out: np.ndarray, angles: np.ndarray, order: str, work: np.ndarray | None = None, *, degrees: bool = False
+) -> None:
+    """``matrix_from_euler`` written into ``out`` ``(3, 3, ...)`` (entries first, any strides),
+    from angles given axis first (``angles[n]`` is the n-th angle of ``order``).
 
-    Entries that are constant stay the floats 0 or 1. Right-multiplying by an
-    elementary rotation about axis a mixes the other two columns i, k of every row:
-    ``col_i' = c col_i + s col_k``, ``col_k' = c col_k - s col_i``. ``order`` is intrinsic.
+    Right-multiplying by an elementary rotation about axis a mixes the other two
+    columns i, k of every row: ``col_i' = c col_i + s col_k``, ``col_k' = c col_k - s col_i``.
+    Starting from the identity, entries still 0 or 1 are known, and the terms they
+    would multiply are skipped. ``order`` is intrinsic. ``work`` ``(2 len(order) + 5, ...)``
+    holds the cosines, sines and intermediate terms (allocated when not given), so that
+    blocks of frames can reuse it.
     """
     order = _check_order(order)
-    cos, sin = np.cos(angles), np.sin(angles)
-    m: list[list[np.ndarray | float]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    shape, axes = out.shape[2:], len(order)
+    work = np.empty((2 * axes + 5,) + shape) if work is None else work
+    cos, sin, terms = work[:axes], work[axes : 2 * axes], work[2 * axes :]
+    if not degrees:
+        np.cos(angles, out=cos)
+        np.sin(angles, out=sin)
+    elif math.prod(shape) < 4096:  # few angles: all axes at once, in a third of the calls
+        _cos_sin_degrees(angles, cos, sin, np.empty((5, axes) + shape))
+    else:  # one axis at a time: a third of the work arrays
+        for n in range(axes):
+            _cos_sin_degrees(angles[n, ...], cos[n, ...], sin[n, ...], terms)
+    products = terms[:2]
+    known: list[list[float | None]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # None: in `out`
     for n, axis in enumerate(order):
         a = _AXIS_INDEX[axis]
-        i, k = (a + 1) % 3, (a + 2) % 3
-        c, s, minus_s = cos[n], sin[n], -sin[n]
-        for row in m:
-            row[i], row[k] = _mix(row[i], c, row[k], s), _mix(row[k], c, row[i], minus_s)
-    return m
+        for r in range(3):
+            _turn(out[r], known[r], (a + 1) % 3, (a + 2) % 3, cos[n], sin[n], products)
+    for r in range(3):
+        for c in range(3):
+            if known[r][c] is not None:
+                out[r, c] = known[r][c]
 
 
-def _mix(x: np.ndarray | float, c: np.ndarray, y: np.ndarray | float, s: np.ndarray) -> np.ndarray | float:
-    """``x * c + y * s``, skipping the terms whose constant factor is 0 (or 1)."""
-    terms = [t for t in (_scale(x, c), _scale(y, s)) if t is not None]
-    if not terms:
-        return 0.0
-    return terms[0] if len(terms) == 1 else terms[0] + terms[1]
+_STEP = 45 / 512  # degrees between table entries: 4,096 to the turn, exact in binary
 
 
-def _scale(x: np.ndarray | float, f: np.ndarray) -> np.ndarray | None:
-    if isinstance(x, float):
-        return None if x == 0.0 else (f if x == 1.0 else f * x)
-    return x * f
+def _cos_sin_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Sine and cosine of ``k * _STEP`` degrees for k in 0..4095, from the first eighth of
+    the turn by symmetry (so multiples of 90 degrees are exactly 0 and 1)."""
+    k = np.arange(513)
+    first_sin, first_cos = np.sin(np.radians(k * _STEP)), np.cos(np.radians(k * _STEP))  # 0..45 degrees
+    quarter_sin = np.concatenate([first_sin, first_cos[511:0:-1]])  # 0..90 degrees less a step: 1,024
+    quarter_cos = np.concatenate([first_cos, first_sin[511:0:-1]])
+    sin = np.concatenate([quarter_sin, quarter_cos, -quarter_sin, -quarter_cos])  # + 90 degrees: (s, c) -> (c, -s)
+    cos = np.concatenate([quarter_cos, -quarter_sin, -quarter_cos, quarter_sin])
+    return sin + 0.0, cos + 0.0  # + 0.0: no -0.0 entries
+
+
+_SIN_TABLE, _COS_TABLE = _cos_sin_tables()
+
+
+def _cos_sin_degrees(angles: np.ndarray, cos: np.ndarray, sin: np.ndarray, work: np.ndarray) -> None:
+    """Cosine and sine of ``angles`` in degrees, into ``cos`` and ``sin``; ``work`` ``(5, ...)``.
+
+    The angle is split exactly into a multiple ``k`` of ``_STEP`` and a remainder ``r`` below
+    0.044 degrees (``k * _STEP`` is exact while ``k * 45 < 2**53``, and then so is
+    ``a - k * _STEP``, a small multiple of the smaller of the two ulps; beyond ``|k| = 2**46``
+    whole turns go first, by the exact ``fmod``), so whole turns and right angles cost no
+    accuracy, unlike rounding ``a * pi / 180`` first.
+    Then ``sin(a) = S + (S (cos r - 1) + C sin r)`` with ``S, C`` from a table and ``r``
+    short Taylor series (their next terms are below 1e-21): within 2 ulps, and 3x faster
+    than NumPy's scalar ``sin`` and ``cos`` on float64.
+    """
+    k, x, z, sin_r = (work[i, ...] for i in range(4))
+    index = work[4, ...].view(np.int64)
+    np.multiply(angles, 1 / _STEP, out=k)
+    np.rint(k, out=k)
+    limit = 2.0**46
+    if -limit < np.minimum.reduce(k, axis=None, initial=0.0) and np.maximum.reduce(k, axis=None, initial=0.0) < limit:
+        np.copyto(index, k, casting="unsafe")
+    else:  # huge angles, infinity or NaN: whole turns out first (fmod is exact), any index for NaN
+        angles = np.fmod(angles, 360.0)
+        np.rint(np.multiply(angles, 1 / _STEP, out=k), out=k)
+        with np.errstate(invalid="ignore"):
+            np.copyto(index, k, casting="unsafe")
+    index &= len(_SIN_TABLE) - 1
+    np.subtract(angles, np.multiply(k, _STEP, out=x), out=x)
+    x *= np.pi / 180.0  # the remainder in radians
+    np.multiply(x, x, out=z)
+    np.multiply(z, 1 / 120, out=sin_r)  # sin r = r + r^3 (-1/6 + r^2/120)
+    sin_r -= 1 / 6
+    sin_r *= z
+    sin_r *= x
+    sin_r += x
+    np.multiply(z, 1 / 24, out=x)  # cos r - 1 = r^2 (-1/2 + r^2/24)
+    x -= 0.5
+    x *= z
+    np.take(_SIN_TABLE, index, out=sin, mode="clip")  # clip: unbuffered (the indices are in range)
+    np.take(_COS_TABLE, index, out=cos, mode="clip")
+    np.multiply(sin, x, out=z)  # S (cos r - 1) + C sin r
+    z += np.multiply(cos, sin_r, out=k)
+    np.multiply(cos, x, out=k)  # C (cos r - 1) - S sin r
+    k -= np.multiply(sin, sin_r, out=x)
+    sin += z
+    cos += k
+
+
+def _turn(
+    v: np.ndarray, known: list[float | None], i: int, k: int, c: np.ndarray, s: np.ndarray, products: np.ndarray
+) -> None:
+    """``(v[i], v[k]) <- (c v[i] + s v[k], c v[k] - s v[i])`` in place.
+
+    ``known[n]`` is the value of ``v[n]`` when that is the constant 0 or 1 (``v[n]``
+    itself then unset), else None; products with a known 0 or 1 are skipped.
+    """
+    x, y = known[i], known[k]
+    if x == 0.0 and y == 0.0:
+        return
+    vx, vy = v[i, ...], v[k, ...]  # views, also of 0-d entries
+    if x is None and y is None:
+        np.multiply(vx, s, out=products[0, ...])
+        np.multiply(vy, s, out=products[1, ...])
+        vx *= c
+        vx += products[1, ...]
+        vy *= c
+        vy -= products[0, ...]
+    elif x is None:  # y is 0 or 1
+        np.multiply(vx, s, out=vy)
+        if y == 0.0:
+            np.negative(vy, out=vy)
+        else:
+            np.subtract(c, vy, out=vy)
+        vx *= c
+        if y == 1.0:
+            vx += s
+    elif y is None:  # x is 0 or 1
+        np.multiply(vy, s, out=vx)
+        if x == 1.0:
+            vx += c
+        vy *= c
+        if x == 1.0:
+            vy -= s
+    elif x == 1.0 and y == 0.0:
+        np.copyto(vx, c)
+        np.negative(s, out=vy)
+    elif x == 0.0 and y == 1.0:
+        np.copyto(vx, s)
+        np.copyto(vy, c)
+    else:
+        raise AssertionError(f"a row of a rotation cannot hold {x} and {y}")
+    known[i] = known[k] = None
 
 
 def euler_from_matrix(matrix: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:
@@ -193,19 +306,26 @@ def quat_from_euler(angles: np.ndarray, order: str, *, degrees: bool = False) ->
     angles = np.asarray(angles, dtype=np.float64)
     if extrinsic:
         angles = angles[..., ::-1]
-    half = np.moveaxis(angles, -1, 0) * (np.pi / 360.0 if degrees else 0.5)
-    cos, sin = np.cos(half), np.sin(half)
-    # q times the axis quaternion (c, s e_a): w' = c w - s v_a, v_a' = c v_a + s w,
+    half = np.moveaxis(angles, -1, 0) * 0.5
+    if degrees:
+        cos, sin, work = np.empty_like(half), np.empty_like(half), np.empty((5,) + half.shape)
+        _cos_sin_degrees(half, cos, sin, work)
+    else:
+        cos, sin = np.cos(half), np.sin(half)
+    # q times the axis quaternion (c, s e_a): v_a' = c v_a + s w, w' = c w - s v_a,
     # and the other two components i, k mix like matrix columns do.
-    w: np.ndarray | float = 1.0
-    v: list[np.ndarray | float] = [0.0, 0.0, 0.0]
+    quat = np.empty(angles.shape[:-1] + (4,))
+    q = np.moveaxis(quat, -1, 0)  # w, x, y, z
+    known: list[float | None] = [1.0, 0.0, 0.0, 0.0]
+    products = np.empty((2,) + angles.shape[:-1])
     for n, axis in enumerate(order):
         a = _AXIS_INDEX[axis]
-        i, k = (a + 1) % 3, (a + 2) % 3
-        c, s, minus_s = cos[n], sin[n], -sin[n]
-        w, v[a] = _mix(w, c, v[a], minus_s), _mix(v[a], c, w, s)
-        v[i], v[k] = _mix(v[i], c, v[k], s), _mix(v[k], c, v[i], minus_s)
-    return np.stack([np.broadcast_to(e, angles.shape[:-1]) for e in (w, *v)], axis=-1)
+        _turn(q, known, 1 + a, 0, cos[n], sin[n], products)
+        _turn(q, known, 1 + (a + 1) % 3, 1 + (a + 2) % 3, cos[n], sin[n], products)
+    for n, value in enumerate(known):
+        if value is not None:
+            q[n] = value
+    return quat
 
 
 def euler_from_quat(quat: np.ndarray, order: str, *, degrees: bool = False) -> np.ndarray:

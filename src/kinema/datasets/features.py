@@ -33,6 +33,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .._blocks import map_blocks
 from ..body.ground import ground_axes, heading, on_ground, to_heading_frame, velocities
 from ..body.roles import find_roles
 from ..editing.root import body_joint
@@ -41,7 +42,7 @@ from ..figure import UpAxis
 from ..ik.contacts import detect_contacts
 from ..kinematics import WorldPose
 from ..motion import Motion
-from ..rotations import sixd_from_matrix
+from ..rotations import euler_matrix_into
 
 FEATURES = ("positions", "rotations_6d", "root_velocity", "joint_velocities", "contacts")
 DTYPES = ("float64", "float32")
@@ -59,6 +60,34 @@ def parse_features(text: str | Iterable[str] | None) -> tuple[str, ...]:
         if name not in FEATURES:
             raise DatasetError(f"unknown feature {name!r}{suggest(name, FEATURES)}; features are {', '.join(FEATURES)}")
     return tuple(f for f in FEATURES if f in items)
+
+
+_SIXD_BLOCK = 1024  # frames at a time: a block's temporaries stay in cache
+_SIXD_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+
+
+def local_sixd(motion: Motion) -> np.ndarray:
+    """``(F, J, 6)``: each joint's local rotation as its matrix's first two columns, column 0 then 1.
+
+    The same numbers as ``sixd_from_matrix(motion.local_rotations())``, made from the Euler
+    channels by ``rotations.euler_matrix_into`` (joints grouped by channel order, frames in
+    blocks on kinema's block pool): no ``(F, J, 3, 3)`` arrays in between, so less to move.
+    """
+    skel = motion.skeleton
+    out = np.empty((motion.num_frames, skel.num_joints, 6))
+    out[:, skel.joints_without_rotation] = _SIXD_IDENTITY
+
+    def block(start: int, stop: int) -> None:
+        by_channel = motion.values[start:stop].T
+        for order, joints, cols in skel.rotation_groups:
+            matrices = np.empty((3, 3, len(joints), stop - start))  # entries first, frames last
+            euler_matrix_into(matrices, by_channel[cols.T], order, degrees=True)
+            part = matrices[:, :2].transpose(1, 0, 2, 3).reshape(6, len(joints), stop - start)
+            out[start:stop, joints] = part.transpose(2, 1, 0)
+
+    for _ in map_blocks(block, motion.num_frames, _SIXD_BLOCK):
+        pass
+    return out
 
 
 def root_velocity(motion: Motion, pose: WorldPose, up: UpAxis, metres_per_unit: float) -> np.ndarray:
@@ -110,7 +139,7 @@ def compute_features(
     if "positions" in wanted:
         out["positions"] = positions
     if "rotations_6d" in wanted:
-        out["rotations_6d"] = sixd_from_matrix(motion.local_rotations())
+        out["rotations_6d"] = local_sixd(motion)
     if "root_velocity" in wanted:
         out["root_velocity"] = root_velocity(motion, pose, up, metres_per_unit)
     if "joint_velocities" in wanted:
