@@ -109,6 +109,8 @@ def test_slerp_matches_scipy_and_endpoints(q, t):
     np.testing.assert_allclose(np.abs(np.sum(rot.slerp(a, b, 0.0) * a, -1)), 1, atol=1e-9)
     np.testing.assert_allclose(np.abs(np.sum(rot.slerp(a, b, 1.0) * b, -1)), 1, atol=1e-9)
     for k in range(3):
+        if abs(np.dot(a[k], b[k])) < 1e-6:  # half a turn apart: both ways round are shortest
+            continue
         pair = Rotation.from_quat(np.roll(np.stack([a[k], b[k]]), -1, axis=-1))
         expected = Slerp([0, 1], pair)([t]).as_matrix()[0]
         np.testing.assert_allclose(rot.matrix_from_quat(rot.slerp(a[k], b[k], t)), expected, atol=1e-7)

@@ -40,7 +40,7 @@ from ..figure import UpAxis
 from ..ik.contacts import detect_contacts
 from ..kinematics import WorldPose
 from ..motion import Motion
-from ..rotations import euler_matrix_entries, quat_from_matrix, quat_rotate
+from ..rotations import euler_matrix_into, quat_from_matrix, quat_rotate
 
 FEATURES = ("positions", "rotations_6d", "root_velocity", "joint_velocities", "contacts")
 DTYPES = ("float64", "float32")
@@ -78,9 +78,8 @@ def local_sixd(motion: Motion) -> np.ndarray:
     """``(F, J, 6)``: each joint's local rotation as its matrix's first two columns, column 0 then 1.
 
     The same numbers as ``sixd_from_matrix(motion.local_rotations())``, made from the Euler
-    channels' matrix entries directly (joints grouped by channel order, frames in blocks on
-    kinema's block pool): no ``(F, J, 3, 3)`` matrices in between, a third less to compute
-    and to move.
+    channels by ``rotations.euler_matrix_into`` (joints grouped by channel order, frames in
+    blocks on kinema's block pool): no ``(F, J, 3, 3)`` arrays in between, so less to move.
     """
     skel = motion.skeleton
     out = np.empty((motion.num_frames, skel.num_joints, 6))
@@ -89,12 +88,10 @@ def local_sixd(motion: Motion) -> np.ndarray:
     def block(start: int, stop: int) -> None:
         by_channel = motion.values[start:stop].T
         for order, joints, cols in skel.rotation_groups:
-            entries = euler_matrix_entries(np.radians(by_channel[cols.T]), order)
-            part = np.empty((len(joints), 6, stop - start))  # frames last: each entry one contiguous run
-            for column in range(2):
-                for r in range(3):
-                    part[:, 3 * column + r] = entries[r][column]
-            out[start:stop, joints] = part.transpose(2, 0, 1)
+            matrices = np.empty((3, 3, len(joints), stop - start))  # entries first, frames last
+            euler_matrix_into(matrices, by_channel[cols.T], order, degrees=True)
+            part = matrices[:, :2].transpose(1, 0, 2, 3).reshape(6, len(joints), stop - start)
+            out[start:stop, joints] = part.transpose(2, 1, 0)
 
     for _ in map_blocks(block, motion.num_frames, _SIXD_BLOCK):
         pass
