@@ -2,6 +2,7 @@
 """Core benchmark: read, write, forward kinematics and peak memory, side by side with peers.
 
     python benchmarks/bench_core.py [--frames 50000] [--repeat 7] [--busy 1] [--no-bvhio]
+                                    [--only FK,write] [--json PATH]
 
 Input: ``../shared/bench/make_big_bvh.py`` (a CMU skeleton, 31 joints, rows repeated).
 Peers (pybvh, bvhio) install from PyPI into their own virtual environment
@@ -16,7 +17,8 @@ pybvh at a load average <= 1 and write >= 5x faster than pybvh (issue 14, sectio
 kinema's FK and writer use both cores of the development machine, so other work on the
 machine costs them more than the one-thread peers: ``--busy 1`` keeps one core busy with a
 spinning process for a second, informative run. CPU seconds (all threads) and minor page
-faults are printed beside the wall time.
+faults are printed beside the wall time. ``--json PATH`` also writes the results, ratios and
+load averages as JSON (``bench_goals.py`` reads it).
 """
 
 from __future__ import annotations
@@ -150,8 +152,11 @@ def run_all(work: Path) -> None:
     parser.add_argument("--no-peers", action="store_true")
     parser.add_argument("--no-bvhio", action="store_true", help="pybvh only (bvhio takes minutes)")
     parser.add_argument("--busy", type=int, default=0, help="cores to keep busy while measuring (informative)")
-    parser.add_argument("--only", default="", help="run only the tasks whose name contains this text")
+    parser.add_argument(
+        "--only", default="", help="run only the tasks whose name contains one of these texts (comma-separated)"
+    )
     parser.add_argument("--joints", type=int, default=20000, help="joints of the hostile header (0: skip it)")
+    parser.add_argument("--json", type=Path, help="also write the results, ratios and load averages here")
     args = parser.parse_args()
 
     busy = spinners(args.busy)
@@ -175,10 +180,11 @@ def measure(args: argparse.Namespace, work: Path) -> None:
         if peer:
             pythons["peers"] = peer
 
+    only = args.only.split(",")
     names = [
         name
         for name, (env, _, _) in TASKS.items()
-        if env in pythons and args.only in name and not (args.no_bvhio and name.startswith("bvhio"))
+        if env in pythons and any(o in name for o in only) and not (args.no_bvhio and name.startswith("bvhio"))
     ]
     runs: dict[str, list[dict]] = {name: [] for name in names}
     failed: set[str] = set()  # reported once, not run again
@@ -228,6 +234,26 @@ def measure(args: argparse.Namespace, work: Path) -> None:
         if peer in results and ours in results:
             return f"{results[peer][key] / results[ours][key]:.2f}x"
         return "n/a"
+
+    if args.json:
+        ratios = {
+            f"{kind} vs {peer}": results[f"{peer} {kind}"]["seconds"] / results[f"kinema {kind}"]["seconds"]
+            for kind in ("read", "FK", "write")
+            for peer in ("pybvh", "bvhio")
+            if f"{peer} {kind}" in results and f"kinema {kind}" in results
+        }
+        _write_json(
+            args.json,
+            {
+                "frames": args.frames,
+                "repeat": args.repeat,
+                "busy": args.busy,
+                "load_before": load_before,
+                "load_after": load_after,
+                "results": results,
+                "ratios": ratios,  # peer time / kinema time
+            },
+        )
 
     print("\nratios (peer time / kinema time; higher is better for kinema):")
     one = "  NOT ONE PROCESS" if results.get("kinema read", {}).get("children_cpu", 0) else ""
@@ -303,6 +329,12 @@ def _same_name_file(parents: list[int]) -> bytes:
     row = " ".join(["0"] * (3 * len(parents)))
     lines += ["MOTION", "Frames: 2", "Frame Time: 0.033333", row, row]
     return ("\n".join(lines) + "\n").encode()
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"wrote {path}", file=sys.stderr)
 
 
 def _load(load: tuple[float, float, float]) -> str:

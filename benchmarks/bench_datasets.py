@@ -2,7 +2,8 @@
 """Datasets benchmark: folders of clips to feature arrays, serial vs a local pool vs Dask, beside pybvh.
 
     python benchmarks/bench_datasets.py [--files 1000] [--small-files 756] [--memory 100] [--repeat 3]
-                                        [--no-peers] [--no-dask] [--scaling-only]
+                                        [--no-peers] [--no-dask] [--no-dask-trim]
+                                        [--scaling-only | --features-only] [--json PATH]
 
 Two inputs, made in a temporary folder that is removed afterwards:
 
@@ -32,6 +33,10 @@ what it cannot read), so frames per second are printed besides the times.
 Goals (issue 14): 2 workers, pool and Dask, >= 1.6x serial on both inputs; kinema's 6D batch,
 written, faster than pybvh's in memory. The machine's load is printed before and after: on a
 shared 2-core machine another busy process takes the second core the workers need.
+``--scaling-only`` runs only what the first goal needs (serial, pool, Dask), ``--features-only``
+only what the second does (the 6D serial run and pybvh), ``--no-dask-trim`` leaves out the Dask
+runs with Dask's default worker environment, and ``--json PATH`` also writes the results, ratios
+and load averages as JSON (``bench_goals.py`` runs this script so).
 """
 
 from __future__ import annotations
@@ -283,6 +288,30 @@ def report(results: dict[str, dict], args: argparse.Namespace, load_before, load
         )
 
 
+def ratios(results: dict[str, dict]) -> dict[str, float]:
+    """The ratios :func:`report` prints, as numbers (the time of the first / the time of the second)."""
+    pairs = {}
+    for label in ("big", "small"):
+        pairs[f"{label}: --workers 2 vs serial"] = (f"{label}: serial", f"{label}: --workers 2")
+        pairs[f"{label}: Dask, 2 workers vs serial"] = (f"{label}: serial", f"{label}: Dask, 2 workers")
+        pairs[f"{label}: Dask, 2 workers, Dask's trim vs serial"] = (
+            f"{label}: serial",
+            f"{label}: Dask, 2 workers, Dask's trim",
+        )
+    peer = "big: pybvh read_bvh_directory + batch_to_numpy(6d)"
+    pairs["kinema 6D (written) vs pybvh 6D (in memory)"] = (peer, "big: serial, rotations_6d only")
+    pairs["kinema all features (written) vs pybvh 6D (in memory)"] = (peer, "big: serial")
+    out = {
+        name: results[a]["seconds"] / results[b]["seconds"] for name, (a, b) in pairs.items() if {a, b} <= set(results)
+    }
+    six = "big: serial, rotations_6d only"
+    if {peer, six} <= set(results):
+        out["kinema 6D (written) vs pybvh 6D (in memory), frames per second"] = (
+            results[six]["frames"] / results[six]["seconds"]
+        ) / (results[peer]["frames"] / results[peer]["seconds"])
+    return out
+
+
 def profile(args: argparse.Namespace) -> None:
     """Where the 6D batch's time goes, by stage (cumulative time under cProfile, which slows Python code
     more than NumPy's: the shares are a guide, not a measurement)."""
@@ -311,13 +340,17 @@ def main() -> None:
     parser.add_argument("--memory", type=int, default=100, help="files for the memory comparison")
     parser.add_argument("--no-peers", action="store_true")
     parser.add_argument("--no-dask", action="store_true")
-    parser.add_argument(
+    parser.add_argument("--no-dask-trim", action="store_true", help="no Dask run with Dask's default environment")
+    only = parser.add_mutually_exclusive_group()
+    only.add_argument(
         "--scaling-only", action="store_true", help="serial, --workers 2 and Dask only (a short run for a quiet moment)"
     )
+    only.add_argument("--features-only", action="store_true", help="kinema's 6D batch (serial) and pybvh's only")
     parser.add_argument("--repeat", type=int, default=3, help="rounds of every run (the best of each is kept)")
     parser.add_argument(
         "--profile", action="store_true", help="only where the 6D batch's time goes (cProfile, one run on big)"
     )
+    parser.add_argument("--json", type=Path, help="also write the results, ratios and load averages here")
     args = parser.parse_args()
     if not CORPUS.is_dir():
         sys.exit(f"the BVH corpus is not at {CORPUS}: set KINEMA_BVH_CORPUS")
@@ -326,7 +359,9 @@ def main() -> None:
         return profile(args)
     load_before = os.getloadavg()
     work = Path(tempfile.mkdtemp(prefix="kinema-bench-datasets-"))
-    inputs = {"big": tile(work / "big", args.files), "small": small_files(work / "small", args.small_files)}
+    inputs = {"big": tile(work / "big", args.files)}
+    if not args.features_only:
+        inputs["small"] = small_files(work / "small", args.small_files)
     memory = tile(work / "memory", args.memory)
     all_features = "positions,rotations_6d,root_velocity,joint_velocities,contacts"
     results: dict[str, dict] = {}
@@ -360,23 +395,39 @@ def main() -> None:
         # every run once per round, rounds one after another: a busy spell on the shared machine slows
         # one round of everything, and the best of each is kept
         for _ in range(args.repeat):
-            for label, src in inputs.items():
+            for label, src in () if args.features_only else inputs.items():
                 kinema(f"{label}: serial", src)
                 kinema(f"{label}: --workers 2", src, workers=2)
                 if not args.no_dask:
                     kinema(f"{label}: Dask, 2 workers", src, dask="untrimmed")
-                    kinema(f"{label}: Dask, 2 workers, Dask's trim", src, dask="default")
+                    if not args.no_dask_trim:
+                        kinema(f"{label}: Dask, 2 workers, Dask's trim", src, dask="default")
             if args.scaling_only:
                 continue
             kinema("big: serial, rotations_6d only", inputs["big"], features="rotations_6d")
-            kinema(f"{args.memory} files: serial", memory)
-            kinema(f"{args.memory} files: --workers 2", memory, workers=2)
+            if not args.features_only:
+                kinema(f"{args.memory} files: serial", memory)
+                kinema(f"{args.memory} files: --workers 2", memory, workers=2)
             if peer:
                 print("  pybvh read_bvh_directory + batch_to_numpy ...", file=sys.stderr, flush=True)
                 keep("big: pybvh read_bvh_directory + batch_to_numpy(6d)", run(peer, PYBVH_RUN, str(inputs["big"])))
     finally:
         shutil.rmtree(work, ignore_errors=True)  # the outputs run to gigabytes
-    report(results, args, load_before, os.getloadavg())
+    load_after = os.getloadavg()
+    report(results, args, load_before, load_after)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        data = {
+            "files": args.files,
+            "small_files": args.small_files,
+            "repeat": args.repeat,
+            "load_before": load_before,
+            "load_after": load_after,
+            "results": results,
+            "ratios": ratios(results),
+        }
+        args.json.write_text(json.dumps(data, indent=1) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
 
 
 if __name__ == "__main__":

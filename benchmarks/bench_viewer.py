@@ -10,8 +10,10 @@
 
 3. The same scene in a real glfw window (Xvfb when there is no display), buffer swaps included.
 
-Run: python benchmarks/bench_viewer.py [fps] [window] [render]
-(needs the view extra and the corpus beside the repo)
+Run: python benchmarks/bench_viewer.py [fps] [window] [render] [--runs 3] [--goal-only] [--json PATH]
+(needs the view extra and the corpus beside the repo). For ``render``: ``--runs`` fresh processes
+per clip, ``--goal-only`` renders only the clip of the goal (issue 14: the bundled 120 fps clip at
+least real time), ``--json PATH`` also writes its figures as JSON (``bench_goals.py`` reads it).
 """
 
 from __future__ import annotations
@@ -157,15 +159,21 @@ def render_once(argv: list[str]) -> tuple[float, float, float]:
     return wall, total - ffmpeg, ffmpeg
 
 
-def bench_render(runs: int = 3) -> float:
-    """Best of ``runs`` fresh processes per clip; the real-time factor of the first (the 120 fps clip)."""
+def bench_render(runs: int = 3, goal_only: bool = False, json_path: Path | None = None) -> float:
+    """Best of ``runs`` fresh processes per clip; the real-time factor of the first (the 120 fps clip).
+
+    ``goal_only``: the first clip only; ``json_path``: its figures are written there as JSON too.
+    """
+    import json
     import os
 
     import kinema
     from kinema.io.bvh import read_bvh
 
     first = None
-    for name, file, frames, extra in RENDERS:
+    rows = []
+    load_before = os.getloadavg()
+    for name, file, frames, extra in RENDERS[:1] if goal_only else RENDERS:
         path = str(CORPUS / file) if file else kinema.sample_path()
         motion = read_bvh(path)
         count = frames or motion.num_frames
@@ -188,17 +196,47 @@ def bench_render(runs: int = 3) -> float:
             f"at a load average of {load:.1f}; CPU {own:.1f} s kinema + {ffmpeg:.1f} s ffmpeg = "
             f"{(own + ffmpeg) / seconds:.2f} CPU-seconds per second of video; {size / 1e6:.1f} MB  (goal >= 1x)"
         )
+        rows.append(
+            {
+                "name": name,
+                "seconds": wall,
+                "video_seconds": seconds,
+                "real_time": factor,
+                "load": load,
+                "cpu_kinema": own,
+                "cpu_ffmpeg": ffmpeg,
+                "bytes": size,
+            }
+        )
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        data = {"runs": runs, "load_before": load_before, "load_after": os.getloadavg(), "renders": rows}
+        json_path.write_text(json.dumps(data, indent=1) + "\n")
+        print(f"wrote {json_path}", file=sys.stderr)
     return first
 
 
 if __name__ == "__main__":
+    import argparse
     import os
     import subprocess
 
-    which = sys.argv[1:] or ["fps", "window", "render"]
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("which", nargs="*", help="fps, window and/or render (default: all three)")
+    parser.add_argument("--runs", type=int, default=3, help="render: fresh processes per clip (the best is kept)")
+    parser.add_argument("--goal-only", action="store_true", help="render: only the bundled 120 fps clip")
+    parser.add_argument("--json", type=Path, help="render: also write its figures here as JSON")
+    args = parser.parse_args()
+    which = args.which or ["fps", "window", "render"]
+    if set(which) - {"fps", "window", "render"}:
+        parser.error(f"unknown benchmark(s): {', '.join(sorted(set(which) - {'fps', 'window', 'render'}))}")
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if len(which) > 1:  # one process each: an EGL and a GLX context do not share a process well
+        options = [f"--runs={args.runs}"] + ["--goal-only"] * args.goal_only
+        options += [f"--json={args.json}"] if args.json else []
         for name in which:
-            subprocess.run([sys.executable, __file__, name], check=True)
+            subprocess.run([sys.executable, __file__, name, *(options if name == "render" else [])], check=True)
+    elif which[0] == "render":
+        bench_render(args.runs, args.goal_only, args.json)
     else:
-        {"fps": bench_frame_rate, "window": bench_window, "render": bench_render}[which[0]]()
+        {"fps": bench_frame_rate, "window": bench_window}[which[0]]()
