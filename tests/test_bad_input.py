@@ -203,6 +203,13 @@ def test_bad_value_in_the_middle_of_the_data():
     assert (err.line, err.col) == (20, 10) and "expected a number, found '2x'" in str(err)
 
 
+def test_bad_value_in_the_last_row_is_an_error_not_a_dropped_frame():
+    err = _error(SMALL.replace(b"0 1 2 12 22 32 1 2 3", b"0 1 2 12 22 32 1 2 x3"))
+    assert (err.line, err.col) == (21, 20) and "expected a number, found 'x3'" in str(err)
+    err = _error(SMALL.replace(b"0 1 2 12 22 32 1 2 3", b"0 1 2 12 22 32 1 2 nan?") + b"1 2\n")
+    assert (err.line, err.col) == (21, 20) and "found 'nan?'" in str(err)
+
+
 def test_short_row_in_the_middle_is_an_error():
     err = _error(SMALL.replace(b"0 1 2 11 21 31 1 2 3", b"0 1 2 11 21 31 1 2"))
     assert err.line == 20 and "expected 9 values in this frame row, found 8" in str(err)

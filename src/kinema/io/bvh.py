@@ -386,9 +386,16 @@ def _parse_rows_exact(data: bytes, channels: int, first_line: int, reader: _Read
             raise reader.error(first_line + i, col, f"expected {channels} values in this frame row, found {counts[i]}")
     junk = [i for i in range(last + 1, len(lines)) if counts[i]]
     if junk:
-        long_rows = [i for i in junk if counts[i] > channels]
-        if long_rows:
-            i = long_rows[0]
+        # a row as long as a frame is a frame, not junk: a bad value in it is an error (dropping the
+        # row would lose a frame), and so is a row longer than a frame
+        full = [i for i in junk if counts[i] >= channels]
+        if full:
+            i = full[0]
+            if counts[i] == channels:
+                field_ = bad[i]
+                assert field_ is not None  # else the row would be complete
+                col = _column_of_field(lines[i], field_)
+                raise reader.error(first_line + i, col, f"expected a number, found {field_.decode('latin-1')!r}")
             raise reader.error(
                 first_line + i,
                 _column_of_nth(lines[i], channels),
