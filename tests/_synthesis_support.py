@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 import kinema
 from kinema.synthesis import database
-from kinema.synthesis.controller import Control, ControlKey
+from kinema.synthesis.control import Control, ControlKey
 
 from .conftest import corpus_file, mocap_file
 

@@ -38,59 +38,97 @@ def test_library_never_imports_the_cli():
     assert offenders == []
 
 
-def test_cli_is_one_package():
-    assert (SRC / "cli" / "__init__.py").is_file()
-    assert not (SRC / "keyframes_cli.py").exists()
-    assert not (SRC / "editing" / "cli.py").exists() and not (SRC / "viewer" / "cli.py").exists()
-    # the check itself sees a relative import of the CLI (it would have caught the old circle)
+def test_the_import_check_sees_relative_imports():
+    """The checks here read imports themselves: a relative import of the CLI is seen as one."""
     assert "kinema.cli.main" in _imported_modules(SRC / "__main__.py")
 
 
-def _cycle(graph: dict[str, set[str]]) -> list[str]:
-    """A cycle of ``graph`` (module -> the modules it imports) as a path that ends where it starts, or []."""
-    done: set[str] = set()
-
-    def visit(node: str, path: list[str]) -> list[str]:
-        if node in path:
-            return path[path.index(node) :] + [node]
-        if node in done:
-            return []
-        for nxt in sorted(graph[node]):
-            found = visit(nxt, path + [node])
-            if found:
-                return found
-        done.add(node)
-        return []
-
-    for node in sorted(graph):
-        found = visit(node, [])
-        if found:
-            return found
-    return []
-
-
-def test_the_viewer_has_no_import_cycles():
-    """Every import counts (for type checking and inside functions too): the viewer's modules stack up
-    from the camera and the scene to the window, each readable without the ones above it."""
-    modules = {}
-    for path in sorted((SRC / "viewer").rglob("*.py")):
-        parts = ("kinema",) + path.relative_to(SRC).with_suffix("").parts
-        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
-    del modules["kinema.viewer"]  # the package itself: every module's parent, importing none of them
-    graph = {name: (_imported_modules(path) & modules.keys()) - {name} for name, path in modules.items()}
-    assert _cycle(graph) == []
-    # the check sees a cycle made of type-checking imports (what the IK mode and the state had)
-    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
-
-
-CORE = ("_blocks.py", "errors.py", "figure.py", "kinematics.py", "motion.py", "rotations.py", "skeleton.py")
+CORE = ("_blocks.py", "errors.py", "figure.py", "kinematics.py", "motion.py", "rotations.py", "skeleton.py", "body")
 EDGES = ("kinema.io", "kinema.viewer", "kinema.cli", "kinema.editing", "kinema.plotting", "kinema.keyframes")
+PACKAGES = ("kinema.ik", "kinema.synthesis", "kinema.physics", "kinema.datasets", "kinema.datasets")
 
 
 def test_the_core_knows_nothing_of_files_screens_or_edits():
     for name in CORE:
-        edges = [m for m in _imported_modules(SRC / name) if any(m == e or m.startswith(e + ".") for e in EDGES)]
-        assert edges == [], name
+        paths = sorted((SRC / name).rglob("*.py")) if (SRC / name).is_dir() else [SRC / name]
+        for path in paths:
+            mods = _imported_modules(path)
+            edges = [m for m in mods if any(m == e or m.startswith(e + ".") for e in EDGES + PACKAGES)]
+            assert edges == [], path
+
+
+def _module(path: Path) -> str:
+    parts = ("kinema",) + path.relative_to(SRC).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Every module of kinema and the kinema modules it imports (at the top, inside a function or for
+    type checking), a package's ``__init__`` left out of its own modules' imports (it imports them)."""
+    paths = {_module(p): p for p in sorted(SRC.rglob("*.py"))}
+    graph = {}
+    for name, path in paths.items():
+        targets = set()
+        for m in _imported_modules(path):
+            while m and m not in paths:  # "from .a import b": b may be a name in a
+                m = m.rpartition(".")[0]
+            if m and m != name and m != name.rpartition(".")[0]:
+                targets.add(m)
+        graph[name] = targets
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of ``graph`` (module -> the modules it imports) as a path that ends where it starts, or []."""
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    path: list[str] = []
+
+    def visit(m: str) -> list[str]:
+        state[m] = 1
+        path.append(m)
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == 1:
+                return path[path.index(n) :] + [n]
+            if n not in state and (found := visit(n)):
+                return found
+        state[m] = 2
+        path.pop()
+        return []
+
+    for m in sorted(graph):
+        if m not in state and (found := visit(m)):
+            return found
+    return []
+
+
+def test_no_module_imports_itself_through_others():
+    """kinema's imports form no cycle: each package's layers go one way."""
+    assert _cycle(_import_graph()) == []
+    # the check sees the cycles that were there (contacts <-> metrics in ik; ikmode -> state -> overlay -> ikmode)
+    assert _cycle({"ik.contacts": {"ik.metrics"}, "ik.metrics": {"ik.contacts"}}) == [
+        "ik.contacts",
+        "ik.metrics",
+        "ik.contacts",
+    ]
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+
+
+# the parsers' state machines: one loop over a file's tokens, read in one place
+LONG_ALLOWED = {"io/bvh.py"}
+
+
+def test_no_function_is_over_100_lines():
+    """Long functions are split into named phases (decorators and docstrings count)."""
+    long = []
+    for path in sorted(SRC.rglob("*.py")):
+        if str(path.relative_to(SRC)) in LONG_ALLOWED:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if node.end_lineno - first + 1 > 100:
+                    long.append(f"{path.relative_to(SRC)}:{node.lineno} {node.name} ({node.end_lineno - first + 1})")
+    assert long == []
 
 
 def test_the_library_never_forks_and_starts_processes_only_for_batches():
@@ -110,53 +148,3 @@ def test_the_library_never_forks_and_starts_processes_only_for_batches():
         if hits:
             offenders.append((str(rel), hits))
     assert offenders == []
-
-
-def _module_graph(package: str) -> dict[str, set[str]]:
-    """Which of ``package``'s modules each of them imports (at the top or inside a function), the package's
-    ``__init__`` left out (it imports them all)."""
-    root = SRC.joinpath(*package.split(".")[1:])
-    mods = {f"{package}.{p.stem}": p for p in root.glob("*.py") if p.name != "__init__.py"}
-    return {m: {x for x in _imported_modules(p) if x in mods and x != m} for m, p in mods.items()}
-
-
-def _cycle(graph: dict[str, set[str]]) -> list[str]:
-    """One import cycle of ``graph`` (a depth-first search), or ``[]``."""
-    state: dict[str, int] = {}  # 1 on the path, 2 done
-    path: list[str] = []
-
-    def visit(m: str) -> list[str]:
-        state[m] = 1
-        path.append(m)
-        for n in sorted(graph[m]):
-            if state.get(n) == 1:
-                return path[path.index(n) :] + [n]
-            if n not in state and (found := visit(n)):
-                return found
-        state[m] = 2
-        path.pop()
-        return []
-
-    for m in sorted(graph):
-        if m not in state and (found := visit(m)):
-            return found
-    return []
-
-
-def test_the_ik_package_has_no_import_cycle():
-    assert _cycle(_module_graph("kinema.ik")) == []
-    # the check sees a cycle where there is one: contacts and metrics before foot locking had its own module
-    old = {"a.contacts": {"a.metrics"}, "a.metrics": {"a.contacts"}, "a.twobone": set()}
-    assert _cycle(old) == ["a.contacts", "a.metrics", "a.contacts"]
-
-
-def test_no_function_of_the_viewer_is_over_100_lines():
-    """Long functions are split into named phases (the viewer and its commands; decorators and docstring count)."""
-    long = []
-    for path in sorted((SRC / "viewer").rglob("*.py")) + [SRC / "cli" / "view.py"]:
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
-                if node.end_lineno - first + 1 > 100:
-                    long.append(f"{path.relative_to(SRC)}:{node.lineno} {node.name}")
-    assert long == []

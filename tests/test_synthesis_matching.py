@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 import kinema
-from kinema.rotations import quat_from_axis_angle, quat_mul
-from kinema.synthesis import build_database, controller
-from kinema.synthesis.controller import Control, MotionMatcher, Settings, synthesize
-from kinema.synthesis.inertialization import HALF, Inertializer, angular_velocity, decay
+from kinema.rotations import angular_velocity, quat_from_axis_angle, quat_mul
+from kinema.synthesis import build_database
+from kinema.synthesis.control import Control, ControlKey
+from kinema.synthesis.controller import MotionMatcher, Settings, synthesize
+from kinema.synthesis.inertialization import HALF, Inertializer, decay
 
 from ._synthesis_support import (
     MOCAP_CLIPS,
@@ -234,14 +235,14 @@ def test_without_the_speed_limit_such_jumps_swing_joints_faster(mocap_db, corpus
 def test_synthesis_is_the_same_every_run(mocap_db):
     db = mocap_database()
     control = script(1.2, 0.9)
-    short = controller.Control(12.0, control.keys[:4])
+    short = Control(12.0, control.keys[:4])
     a, b = synthesize(db, short).motion, synthesize(db, short).motion
     assert np.array_equal(a.values, b.values)
 
 
 def test_output_is_the_databases_skeleton_and_rate(mocap_db, tmp_path):
     db = mocap_database()
-    result = synthesize(db, controller.Control(3.0, script(1.2, 0.9).keys[:2]))
+    result = synthesize(db, Control(3.0, script(1.2, 0.9).keys[:2]))
     assert result.motion.skeleton == db.skeleton and result.motion.frame_time == db.frame_time
     path = tmp_path / "out.bvh"
     kinema.write_bvh(result.motion, path)
@@ -317,7 +318,7 @@ def test_a_z_up_database_maps_velocity_and_facing_onto_its_ground(mocap_db):
     names = db.skeleton.names
     hips = (names.index("lHip"), names.index("rHip"))
     for velocity, facing, axis in (((1.2, 0.0), 0.0, 0), ((0.0, 1.2), 90.0, 1)):
-        control = controller.Control(8.0, (controller.ControlKey(0.0, velocity, facing),))
+        control = Control(8.0, (ControlKey(0.0, velocity, facing),))
         result = synthesize(db, control)
         pos = world_positions(result.motion)
         body = pos[:, names.index("RootJoint")]

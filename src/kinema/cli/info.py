@@ -1,4 +1,5 @@
-"""``kinema info`` and ``kinema export``: what a BVH file holds, and its joints in world space."""
+"""``kinema info``, ``kinema roles`` and ``kinema export``: what a BVH file holds, which joint plays which
+part of the body, and its joints in world space."""
 
 from __future__ import annotations
 
@@ -10,15 +11,20 @@ from collections import Counter
 from collections.abc import Callable
 
 from .. import sample_path
+from ..body.roles import find_roles
 from ..errors import KinemaError
 from ..figure import figure_height, guess_units, guess_up_axis
 from ..io.export import write_csv, write_npz
 from ..motion import Motion
 from .options import (
     CommandError,
+    add_command,
+    add_json_option,
     add_precision_option,
     add_read_options,
+    add_roles_option,
     check_output,
+    given_roles,
     load,
     report_written,
     write_motion,
@@ -86,6 +92,41 @@ def cmd_info(args: argparse.Namespace) -> int:
     return status
 
 
+_PLANS = {
+    "humanoid": "legs, spine, arms and head in the hierarchy",
+    "trunk": "legs and a spine in the hierarchy, no pair of arms",
+    "legs": "a pair of legs in the hierarchy, no spine",
+    "names": "no pair of legs in the hierarchy: roles from the names alone",
+}
+
+
+def cmd_roles(args: argparse.Namespace) -> int:
+    reports, status = [], 0
+    for path in args.files or [sample_path()]:
+        try:
+            roles = find_roles(load(path, args), given_roles(args))
+        except (KinemaError, CommandError) as exc:
+            print(exc, file=sys.stderr)
+            status = 2
+            continue
+        reports.append({"file": os.path.basename(path), **roles.summary()})
+    if args.json:
+        print(json.dumps(reports if len(args.files) > 1 else (reports[0] if reports else None), indent=2))
+        return status
+    for k, report in enumerate(reports):
+        print(("\n" if k else "") + f"File: {report['file']}")
+        print(f"Body plan: {report['plan']} ({_PLANS[report['plan']]})")
+        width = max([len(r) for r in report["roles"]] + [4])
+        joint_width = max([len(f["joint"]) for f in report["roles"].values()] + [5])
+        for role, found in report["roles"].items():
+            print(f"  {role:<{width}}  {found['joint']:<{joint_width}}  {found['how']}")
+        if report["missing"]:
+            print("Not found: " + ", ".join(report["missing"]))
+        for note in report["notes"]:
+            print(f"Note: {note}")
+    return status
+
+
 _EXPORTERS: dict[str, Callable[..., None]] = {".npz": write_npz, ".csv": write_csv}
 
 
@@ -106,26 +147,43 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``info`` and ``export`` to the ``kinema`` command's subparsers."""
-    p = sub.add_parser(
+    """Add ``info``, ``roles`` and ``export`` to the ``kinema`` command's subparsers."""
+    p = add_command(
+        sub,
         "info",
-        help="summarize BVH files",
-        description="Summarize BVH files (the bundled sample "
+        cmd_info,
+        "summarize BVH files",
+        "Summarize BVH files (the bundled sample "
         "when none is given): frames, FPS, joints, channels, rotation orders, units.",
     )
     p.add_argument("files", nargs="*", metavar="FILE")
-    p.add_argument("--json", action="store_true", help="print the same as JSON")
+    add_json_option(p)
     add_read_options(p)
-    p.set_defaults(run=cmd_info)
 
-    p = sub.add_parser(
+    p = add_command(
+        sub,
+        "roles",
+        cmd_roles,
+        "which joint is the hips, the head, each hand and foot",
+        "The body roles of BVH files (the bundled sample when none is given): hips, spine, "
+        "chest, neck, head, and each side's shoulder, upper arm, forearm, hand, thigh, shin, foot and toe, "
+        "with how each was found (name, topology, given).",
+        examples=("kinema roles walk.bvh --json", "kinema roles rig.bvh --role left_foot=lAnkle"),
+    )
+    p.add_argument("files", nargs="*", metavar="FILE")
+    add_json_option(p)
+    add_roles_option(p)
+    add_read_options(p)
+
+    p = add_command(
+        sub,
         "export",
-        help="write world-space joint data (NPZ, CSV) or BVH again",
-        description="Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
-        epilog="example: kinema export walk.bvh -o walk.npz",
+        cmd_export,
+        "write world-space joint data (NPZ, CSV) or BVH again",
+        "Forward kinematics of every joint and frame to NPZ or CSV, or the motion as BVH.",
+        examples=("kinema export walk.bvh -o walk.npz",),
     )
     p.add_argument("file", metavar="FILE.bvh")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="OUT.npz, OUT.csv or OUT.bvh")
     add_precision_option(p)
     add_read_options(p)
-    p.set_defaults(run=cmd_export)

@@ -21,7 +21,7 @@ from . import augment
 from .batch import Progress, Report, run_batch, statistics
 from .combined import ClipArrays, read_clip_arrays, write_combined
 from .executors import DaskExecutor, PoolExecutor, SerialExecutor, make_executor
-from .features import FEATURES, compute_features, parse_features, root_velocity, velocities
+from .features import FEATURES, compute_features, parse_features, root_velocity
 from .folders import find_clips
 from .jobs import Job, Options, Result, process, process_chunk
 from .loader import Dataset, read_dataset
@@ -58,7 +58,6 @@ __all__ = [
     "skeleton_signature",
     "statistics",
     "upright",
-    "velocities",
     "write_combined",
     "write_manifest",
 ]

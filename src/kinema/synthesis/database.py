@@ -19,6 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ..body.ground import to_heading_frame
 from ..editing.mirror import lateral_axis, mirror_pairs
 from ..editing.mirror import mirror as mirror_motion
 from ..editing.root import move_roots
@@ -26,7 +27,7 @@ from ..editing.sampling import decode_as, encode, joint_order
 from ..editing.timing import resample
 from ..errors import EditError
 from ..figure import UpAxis, guess_units, up_axis
-from ..ik.contacts import detect_contacts
+from ..ik.contacts import detect_contacts, joint_speeds
 from ..io._npz import write_arrays
 from ..kinematics import forward_kinematics
 from ..motion import Motion
@@ -45,11 +46,10 @@ from .features import (
     ground_frames,
     horizon_frames,
     normalization,
-    to_local,
 )
 
 FORMAT = "kinema-matching-database"
-VERSION = 1
+VERSION = 2  # 2: the body roles' names (left_thigh, right_thigh for left_hip, right_hip)
 REST_DISTANCE = 0.1  # metres: a ground frame that stays this near from a row on stands still (standing sways)
 REST_TURN = np.radians(5.0)
 
@@ -189,7 +189,7 @@ class Database:
         """Every row's joint speeds ``(N, J)`` in its clip, metres per second (central differences)."""
         pos = self.clip_positions
         parts = [pos[a:b] for a, b in zip(self.starts[:-1], self.starts[1:])]
-        return np.concatenate([metrics.joint_speeds(p, self.fps, self.metres_per_unit) for p in parts])
+        return np.concatenate([joint_speeds(p * self.metres_per_unit, self.fps) for p in parts])
 
     @property
     def slowest_speed(self) -> float:
@@ -439,12 +439,12 @@ def _clip_rows(clip: Motion, plan: _Plan) -> dict[str, np.ndarray]:
         "trans": lt,
         "place": place,
         "heading": heading,
-        "step": to_local(np.concatenate([step, step[-1:]]), heading, axis),
+        "step": to_heading_frame(np.concatenate([step, step[-1:]]), heading, axis),
         "turn": np.concatenate([turn, turn[-1:]]),
         "raw": raw,
         "valid": valid,
         "feet": pos[:, list(plan.joints.contacts)],
-        "speed": metrics.joint_speeds(pos, rate, plan.mpu).max(axis=0),
+        "speed": joint_speeds(pos * plan.mpu, rate).max(axis=0),
     }
 
 
@@ -488,7 +488,7 @@ def build_database(
     offset, scale = normalization(raw, valid, plan.weights, plan.horizons)
     floor = metrics.floor_height([p["feet"] for p in parts], plan.up)
     feet = [plan.ref.skeleton.names[j] for j in plan.joints.contacts]
-    # the IK issue's contact detection: near the joint's own planted level, slow, median-filtered
+    # kinema.ik's contact detection: near the joint's own planted level, slow, median-filtered
     found = [detect_contacts(clip, feet, up=plan.up, metres_per_unit=plan.mpu).contact for clip, _ in entries]
     return Database(
         skeleton=plan.ref.skeleton,

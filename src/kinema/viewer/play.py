@@ -19,15 +19,15 @@ from functools import cached_property
 
 import numpy as np
 
+from ..body.ground import ground_axes, heading_vectors
 from ..kinematics import forward_kinematics
 from ..synthesis import MotionMatcher
 from ..synthesis.database import Database
-from ..synthesis.features import ground_axes, group_sizes, heading_vectors
+from ..synthesis.features import group_sizes
 from .controls import PLAY_CONTROLS
 from .scene import FOLLOW_SMOOTHING, Figure
 from .state import ViewerState
 
-MOVES = ("w", "a", "s", "d", "up", "left", "down", "right")
 DESIRED = (0.95, 0.9, 0.25)  # the trajectory spring's (yellow)
 MATCHED = (0.3, 0.75, 1.0)  # the matched clip's (blue)
 
