@@ -120,7 +120,7 @@ def test_fk_of_many_blocks_matches_scipy_at_every_block_seam(threads):
                 if n.endswith("position"):
                     t["XYZ".index(n[0])] = v
             angles = [v for n, v in zip(names, row) if n.endswith("rotation")]
-            r = Rotation.from_euler(axes, angles, degrees=True) if axes else Rotation.identity()
+            r = Rotation.from_euler(axes, [angles], degrees=True)[0] if axes else Rotation.identity()  # one rotation
             world_p.append(t if p < 0 else world_p[p] + world_r[p].apply(t))
             world_r.append(r if p < 0 else world_r[p] * r)
         np.testing.assert_allclose(pose.positions[f], world_p, rtol=0, atol=1e-12)
