@@ -477,6 +477,7 @@ def quadruped(names: str = "animal", *, up: str = "y") -> kinema.Motion:
             (f"FrontShin_{side}", f"FrontThigh_{side}", (0.0, -0.9, 0.0)),
             (f"FrontFoot_{side}", f"FrontShin_{side}", (0.0, -0.85, 0.0)),
         ]
+    rows = _depth_first(rows)  # as a BVH file lists them
     rename = {
         "animal": lambda n, i: "BN_" + n.replace("HindThigh", "Leg_BL_01").replace("HindShin", "Leg_BL_02")
         .replace("HindFoot", "Leg_BL_03").replace("FrontThigh", "Leg_FL_01").replace("FrontShin", "Leg_FL_02")
@@ -504,6 +505,20 @@ def quadruped(names: str = "animal", *, up: str = "y") -> kinema.Motion:
     )
     motion = walk(skel, speed=1.0, legs=legs, phase=(0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi))
     return world_turned(motion, Y_TO_Z) if up == "z" else motion
+
+
+def _depth_first(rows: list[tuple[str, str | None, tuple[float, float, float]]]) -> list:
+    """``(name, parent, offset)`` rows reordered so that each joint's subtree follows it."""
+    children: dict[str | None, list] = {}
+    for row in rows:
+        children.setdefault(row[1], []).append(row)
+    out: list = []
+    stack = list(reversed(children[None]))
+    while stack:
+        row = stack.pop()
+        out.append(row)
+        stack.extend(reversed(children.get(row[0], [])))
+    return out
 
 
 Y_TO_Z = rot.matrix_from_euler([90.0, 0.0, 0.0], "XYZ", degrees=True)  # turns +Y onto +Z

@@ -124,11 +124,12 @@ def test_unit_guess_gives_a_creature_its_size(name):
 
 @pytest.mark.parametrize("names", ["animal", "named", "plain"])
 @pytest.mark.parametrize("up", ["y", "z"])
-def test_a_four_legged_animal_longer_than_tall_stands_on_its_legs(names, up):
+def test_a_four_legged_animal_longer_than_tall_stands_on_its_legs(names, up, tmp_path):
     """An elephant's build (tests/_bodies.py): the rest pose is longer than tall, the head far ahead of
     the hind feet; named like a Truebones animal, with a biped's words (Head, Foot_L, Hand_L), or not
     at all. Up is where its four legs stand, in the motion and in the rest pose alone."""
-    motion = bodies.quadruped(names, up=up)
+    kinema.write_bvh(bodies.quadruped(names, up=up), tmp_path / "elephant.bvh")
+    motion = kinema.read_bvh(tmp_path / "elephant.bvh")  # as a file from another tool comes
     rest = motion.skeleton.rest_world().points()
     extent = np.ptp(rest, axis=0)
     assert extent[2 if up == "y" else 1] > extent[1 if up == "y" else 2]  # longer than it is tall
@@ -141,11 +142,12 @@ def _shipped() -> list[str]:
 
 
 @pytest.mark.parametrize("name", _shipped())
-def test_a_rest_pose_turned_upright_on_z_by_the_root_in_every_frame_is_z_up(name):
+def test_a_rest_pose_turned_upright_on_z_by_the_root_in_every_frame_is_z_up(name, tmp_path):
     """The rest pose stands on +Y, but the root's rotation turns the figure upright on +Z in every
     frame (and its path onto the Z-up floor): the frames say where the figure stands."""
     motion = kinema.read_bvh(kinema.sample_path() if name == "sample" else DATA / name)
-    turned = bodies.turned(motion, bodies.Y_TO_Z)
+    kinema.write_bvh(bodies.turned(motion, bodies.Y_TO_Z), tmp_path / "turned.bvh")
+    turned = kinema.read_bvh(tmp_path / "turned.bvh")
     world = turned.world().positions
     assert np.allclose(world, motion.world().positions @ bodies.Y_TO_Z.T)  # the figure, turned
     assert str(guess_up_axis(turned.rest_pose())) == "+Y"

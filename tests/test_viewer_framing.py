@@ -157,6 +157,15 @@ def far_away(tmp_path) -> str:
     return str(path)
 
 
+def elephant(tmp_path) -> str:
+    """A four-legged animal longer than it is tall, Z up (tests/_bodies.py), as a file."""
+    from . import _bodies as bodies
+
+    path = tmp_path / "elephant.bvh"
+    kinema.write_bvh(bodies.quadruped("animal", up="z"), path)
+    return str(path)
+
+
 def video_frames(path) -> list[np.ndarray]:
     import imageio.v2 as imageio
 
@@ -171,10 +180,15 @@ def test_kinema_render_frames_the_figure(tmp_path, up):
     from kinema.cli import main
 
     size = ["--size", f"{W}x{H}", f"--up={up}"]
-    for name, path in (("turned", turned_upright(tmp_path)), ("far", far_away(tmp_path))):
+    files = (("turned", turned_upright(tmp_path)), ("far", far_away(tmp_path)), ("elephant", elephant(tmp_path)))
+    for name, path in files:
         png = tmp_path / f"{name}.png"
         assert main(["render", path, "-o", str(png), "--frame", "60", *size]) == 0
-        assert_framed(np.asarray(Image.open(png).convert("RGB")), f"kinema render {name} --up {up}", fills=0.5)
+        image = np.asarray(Image.open(png).convert("RGB"))
+        assert_framed(image, f"kinema render {name} --up {up}", fills=0.5)
+        if name == "turned" and up in ("auto", "+z"):  # standing, not lying: much taller than wide
+            ys, xs = np.nonzero(figure_pixels(image))
+            assert np.ptp(ys) > 1.5 * np.ptp(xs), f"kinema render {name} --up {up}: the figure is not upright"
         mp4 = tmp_path / f"{name}.mp4"
         assert main(["render", path, "-o", str(mp4), "--start", "0", "--end", "119", "--fps", "10", *size]) == 0
         frames = video_frames(mp4)
