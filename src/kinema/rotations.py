@@ -26,6 +26,7 @@ quaternion goes through ``scipy.spatial.transform`` (Shepperd's method).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -124,6 +125,10 @@ def _cos_sin_tables() -> tuple[np.ndarray, np.ndarray]:
 _SIN_TABLE, _COS_TABLE = _cos_sin_tables()
 
 
+_MINIMUM: Any = np.minimum  # the ufuncs' reduce with ``initial`` (numpy 2.5's stubs do not accept it)
+_MAXIMUM: Any = np.maximum
+
+
 def _cos_sin_degrees(angles: np.ndarray, cos: np.ndarray, sin: np.ndarray, work: np.ndarray) -> None:
     """Cosine and sine of ``angles`` in degrees, into ``cos`` and ``sin``; ``work`` ``(5, ...)``.
 
@@ -141,7 +146,7 @@ def _cos_sin_degrees(angles: np.ndarray, cos: np.ndarray, sin: np.ndarray, work:
     np.multiply(angles, 1 / _STEP, out=k)
     np.rint(k, out=k)
     limit = 2.0**46
-    if -limit < np.minimum.reduce(k, axis=None, initial=0.0) and np.maximum.reduce(k, axis=None, initial=0.0) < limit:
+    if -limit < _MINIMUM.reduce(k, axis=None, initial=0.0) and _MAXIMUM.reduce(k, axis=None, initial=0.0) < limit:
         np.copyto(index, k, casting="unsafe")
     else:  # huge angles, infinity or NaN: whole turns out first (fmod is exact), any index for NaN
         angles = np.fmod(angles, 360.0)

@@ -116,7 +116,7 @@ def crc32_concat(crcs: np.ndarray | Sequence[int], lengths: np.ndarray | Sequenc
     """The CRC-32 of pieces one after another, from each piece's CRC-32 and length (none of their bytes)."""
     n = np.asarray(lengths, dtype=np.uint64).reshape(-1)
     after = np.concatenate([np.cumsum(n[::-1])[::-1][1:], np.zeros(1, np.uint64)]) if len(n) else n
-    return int(np.bitwise_xor.reduce(crc32_shift(crcs, after), initial=0))
+    return int(np.bitwise_xor.reduce(crc32_shift(crcs, after), keepdims=True)[0])  # 0 for no pieces
 
 
 @dataclass(frozen=True)
