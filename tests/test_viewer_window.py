@@ -180,7 +180,21 @@ def figure_box(image: np.ndarray) -> tuple[int, int, int, int] | None:
 
 
 def xdo(env: dict, *args: str) -> str:
-    return subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, check=True, timeout=60).stdout
+    done = subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, f"xdotool {' '.join(args)} failed: {done.stderr.strip()}"
+    return done.stdout
+
+
+def quit_window(env: dict, window: str, proc: subprocess.Popen) -> None:
+    """Press q in the window; if the key cannot be sent, say whether the program is still there and why not.
+
+    Only the press: the program quits on it, and its window may be gone before a release could be
+    sent (``xdotool key`` then fails with BadWindow though all went well)."""
+    try:
+        xdo(env, "keydown", "--window", window, "q")
+    except AssertionError as exc:
+        status = "still running" if proc.poll() is None else f"exited with {proc.returncode}"
+        raise AssertionError(f"{exc}; the program {status}; its stderr: {proc.stderr.read()[-3000:]}") from None
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads CPU time from /proc (Linux)")
@@ -244,7 +258,7 @@ def test_kinema_view_as_a_user_plays_in_view_and_sleeps_when_paused(display, tmp
         time.sleep(1.0)
         playing = figure_box(screenshot(env, window))
         assert playing is not None and (playing[0] + playing[2]) / 2 < centre - 60, "the camera snapped back"
-        xdo(env, "key", "--window", window, "q")
+        quit_window(env, window, proc)
         assert proc.wait(timeout=30) == 0, proc.stderr.read()[-3000:]
     finally:
         if proc.poll() is None:
@@ -333,7 +347,7 @@ def test_ik_mode_as_a_user_pins_the_feet_drags_a_hand_and_writes_the_clip(displa
         assert np.abs(after.astype(int) - pinned).max() > 50, "the drag changed nothing on screen"
         xdo(env, "key", "--window", window, "ctrl+s")
         time.sleep(0.5)
-        xdo(env, "key", "--window", window, "q")
+        quit_window(env, window, proc)
         assert proc.wait(timeout=60) == 0, proc.stderr.read()[-3000:]
         stats = json.loads(proc.stdout.readline())
     finally:
@@ -394,7 +408,7 @@ def window_shots(
             if key and key != "space":
                 xdo(env, "keyup", "--window", window, key)
             shots.append(screenshot(env, window))
-        xdo(env, "key", "--window", window, "q")
+        quit_window(env, window, proc)
         assert proc.wait(timeout=60) == 0, proc.stderr.read()[-3000:]
         return shots
     finally:
@@ -428,7 +442,7 @@ def test_kinema_view_keeps_the_figure_in_its_window(display, tmp_path, case, up)
 def test_kinema_play_keeps_the_character_in_its_window_with_another_up_axis(display, mocap_db, tmp_path):
     from ._synthesis_support import mocap_paths
 
-    argv = ["play", "--db", *mocap_paths(), "--up=+x", "--size", "320x240", "--seconds", "12"]
+    argv = ["play", "--db", *mocap_paths(), "--up=+x", "--size", "320x240", "--seconds", "60"]
     shots = window_shots(display, tmp_path, argv, "kinema play", [("w", 2.0), ("d", 2.0), ("s", 2.0)])
     for k, shot in enumerate(shots):
         assert_framed(shot, f"kinema play --up +x: {('at the start', 'after w', 'after d', 'after s')[k]}")
