@@ -146,3 +146,18 @@ def test_metrics_state_units_and_thresholds():
         == set(info["contact_drift_m"])
         == {"LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"}
     )
+
+
+@pytest.mark.parametrize("frames", [1, 3, 5, 13])
+def test_the_contacts_majority_filter_is_scipys_median_filter_of_booleans(frames):
+    """The detector's filter (numpy, so that reading contacts does not import scipy) against
+    ``scipy.ndimage.median_filter`` with ``mode="nearest"``, on random flags and clips shorter than it."""
+    from scipy.ndimage import median_filter
+
+    from kinema.ik.contacts import _majority
+
+    rng = np.random.default_rng(frames)
+    for length in (1, 2, frames // 2 + 1, frames, 200):
+        flags = rng.random((length, 4)) < rng.uniform(0.2, 0.8)
+        expected = median_filter(flags.astype(np.uint8), size=(frames, 1), mode="nearest") > 0
+        np.testing.assert_array_equal(_majority(flags, frames), expected, err_msg=f"{length} frames")

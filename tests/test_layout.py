@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import kinema
@@ -148,3 +150,11 @@ def test_the_library_never_forks_and_starts_processes_only_for_batches():
         if hits:
             offenders.append((str(rel), hits))
     assert offenders == []
+
+
+def test_starting_kinema_its_cli_or_a_batch_worker_imports_no_scipy():
+    """scipy takes longer to import than kinema itself; a batch's every worker process and every
+    command start without it, and each module imports it where it is used."""
+    code = "import sys, kinema, kinema.cli, kinema.datasets.jobs; print([m for m in sys.modules if 'scipy' in m])"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

@@ -48,12 +48,12 @@ channel order, continuous from frame to frame (:meth:`Motion.from_local`).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .errors import KeyframeError, suggest
 from .motion import Motion
@@ -71,6 +71,9 @@ from .rotations import (
     slerp,
 )
 from .skeleton import Skeleton
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 INTERPOLATIONS = ("step", "linear", "smooth")
 EASES = ("none", "in", "out", "in_out")
@@ -288,7 +291,8 @@ class Keyframes:
         name, own = self.skeleton.names[j], self.skeleton.rotation_orders[j]
         if not own:
             raise KeyframeError(f"joint {name!r} has no rotation channels, so its rotation cannot be keyed")
-        if isinstance(rotation, Rotation):
+        scipy_rotation = getattr(sys.modules.get("scipy.spatial.transform"), "Rotation", None)  # only if imported
+        if scipy_rotation is not None and isinstance(rotation, scipy_rotation):
             if not rotation.single:
                 raise KeyframeError(f"joint {name!r}: expected one rotation, got {len(rotation)}")
             q = np.roll(rotation.as_quat(), 1)

@@ -29,7 +29,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 _AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 
@@ -281,6 +280,8 @@ def quat_from_matrix(matrix: np.ndarray) -> np.ndarray:
     flat = matrix.reshape(-1, 3, 3)
     if flat.shape[0] == 0:
         return np.zeros(shape + (4,))
+    from scipy.spatial.transform import Rotation  # imported when used: scipy.spatial is slow to import
+
     xyzw = Rotation.from_matrix(flat).as_quat(canonical=True)
     return np.roll(xyzw, 1, axis=-1).reshape(shape + (4,))
 

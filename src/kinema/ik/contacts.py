@@ -60,6 +60,15 @@ RELEASE = 1.1  # a contact ends once its joint moves faster than this many times
 _STILL = 0.25  # a joint stands still below this share of the contact speed (its planted level is measured there)
 
 
+def _majority(flags: np.ndarray, frames: int) -> np.ndarray:
+    """The median filter of booleans ``(F, ...)`` over an odd number of ``frames``: true where most of
+    the window is, the first and last frames repeated beyond the ends (scipy's ``mode="nearest"``)."""
+    half = frames // 2
+    padded = np.concatenate([np.repeat(flags[:1], half, 0), flags, np.repeat(flags[-1:], half, 0)]).astype(np.int32)
+    counts = np.cumsum(np.concatenate([np.zeros_like(padded[:1]), padded]), axis=0)
+    return counts[frames:] - counts[:-frames] > half
+
+
 def _median_frames(fps: float, seconds: float) -> int:
     n = max(1, int(round(seconds * fps)))
     return n + 1 - n % 2  # odd
@@ -139,8 +148,6 @@ def detect_contacts(
     that low and no faster than ``RELEASE`` times ``speed``, and ends once it rises ``lift``
     metres above where it touched down; contacts shorter than ``window`` go unless the clip cuts them.
     """
-    from scipy.ndimage import median_filter  # imported when used: scipy.ndimage is slow to import
-
     skel = motion.skeleton
     if joints is None:
         idx = [j for a, t in find_feet(skel) for j in (a, t) if j is not None]
@@ -155,8 +162,8 @@ def detect_contacts(
     low = (h - levels) * mpu < height
     contact = low & (v < speed)
     if len(contact):
-        contact = median_filter(contact.astype(np.uint8), size=(_median_frames(motion.fps, window), 1), mode="nearest")
-        contact = _until_lifted(_carried(contact > 0, low & (v < RELEASE * speed)), h * mpu, lift)
+        contact = _majority(contact, _median_frames(motion.fps, window))
+        contact = _until_lifted(_carried(contact, low & (v < RELEASE * speed)), h * mpu, lift)
         contact = _without_flicker(contact, window * motion.fps)
     return Contacts(
         tuple(skel.names[j] for j in idx), contact, levels, axis, mpu, height, speed, window, lift, tuple(idx)
