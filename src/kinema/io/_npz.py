@@ -29,6 +29,7 @@ import zipfile
 import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import BinaryIO
 
 import numpy as np
@@ -97,6 +98,23 @@ for _ in range(31):
     _X2N.append(int(_multmodp(_X2N[-1], _X2N[-1])))
 
 
+@lru_cache(maxsize=32)
+def _x2n_tables(k: int) -> np.ndarray:
+    """``(4, 256)``: ``x^(2^k)`` times each byte value at each of a CRC's four byte places; the
+    product is linear in the other factor, so it is the xor of its four bytes' entries."""
+    values = np.arange(256, dtype=np.uint64)
+    return np.stack([np.asarray(_multmodp(_X2N[k], values << np.uint64(8 * j))) for j in range(4)])
+
+
+def _times_x2n(k: int, b: np.ndarray) -> np.ndarray:
+    """``x^(2^k) * b`` modulo the CRC polynomial for many ``b`` (uint64 below 2^32): four lookups."""
+    t = _x2n_tables(k)
+    byte = np.uint64(0xFF)
+    return (
+        t[0][b & byte] ^ t[1][(b >> np.uint64(8)) & byte] ^ t[2][(b >> np.uint64(16)) & byte] ^ t[3][b >> np.uint64(24)]
+    )
+
+
 def crc32_shift(crcs: np.ndarray | Sequence[int], lengths: np.ndarray | Sequence[int]) -> np.ndarray:
     """Each CRC times ``x^(8 n)``, ``n`` its length: what a piece's CRC becomes when ``n`` bytes follow it,
     before theirs is added (``zlib.crc32(A + B) == crc32_shift([crc32(A)], [len(B)])[0] ^ crc32(B)``)."""
@@ -106,7 +124,7 @@ def crc32_shift(crcs: np.ndarray | Sequence[int], lengths: np.ndarray | Sequence
     while n.any():
         odd = (n & np.uint64(1)).astype(bool)
         if odd.any():
-            p[odd] = _multmodp(_X2N[k % 32], p[odd])
+            p[odd] = _times_x2n(k % 32, p[odd])
         n >>= np.uint64(1)
         k += 1
     return p
