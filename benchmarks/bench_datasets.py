@@ -21,8 +21,9 @@ processes with one thread each (started, and kinema imported on its workers, bef
 cluster is already running when a user points a batch at it; its workers read and write the files
 themselves, as on shared storage; stopped between runs, as its idle workers use CPU). The Dask runs
 are made twice: with the workers started as the README advises (without Dask's
-``MALLOC_TRIM_THRESHOLD_=65536``, which costs kinema's array code about 45% more CPU), and with
-Dask's default worker environment. Also:
+``MALLOC_TRIM_THRESHOLD_=65536``, which costs kinema's array code about 45% more CPU, and without
+the workers' statistical profiler, which samples every thread's stack every 10 ms), and with
+Dask's defaults. Also:
 ``--features rotations_6d`` serial, the closest to what the peer computes; the parent's peak
 resident memory at ``--memory`` files and at ``--files`` (goal: flat); and pybvh (PyPI, in the
 peers' own virtual environment ``benchmarks/out/peers``, >= 0.9 for these functions):
@@ -210,12 +211,16 @@ def _import_kinema() -> None:
 
 def start_cluster(untrimmed: bool):
     """A Dask LocalCluster of 2 worker processes with one thread each that has imported kinema.
-    ``untrimmed``: its workers start without Dask's ``MALLOC_TRIM_THRESHOLD_=65536``
-    (glibc's own default, as the README advises), else with Dask's default worker environment."""
+    ``untrimmed``: its workers start as the README advises, without Dask's ``MALLOC_TRIM_THRESHOLD_=65536``
+    (glibc's own default) and without the workers' profiler, else with Dask's defaults."""
     import dask
     from distributed import Client, LocalCluster
 
-    setting = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None} if untrimmed else {}
+    advised = {
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+        "distributed.worker.profile.enabled": False,
+    }
+    setting = advised if untrimmed else {}
     with dask.config.set(setting):
         cluster = LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50
