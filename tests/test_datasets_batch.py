@@ -250,6 +250,19 @@ def test_chunks_share_out_the_bytes_and_end_small():
     assert [len(p) for p in small[:4]] == [CHUNK_ITEMS] * 4 and len(small) < 70 and len(small[-1]) == 1
 
 
+def test_chunks_with_a_least_size_keep_a_tail_of_tiny_items_together():
+    """The combined datasets' copies: a few large arrays, then many of a few KB (largest first). Without
+    ``least`` the guided share shrinks below one tiny array and each becomes a task of its own."""
+    sizes = [50_000_000] * 3 + [4_000] * 120
+    items = [(k, n) for k, n in enumerate(sizes)]
+    plain = list(chunks(iter(items), sum(sizes), 2, most=1 << 28))
+    least = list(chunks(iter(items), sum(sizes), 2, most=1 << 28, least=1 << 24))
+    assert [k for part in least for k in part] == list(range(len(sizes)))
+    assert len(plain) > 20 and [len(p) for p in least] == [1, 1, 1, CHUNK_ITEMS, 120 - CHUNK_ITEMS]
+    for part in least[:-1]:
+        assert sum(sizes[k] for k in part) >= 1 << 24 or len(part) == CHUNK_ITEMS
+
+
 def test_the_combined_datasets(serial):
     rows = [r for r in read_manifest(serial / "manifest.csv") if r["status"] == "ok"]
     groups = {r["skeleton"] for r in rows}

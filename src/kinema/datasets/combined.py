@@ -25,7 +25,8 @@ from .executors import Executor, SerialExecutor, chunks
 from .manifest import Row
 
 DATASET = "dataset.npz"
-COPY_BYTES = 256 << 20  # a copy task's arrays hold at most this many bytes (copied in the kernel: fast)
+COPY_BYTES = 256 << 20  # a copy task's arrays hold at most this many bytes (copied in the kernel: fast)...
+COPY_LEAST = 16 << 20  # ... and at least this many, unless fewer are left: a few ms, a task's round trip
 PER_CLIP = ("joint_names", "parents", "offsets", "fps", "contact_joints")  # not concatenated along frames
 
 Copy = tuple[str, Entry, list[tuple[str, int, int]]]  # a combined file, one of its members, its pieces
@@ -112,7 +113,7 @@ def write_combined(
         executor = executor or SerialExecutor()
         sized = [(c, c[1].nbytes) for c in copies]
         total = sum(n for _, n in sized)
-        for _ in executor.map(write_members, chunks(sized, total, executor.workers, most=COPY_BYTES)):
+        for _ in executor.map(write_members, chunks(sized, total, executor.workers, most=COPY_BYTES, least=COPY_LEAST)):
             pass
         for tmp, entries, crcs in headers:
             with open(tmp, "r+b") as f:

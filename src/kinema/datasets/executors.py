@@ -44,16 +44,19 @@ CHUNK_ITEMS = 64  # ... and it has at most this many files
 T = TypeVar("T")
 
 
-def chunks(items: Iterable[tuple[T, int]], total: int, workers: int, most: int = CHUNK_BYTES) -> Iterator[list[T]]:
+def chunks(
+    items: Iterable[tuple[T, int]], total: int, workers: int, most: int = CHUNK_BYTES, least: int = 0
+) -> Iterator[list[T]]:
     """``(item, bytes)`` pairs grouped into tasks by guided self-scheduling: each chunk holds about a
-    ``4 * workers``-th of the ``total`` bytes left (at most ``most`` and :data:`CHUNK_ITEMS` items), so
-    small files share a task's cost and the last tasks are small enough for the workers to end together."""
+    ``4 * workers``-th of the ``total`` bytes left (at most ``most``, at least ``least``, and at most
+    :data:`CHUNK_ITEMS` items), so small files share a task's cost and the last tasks are small enough
+    for the workers to end together; ``least`` keeps a tail of tiny items from becoming a task each."""
     chunk: list[T] = []
     size, left = 0, total
     for item, nbytes in items:
         chunk.append(item)
         size += nbytes
-        if size >= min(most, left / (4 * workers)) or len(chunk) >= CHUNK_ITEMS:
+        if size >= max(least, min(most, left / (4 * workers))) or len(chunk) >= CHUNK_ITEMS:
             yield chunk
             chunk, left, size = [], left - size, 0
     if chunk:
