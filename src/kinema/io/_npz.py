@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import errno
 import io
+import math
 import os
 import re
 import struct
@@ -193,7 +194,7 @@ def plan(members: Sequence[tuple[str, np.dtype, tuple[int, ...]]]) -> list[Entry
         if dtype.hasobject:
             raise ValueError("object arrays cannot be written (they would need pickle)")
         header = npy_header(dtype, tuple(shape))
-        nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+        nbytes = math.prod(shape) * dtype.itemsize
         zip64 = len(header) + nbytes > ZIP64_LIMIT or offset > ZIP64_LIMIT
         fixed = _LOCAL.size + len((name + ".npy").encode("utf-8")) + 6 + (20 if zip64 else 0)
         pad = -(offset + fixed + len(header)) % ALIGN
@@ -359,7 +360,7 @@ class Member:
 
     @property
     def nbytes(self) -> int:
-        return int(np.prod(self.shape, dtype=np.int64)) * self.dtype.itemsize
+        return math.prod(self.shape) * self.dtype.itemsize  # exact Python ints (no int64 overflow either)
 
 
 def npz_members(path: str | os.PathLike) -> dict[str, Member]:
