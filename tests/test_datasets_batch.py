@@ -406,6 +406,7 @@ def test_resume_after_killing_the_pool_halfway(tiled, tmp_path, kill):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        env=dict(os.environ, PYTHONFAULTHANDLER="1"),  # a hang below is shown by its threads' stacks
     )
     deadline = time.monotonic() + 120
     while _rows_so_far(out) < 4 and proc.poll() is None and time.monotonic() < deadline:
@@ -416,7 +417,12 @@ def test_resume_after_killing_the_pool_halfway(tiled, tmp_path, kill):
         assert len(workers) == 2
         for pid in workers:
             os.kill(pid, signal.SIGKILL)
-        stderr = proc.communicate(timeout=60)[1]
+        try:
+            stderr = proc.communicate(timeout=60)[1]
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGABRT)  # faulthandler prints every thread's stack
+            stacks = proc.communicate()[1][-8000:]
+            raise AssertionError(f"the batch hung after its workers were killed:\n{stacks}") from None
         assert proc.returncode == 3
         assert "the worker pool stopped" in stderr and "--resume" in stderr and "Traceback" not in stderr
     else:
