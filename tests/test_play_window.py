@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from ._synthesis_support import mocap_paths
-from .test_viewer_window import ScreenshotError, display, find_window, launch, screenshot, x_env, xdo  # noqa: F401 - the display fixture
+from .test_viewer_window import display, find_window, first_frame, launch, screenshot, x_env, xdo  # noqa: F401 - the display fixture
 
 pytest.importorskip("glfw")
 pytestmark = [
@@ -41,22 +41,6 @@ def figure_box(image: np.ndarray) -> tuple[int, int, int, int] | None:
     return xs.min(), ys.min(), xs.max(), ys.max()
 
 
-def first_frame(env: dict, window: str, timeout: float = 30.0) -> np.ndarray:
-    """The window's first screenshot showing the character: a loaded machine (software GL, other tests running)
-    can take seconds to draw the first frame, and a fixed wait took black screenshots."""
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            shot = screenshot(env, window)
-        except ScreenshotError:  # mapped but not yet drawable; give up only at the deadline
-            if time.monotonic() > deadline:
-                raise
-        else:
-            if figure_box(shot) is not None or time.monotonic() > deadline:
-                return shot
-        time.sleep(0.2)
-
-
 def play(env: dict, tmp_path, keys: list[tuple[str, float]]) -> tuple[list[np.ndarray], str]:
     """Run ``kinema play`` on the mocap-db, hold each key for its time, screenshot after each, quit."""
     return play_with(env, tmp_path, mocap_paths(), keys)
@@ -71,7 +55,7 @@ def play_with(env: dict, tmp_path, clips: list[str], keys: list[tuple[str, float
     shots = []
     try:
         window = find_window(env, "kinema play")
-        shots.append(first_frame(env, window))
+        shots.append(first_frame(env, window, drawn=lambda shot: figure_box(shot) is not None))
         for key, hold in keys:
             if key:
                 xdo(env, "keydown", "--window", window, key)

@@ -22,7 +22,17 @@ import pytest
 import kinema
 
 from .conftest import corpus_file
-from .test_viewer_window import display, find_window, launch, quit_window, screenshot, x_env, xdo  # noqa: F401 - the display fixture
+from .test_viewer_window import (  # noqa: F401 - the display fixture
+    display,
+    find_window,
+    first_frame,
+    hide_overlay,
+    launch,
+    quit_window,
+    screenshot,
+    x_env,
+    xdo,
+)
 
 pytest.importorskip("moderngl")
 from kinema.viewer.scene import Figure, layout  # noqa: E402
@@ -199,10 +209,8 @@ def test_kinema_view_source_and_result_as_a_user(display, retargeted, tmp_path, 
     proc = launch(env, tmp_path, ["view", *retargeted[case], "--mode", "capsules", "--size", "640x400"])
     try:
         window = find_window(env, "kinema view")
-        time.sleep(2.0)  # the first frames are drawn
-        xdo(env, "key", "--window", window, "h")  # the overlay's text and timeline off (the handle is orange)
-        time.sleep(0.5)
-        shots = [screenshot(env, window)]
+        # the overlay's text and timeline off (the handle is orange)
+        shots = [hide_overlay(env, window, first_frame(env, window))]
         xdo(env, "key", "--window", window, "space")
         for _ in range(4):
             time.sleep(0.8)

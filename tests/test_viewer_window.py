@@ -198,6 +198,32 @@ def figure_box(image: np.ndarray) -> tuple[int, int, int, int] | None:
     return xs.min(), ys.min(), xs.max(), ys.max()
 
 
+def first_frame(env: dict, window: str, drawn=None, timeout: float = 30.0) -> np.ndarray:
+    """The window's first screenshot in which ``drawn(shot)`` holds (by default: the figure's orange is on
+    screen). A loaded machine (software GL, other tests running) can take seconds to draw its first frame,
+    and fixed waits took black screenshots in CI; at the deadline the last screenshot is returned, for the
+    test's own assertion to say what is missing."""
+    drawn = drawn or (lambda shot: figure_box(shot) is not None)
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            shot = screenshot(env, window)
+        except ScreenshotError:  # mapped but not yet drawable; give up only at the deadline
+            if time.monotonic() > deadline:
+                raise
+        else:
+            if drawn(shot) or time.monotonic() > deadline:
+                return shot
+        time.sleep(0.2)
+
+
+def hide_overlay(env: dict, window: str, shown: np.ndarray) -> np.ndarray:
+    """Press h (the overlay's text and timeline off) in a paused window showing ``shown``; the first
+    screenshot drawn after it (one that differs from ``shown``)."""
+    xdo(env, "key", "--window", window, "h")
+    return first_frame(env, window, drawn=lambda shot: np.abs(shot.astype(int) - shown).max() > 50)
+
+
 def xdo(env: dict, *args: str) -> str:
     done = subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, f"xdotool {' '.join(args)} failed: {done.stderr.strip()}"
@@ -227,8 +253,7 @@ def test_kinema_view_as_a_user_plays_in_view_and_sleeps_when_paused(display, tmp
     proc = launch(env, tmp_path, ["view", "--mode", "capsules", "--size", "640x400"])
     try:
         window = find_window(env, "kinema view")
-        time.sleep(2.0)  # the first frames are drawn
-        rest = screenshot(env, window)
+        rest = first_frame(env, window)
         assert figure_box(rest) is not None, "the rest pose is not on screen"
         paused = cpu_share(proc.pid, 3.0)
         assert paused < 0.05, f"a paused window used {paused:.0%} of a core"
@@ -405,10 +430,7 @@ def window_shots(
     proc = launch(env, tmp_path, argv)
     try:
         window = find_window(env, title)
-        time.sleep(1.5)  # the first frames are drawn
-        xdo(env, "key", "--window", window, "h")
-        time.sleep(0.5)
-        shots = [screenshot(env, window)]
+        shots = [hide_overlay(env, window, first_frame(env, window))]
         for key, hold in keys:
             if key == "space":  # pressed: play
                 xdo(env, "key", "--window", window, key)
