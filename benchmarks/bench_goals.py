@@ -20,6 +20,7 @@ Each section is the existing script, run as a fresh process with its own flags a
 script only reads their JSON, so every figure is measured the way the script that owns it measures it
 (their own tables go to stderr as they run). The table goes to stdout and, with each section's full
 JSON, the wall time it took and the load averages, to ``benchmarks/out/goals.json`` (or ``--json``).
+kinema's bytecode is compiled first (as an installed package has it; :func:`compile_bytecode`).
 The load average (1, 5, 15 min; ``os.getloadavg``) is taken before and after each section and the
 whole run: on the shared 2-core machine other work slows every figure, and a section's own processes
 raise the load the next one starts at. The FK goal holds at a load <= 1: its row says so when the
@@ -201,6 +202,19 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def compile_bytecode() -> str:
+    """Compile kinema's modules as ``pip install`` does, so spawned workers import from bytecode: where
+    ``PYTHONDONTWRITEBYTECODE`` is set (as on the development machine) an editable install has none, and
+    every worker would compile kinema again at its start (0.2-0.3 s each, measured at load 1)."""
+    import compileall
+
+    import kinema
+
+    package = Path(kinema.__file__).parent
+    compileall.compile_dir(str(package), quiet=1)
+    return str(package)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small inputs and few repeats: a smoke check")
@@ -212,6 +226,7 @@ def main() -> None:
         parser.error(f"--only takes some of {','.join(NAMES)}")
 
     result = {"quick": args.quick, "only": sorted(only), "cpus": os.cpu_count(), "started": time.time()}
+    result["bytecode_compiled"] = compile_bytecode()
     result["load_before"] = os.getloadavg()
     began = time.perf_counter()
     sections: dict[str, dict] = {}
