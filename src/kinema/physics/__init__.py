@@ -7,7 +7,9 @@
 * :mod:`.qpos`: motions as MuJoCo coordinates and back;
 * :mod:`.dynamics`: :func:`plausibility`, inverse dynamics of a clip (:class:`Plausibility`);
 * :mod:`.simulate`: :func:`track`, stable-PD tracking, the root's "hand of god", balance,
-  :class:`Push` (:class:`Tracking`).
+  :class:`Push` (:class:`Tracking`);
+* :mod:`.imitation`: :class:`ImitationEnv`, DeepMimic's imitation task as a Gymnasium environment
+  (imported on first use; :mod:`.gym` registers it as ``kinema/Imitation-v0``).
 
 MuJoCo (the ``physics`` extra, ``pip install 'kinema[physics]'``) is imported only by the
 functions that run it; without it they raise :class:`~kinema.errors.PhysicsError`.
@@ -21,10 +23,20 @@ from .export import QposClip, build_model, mjcf, read_qpos, urdf, write_mjcf, wr
 from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
 from .simulate import Push, Tracking, track
 
+
+def __getattr__(name: str) -> object:
+    if name == "ImitationEnv":  # Gymnasium is imported only when the environment is asked for
+        from .imitation import ImitationEnv
+
+        return ImitationEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "Character",
     "Dof",
     "Geom",
+    "ImitationEnv",
     "PhysicsError",
     "Plausibility",
     "Push",

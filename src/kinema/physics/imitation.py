@@ -1,0 +1,377 @@
+"""DeepMimic's imitation task (Peng et al. 2018) on kinema's characters, as a Gymnasium environment.
+
+:class:`ImitationEnv` makes a simulated character (:func:`~kinema.physics.build_character`,
+MuJoCo) imitate a clip, with nothing helping it: every force that acts on it comes from its
+actuators through ``data.ctrl`` (so a run can be saved and replayed), the root is free.
+
+* **Actions** at ``control_hz`` (30 Hz), simulation at ``physics_hz`` (1200 Hz, 40 steps per
+  action): one PD target per hinge and slide. The action is a correction in ``[-1, 1]`` times
+  ``action_scale`` (radians for hinges; a tenth of it in metres for slides) on the reference's
+  own angles, which move with the clip at every physics step: the zero action is PD toward the
+  reference, the baseline. The PD is MuJoCo's position actuators (``kp`` and ``kv`` the
+  character's stable-PD gains at ``gain_hz``; MuJoCo's ``implicitfast`` integrator takes the
+  damping implicitly), their force bounded by the character's ``torque_limit``.
+* **Observations** (Peng et al. section 5): the root's height; each body's position relative to
+  the root, its orientation (6D: two columns of its matrix), its linear and angular velocity,
+  all in the character's heading frame (the root's yaw taken out); and the phase, the time
+  in the clip over its length (held at 1 past its end).
+* **Reward** ``r = 0.65 r_pose + 0.1 r_vel + 0.15 r_end + 0.1 r_com`` (section 6):
+  ``r_pose = exp(-2 sum_j |q_ref_j (-) q_j|^2)``, the angles of the bodies' local rotations
+  (the root's in the world) from the reference's; ``r_vel = exp(-0.1 sum |qdot_ref - qdot|^2)``
+  over the joints' velocities (MuJoCo's generalized velocities of the hinges and slides, and the
+  root's angular velocity); ``r_end = exp(-40 sum_e |p_ref_e - p_e|^2)`` over the hands and
+  feet, relative to the root in the heading frame (as the authors' code measures them);
+  ``r_com = exp(-10 |c_ref - c|^2)``, the centre of mass in the world. :func:`reward_terms`
+  computes them.
+* **Reference state initialisation**: an episode starts at a random time of the clip, in the
+  reference's state there (raised out of the ground as :func:`~kinema.physics.track` raises it).
+  **Early termination** when a torso or head geom touches the ground (or MuJoCo finds the
+  state unstable); an episode that reaches the clip's end (or ``seconds``) is truncated.
+
+The reference (the clip's ``qpos`` interpolated at every physics step, velocities by low-passed
+finite differences, see :mod:`.simulate`) and its bodies' poses are computed once for the whole
+clip; a step is 40 ``mj_step`` calls (a Python loop: each physics step needs its own target)
+and a few array operations.
+
+Gymnasium's registry: ``gymnasium.make("kinema.physics.gym:kinema/Imitation-v0", clip=...)``
+imports :mod:`kinema.physics.gym`, whose import registers the id (nothing else in kinema
+touches Gymnasium's registry), or call :func:`register` yourself.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import PhysicsError
+from ..motion import Motion
+from ..rotations import quat_inv, quat_mul, sixd_from_matrix
+from .character import Character, build_character
+from .export import mjcf, require_mujoco
+from .simulate import _Reference
+
+WEIGHTS = {"pose": 0.65, "vel": 0.1, "end": 0.15, "com": 0.1}
+SCALES = {"pose": 2.0, "vel": 0.1, "end": 40.0, "com": 10.0}
+ENV_ID = "kinema/Imitation-v0"
+_FALL_SEGMENTS = ("trunk", "head")
+_END_ROLES = ("left_hand", "right_hand", "left_foot", "right_foot")
+
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError:  # the physics extra has it
+    raise PhysicsError("Gymnasium is not installed: pip install 'kinema[physics]' (or pip install gymnasium)") from None
+
+
+@dataclass(frozen=True)
+class Pose:
+    """What the reward compares, for one instant: local body rotations, joint velocities, hands and feet
+    relative to the root (heading frame), centre of mass (world)."""
+
+    local: np.ndarray  # (B, 4) quaternions w x y z: each body's rotation in its parent's (the root's in the world)
+    qvel: np.ndarray  # (n,) the hinges' and slides' velocities and the root's angular velocity
+    ends: np.ndarray  # (E, 3) metres
+    com: np.ndarray  # (3,) metres
+
+
+def reward_terms(sim: Pose, ref: Pose) -> dict[str, float]:
+    """DeepMimic's four imitation terms of ``sim`` against ``ref`` and their weighted sum (``"reward"``)."""
+    rel = quat_mul(quat_inv(ref.local), sim.local)
+    angle = 2 * np.arccos(np.clip(np.abs(rel[:, 0]), 0.0, 1.0))
+    errors = {
+        "pose": float(np.sum(angle**2)),
+        "vel": float(np.sum((ref.qvel - sim.qvel) ** 2)),
+        "end": float(np.sum((ref.ends - sim.ends) ** 2)),
+        "com": float(np.sum((ref.com - sim.com) ** 2)),
+    }
+    out = {k: float(np.exp(-SCALES[k] * e)) for k, e in errors.items()}
+    out["reward"] = sum(WEIGHTS[k] * out[k] for k in WEIGHTS)
+    return out
+
+
+def imitation_mjcf(character: Character, *, ctrl_range: np.ndarray) -> str:
+    """The character's MJCF with position actuators (``kp``, ``kv``, force bounded by ``torque_limit``,
+    targets within ``ctrl_range`` ``(dofs, 2)``) and MuJoCo's ``implicitfast`` integrator."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(mjcf(character))
+    option = root.find("option")
+    assert option is not None
+    option.set("integrator", "implicitfast")
+    actuators = root.find("actuator")
+    assert actuators is not None
+    for motor in list(actuators):
+        actuators.remove(motor)
+    for k, d in enumerate(character.dofs):
+        limit = character.torque_limit[k]
+        ET.SubElement(
+            actuators,
+            "position",
+            name=d.name,
+            joint=d.name,
+            kp=repr(float(character.kp[k])),
+            kv=repr(float(character.kd[k])),
+            ctrlrange=f"{float(ctrl_range[k, 0])!r} {float(ctrl_range[k, 1])!r}",
+            forcerange=f"{-float(limit)!r} {float(limit)!r}",
+        )
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _heading(rot: np.ndarray, axis: int) -> np.ndarray:
+    """The rotation about +Z ``(..., 3, 3)`` that turns +X onto the root's ``axis`` projected on the ground."""
+    f = rot[..., :, axis]
+    yaw = np.arctan2(f[..., 1], f[..., 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    out = np.zeros(yaw.shape + (3, 3))
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1], out[..., 2, 2] = c, -s, s, c, 1.0
+    return out
+
+
+class ImitationEnv(gymnasium.Env):
+    """DeepMimic's imitation of ``clip`` (a :class:`~kinema.Motion` or a file :func:`kinema.io.read_motion`
+    reads) from ``start`` to ``end`` seconds; see :mod:`kinema.physics.imitation`."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        clip: Motion | str | os.PathLike,
+        *,
+        start: float = 0.0,
+        end: float | None = None,
+        seconds: float | None = None,
+        phase_seconds: float | None = None,
+        control_hz: float = 30.0,
+        physics_hz: float = 1200.0,
+        gain_hz: float = 5.0,
+        action_scale: float = 0.5,
+        random_start: bool = True,
+        character: Character | None = None,
+    ) -> None:
+        mujoco = require_mujoco()
+        self.mujoco = mujoco
+        motion = _clip(clip, start, end)
+        substeps = physics_hz / control_hz
+        if not (np.isfinite(substeps) and substeps >= 1 and abs(substeps - round(substeps)) < 1e-9):
+            raise PhysicsError(f"physics_hz must be a whole multiple of control_hz, got {physics_hz}, {control_hz}")
+        self.substeps = int(round(substeps))
+        self.dt = 1.0 / physics_hz
+        self.motion = motion
+        c = character if character is not None else build_character(motion, timestep=self.dt, frequency=gain_hz)
+        self.character = c
+        self.duration = motion.duration if seconds is None else float(seconds)
+        self.phase_seconds = motion.duration if phase_seconds is None else float(phase_seconds)
+        self.random_start = random_start
+        self.action_scale = float(action_scale)
+        self.scale = np.array([1.0 if d.kind == "hinge" else 0.1 for d in c.dofs]) * self.action_scale
+        # the reference at every physics step, the last frame held past the clip's end
+        self.steps = int(round(self.duration * physics_hz))
+        base_xml = mjcf(c)
+        base = mujoco.MjModel.from_xml_string(base_xml)
+        ref = _Reference(c, motion, 8.0, base)
+        times = np.arange(self.steps + 1) * self.dt
+        self.ref_q, self.ref_v, _, _ = ref.at(times)
+        targets = self.ref_q[:, c.dof_qpos]
+        margin = 1.01 * self.scale
+        ctrl_range = np.stack([targets.min(axis=0) - margin, targets.max(axis=0) + margin], axis=1)
+        self.xml = imitation_mjcf(c, ctrl_range=ctrl_range)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.ref_ctrl = targets
+        self.ctrl_range = ctrl_range
+        self._layout()
+        self.ref_pose = self._reference_poses()
+        nu = len(c.dofs)
+        self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
+        self.step_index = 0
+        obs = self._observation()
+        self.observation_space = spaces.Box(-np.inf, np.inf, obs.shape, np.float64)
+
+    # -- setup ----------------------------------------------------------------------------
+    def _layout(self) -> None:
+        m, c, mujoco = self.model, self.character, self.mujoco
+        skel = c.skeleton
+        names = [skel.names[j] for j in c.body_order]
+        self.bodies = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in names], np.int64)
+        self.parents = np.array([m.body_parentid[b] if m.body_parentid[b] != 0 else -1 for b in self.bodies], np.int64)
+        root = int(skel.roots[0])
+        self.root_body = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, skel.names[root]))
+        self.root_q, self.root_v = c.root_qpos[root], c.root_qvel[root]
+        self.vel_index = np.concatenate([c.dof_qvel, np.arange(self.root_v + 3, self.root_v + 6)])
+        from ..body.roles import find_roles
+
+        roles = find_roles(skel)
+        ends = [roles[r] for r in _END_ROLES if r in roles]
+        if not ends:
+            raise PhysicsError("the character has no hands or feet to imitate (no end effectors found)")
+        self.end_bodies = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, skel.names[j]) for j in ends], np.int64
+        )
+        falls = np.array([c.segments[j] in _FALL_SEGMENTS for j in range(len(skel))])
+        body_of_joint = {skel.names[j]: j for j in range(len(skel))}
+        self.fall_geom = np.zeros(m.ngeom, bool)
+        for g in range(m.ngeom):
+            b = m.geom_bodyid[g]
+            if b == 0:
+                continue
+            j = body_of_joint.get(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b))
+            self.fall_geom[g] = j is not None and bool(falls[j]) and m.geom_contype[g] > 0
+        self.floor = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor"))
+        # the root's most horizontal axis gives its heading
+        mat = self._root_matrix(self.ref_q[0])
+        self.heading_axis = int(np.argmin(np.abs(mat[2])))
+
+    def _root_matrix(self, qpos: np.ndarray) -> np.ndarray:
+        from ..rotations import matrix_from_quat
+
+        return matrix_from_quat(qpos[self.root_q + 3 : self.root_q + 7])
+
+    def _reference_poses(self) -> list[np.ndarray]:
+        """The reference's local rotations, hands and feet, centre of mass at every physics step."""
+        mujoco, m = self.mujoco, self.model
+        d = mujoco.MjData(m)
+        n = len(self.ref_q)
+        local = np.empty((n, len(self.bodies), 4))
+        ends = np.empty((n, len(self.end_bodies), 3))
+        com = np.empty((n, 3))
+        for s in range(n):  # one kinematics pass per reference instant, once per environment
+            d.qpos[:] = self.ref_q[s]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            local[s], ends[s], com[s] = self._pose_parts(d)
+        return [local, ends, com]
+
+    def _pose_parts(self, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        xquat = d.xquat[self.bodies]
+        parent = np.where(self.parents[:, None] >= 0, d.xquat[np.maximum(self.parents, 0)], [1.0, 0, 0, 0])
+        local = quat_mul(quat_inv(parent), xquat)
+        rot = d.xmat[self.root_body].reshape(3, 3)
+        heading = _heading(rot, self.heading_axis)
+        ends = (d.xpos[self.end_bodies] - d.xpos[self.root_body]) @ heading
+        return local, ends, d.subtree_com[self.root_body].copy()
+
+    # -- what the reward and the policy see ---------------------------------------------------
+    def pose(self) -> Pose:
+        """The simulated character's :class:`Pose` now (after :meth:`step` or :meth:`reset`)."""
+        local, ends, com = self._pose_parts(self.data)
+        return Pose(local, self.data.qvel[self.vel_index].copy(), ends, com)
+
+    def reference_pose(self, step: int | None = None) -> Pose:
+        """The reference's :class:`Pose` at physics step ``step`` (default: now)."""
+        s = min(self.step_index if step is None else step, self.steps)
+        local, ends, com = (x[s] for x in self.ref_pose)
+        return Pose(local, self.ref_v[s, self.vel_index], ends, com)
+
+    def _observation(self) -> np.ndarray:
+        d = self.data
+        rot = d.xmat[self.root_body].reshape(3, 3)
+        heading = _heading(rot, self.heading_axis)
+        origin = d.xpos[self.root_body]
+        pos = (d.xpos[self.bodies] - origin) @ heading
+        mats = heading.T @ d.xmat[self.bodies].reshape(-1, 3, 3)
+        # body velocities from MuJoCo's com-based ones: v(p) = v_c + w x (p - c)
+        w = d.cvel[self.bodies, :3]
+        v = d.cvel[self.bodies, 3:] + np.cross(w, d.xpos[self.bodies] - d.subtree_com[self.root_body])
+        phase = min(self.step_index * self.dt / self.phase_seconds, 1.0) if self.phase_seconds > 0 else 1.0
+        return np.concatenate(
+            [
+                [origin[2] - self.character.ground, phase],
+                pos.ravel(),
+                sixd_from_matrix(mats).ravel(),
+                (v @ heading).ravel(),
+                (w @ heading).ravel(),
+            ]
+        )
+
+    def _kinematics(self) -> None:
+        """Bring positions, centres of mass and velocities up to date with the state (mj_step leaves
+        them at the step before)."""
+        m, d, mujoco = self.model, self.data, self.mujoco
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+
+    def _fallen(self) -> bool:
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return False
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        return bool(np.any((g1 == self.floor) & self.fall_geom[g2] | (g2 == self.floor) & self.fall_geom[g1]))
+
+    # -- Gymnasium's API -----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        last = max(self.steps - self.substeps, 0)
+        if "step" in options:
+            s0 = int(np.clip(options["step"], 0, last))
+        elif "time" in options:
+            s0 = int(np.clip(round(float(options["time"]) / self.dt), 0, last))
+        elif self.random_start:
+            s0 = int(self.np_random.integers(0, last + 1))
+        else:
+            s0 = 0
+        m, d, mujoco = self.model, self.data, self.mujoco
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self.ref_q[s0]
+        d.qvel[:] = self.ref_v[s0]
+        d.ctrl[:] = self.ref_ctrl[s0]
+        mujoco.mj_forward(m, d)
+        self.step_index = s0
+        return self._observation(), {"time": s0 * self.dt}
+
+    def targets(self, action: np.ndarray) -> np.ndarray:
+        """The PD targets ``(substeps, nu)`` of the next control step for ``action`` (clipped to [-1, 1])."""
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.scale
+        s = self.step_index
+        idx = np.minimum(np.arange(s + 1, s + 1 + self.substeps), self.steps)
+        return np.clip(self.ref_ctrl[idx] + a, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
+
+    def step(self, action: np.ndarray, record: list | None = None):
+        m, d, mujoco = self.model, self.data, self.mujoco
+        targets = self.targets(action)
+        ctrl, step = d.ctrl, mujoco.mj_step
+        for i in range(self.substeps):  # sequential: each physics step has its own target
+            ctrl[:] = targets[i]
+            step(m, d)
+            if record is not None:
+                record.append(d.qpos.copy())
+        self.step_index += self.substeps
+        self._kinematics()
+        unstable = bool(d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number) or not np.all(np.isfinite(d.qpos))
+        terms = reward_terms(self.pose(), self.reference_pose())
+        terminated = unstable or self._fallen()
+        truncated = not terminated and self.step_index >= self.steps
+        info = {k: terms[k] for k in WEIGHTS} | {"time": self.step_index * self.dt}
+        obs = self._observation()
+        if unstable:
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        return obs, (0.0 if unstable else terms["reward"]), terminated, truncated, info
+
+
+def _clip(clip: Motion | str | os.PathLike, start: float, end: float | None) -> Motion:
+    """The clip's frames from ``start`` to ``end`` seconds."""
+    if not isinstance(clip, Motion):
+        from ..io.formats import read_motion
+
+        clip = read_motion(clip)
+    first = int(round(start * clip.fps))
+    last = clip.num_frames if end is None else int(round(end * clip.fps)) + 1
+    if not (0 <= first < clip.num_frames - 1) or last - first < 2:
+        raise PhysicsError(
+            f"the segment {start:g} to {end if end is not None else clip.duration:g} s holds fewer than 2 of the "
+            f"clip's frames ({clip.num_frames} frames, {clip.duration:.2f} s)"
+        )
+    return clip[first : min(last, clip.num_frames)]
+
+
+def register() -> None:
+    """Register :data:`ENV_ID` in Gymnasium's registry (what importing :mod:`kinema.physics.gym` does)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(ENV_ID, entry_point="kinema.physics.imitation:ImitationEnv")
