@@ -1,8 +1,9 @@
-"""``kinema physics export|check|track``: BVH skeletons as simulated characters (the ``physics`` extra).
+"""``kinema physics export|check|track|train|imitate``: BVH skeletons as simulated characters (the ``physics`` extra).
 
 ``export`` writes MJCF or URDF text (and ``--motion`` the clip's qpos) without MuJoCo; ``check``
 and ``track`` run MuJoCo, which :mod:`kinema.physics` imports when they start, so a missing
-extra is one line.
+extra is one line. ``train`` learns a DeepMimic policy by PPO (:mod:`kinema.learn.ppo`, the
+``learn`` extra) and ``imitate`` runs one (NumPy only), or none: PD toward the reference.
 """
 
 from __future__ import annotations
@@ -38,16 +39,21 @@ from .options import (
     add_report_option,
     add_up_option,
     check_output,
+    count,
     floats,
     load,
     number,
     positive,
+    reading,
+    whole,
     write_motion,
     write_report,
     writing,
     written,
 )
 from .progress import Progress
+
+_SEGMENT_FRAMES = 2  # the least frames a segment to imitate holds
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
@@ -230,6 +236,130 @@ def cmd_track(args: argparse.Namespace) -> int:
     return 0
 
 
+def _character_options(args: argparse.Namespace) -> dict[str, Any]:
+    """:func:`build_character`'s arguments from the model options, for an imitation environment."""
+    return {
+        "up": args.up,
+        "metres_per_unit": args.metres_per_unit,
+        "total_mass": args.mass,
+        "table": args.body,
+        "ground": args.ground,
+    }
+
+
+def _segment(motion: Motion, path: str, start: float, end: float | None) -> Motion:
+    """The clip's frames from ``start`` to ``end`` seconds, or a one-line error."""
+    first = int(round(start * motion.fps))
+    last = motion.num_frames - 1 if end is None else min(int(round(end * motion.fps)), motion.num_frames - 1)
+    if end is not None and end <= start:
+        raise CommandError(f"--end {end:g} must be after --start {start:g}")
+    if last - first + 1 < _SEGMENT_FRAMES:
+        raise CommandError(
+            f"{path}: the segment from {start:g} s holds fewer than {_SEGMENT_FRAMES} frames "
+            f"(the clip has {motion.num_frames} frames, {motion.duration:.2f} s)"
+        )
+    return motion[first : last + 1]
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import functools
+
+    from ..learn.ppo import write_policy
+    from ..physics.imitation import IMITATION_PPO, ImitationEnv, train_imitation
+
+    check_output(args.output)
+    motion = _segment(load(args.file, args), args.file, args.start, args.end)
+    make_env = functools.partial(ImitationEnv, motion, gain_hz=args.gain_hz, character_options=_character_options(args))
+    seconds = args.minutes * 60
+    bar = Progress(int(round(seconds)), "training", unit="s")
+    shown = [0]
+    last: list = []
+
+    def tick(p: Any) -> None:
+        last[:] = [p]
+        note = (
+            f"reward {p.step_reward:.3f}/step, episode {p.episode_length:.0f} steps, "
+            f"{p.samples_per_second:.0f} samples/s, {p.samples} samples"
+        )
+        done = min(int(p.seconds), int(round(seconds)))
+        bar.update(done - shown[0], note)
+        shown[0] = done
+
+    try:
+        policy = train_imitation(make_env, envs=args.envs, seconds=seconds, seed=args.seed, progress=tick)
+    finally:
+        bar.close()
+    policy.meta.update(
+        {
+            "clip": os.path.basename(args.file),
+            "start": float(args.start),
+            "phase_seconds": float(motion.duration),
+            "gain_hz": float(args.gain_hz),
+            "envs": float(args.envs),
+            "seed": float(args.seed),
+            "ppo_steps": float(IMITATION_PPO.steps),
+        }
+    )
+    with writing(args.output):
+        write_policy(policy, args.output)
+    p = last[0]
+    written(
+        args.output,
+        f" ({p.samples} samples in {p.seconds:.0f} s on {args.envs} environment(s); last update: reward "
+        f"{p.step_reward:.3f} per step, episodes of {p.episode_length:.0f} steps)",
+    )
+    return 0
+
+
+def cmd_imitate(args: argparse.Namespace) -> int:
+    from ..physics.imitation import ImitationEnv, imitate
+
+    if os.path.splitext(args.output)[1].lower() != ".bvh":
+        raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    check_output(args.output, args.report, args.save_controls)
+    policy = None
+    options: dict[str, Any] = {}
+    if args.policy != "none":
+        from ..learn.ppo import read_policy
+
+        with reading(args.policy):
+            policy = read_policy(args.policy)
+        options = {
+            "gain_hz": float(policy.meta.get("gain_hz", args.gain_hz)),
+            "phase_seconds": float(policy.meta["phase_seconds"]) if "phase_seconds" in policy.meta else None,
+        }
+    motion = _segment(load(args.file, args), args.file, args.start, args.start + args.seconds)
+    options.setdefault("gain_hz", args.gain_hz)
+    env = ImitationEnv(
+        motion, seconds=args.seconds, random_start=False, character_options=_character_options(args), **options
+    )
+    if policy is not None and policy.obs_mean.shape != env.observation_space.shape:
+        raise CommandError(
+            f"{args.policy}: the policy takes {len(policy.obs_mean)} observations, this clip's character gives "
+            f"{env.observation_space.shape[0]} (trained on another skeleton?)"
+        )
+    if policy is not None and len(policy.low) != env.action_space.shape[0]:
+        raise CommandError(
+            f"{args.policy}: the policy drives {len(policy.low)} joints, this clip's character has "
+            f"{env.action_space.shape[0]}"
+        )
+    result = imitate(env, policy, label=os.path.basename(args.policy))
+    summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
+    if args.save_controls:
+        with writing(args.save_controls):
+            result.record(env).save(args.save_controls)
+        written(args.save_controls, f" ({len(result.ctrl)} physics steps of {env.model.nu} controls)")
+    fell = f"fell at {summary['survived_seconds']:.2f} s" if summary["fell"] else "did not fall"
+    write_motion(
+        result.motion,
+        args,
+        f"; {summary['seconds']:.2f} s simulated, policy {summary['policy']}; {fell}; mean joint error "
+        f"{summary['mean_joint_error_survived_cm']:.1f} cm while up",
+    )
+    write_report(args.report, summary)
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``physics`` (export, check, track) to the ``kinema`` command's subparsers."""
     commands = add_group(
@@ -310,4 +440,53 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="push the root body with FX,FY,FZ newtons (file axes) for 0.1 s from T seconds; repeatable",
     )
     add_report_option(p, "the tracking report")
+    _add_model_options(p)
+
+    p = add_command(
+        commands,
+        "train",
+        cmd_train,
+        "learn a policy that imitates the clip (DeepMimic, PPO)",
+        "Learn a control policy by PPO that makes the character imitate the clip with joint torques only "
+        "(DeepMimic, Peng et al. 2018): PD-target corrections at 30 Hz, physics at 1200 Hz, the paper's reward, "
+        "reference state initialisation and early termination. Needs the learn extra (JAX). Writes the policy "
+        "as a plain .npz (weights, observation normalisation, the learning curve).",
+        examples=("kinema physics train walk.bvh -o walk_policy.npz --minutes 10 --start 1 --end 4 --envs 2",),
+    )
+    p.add_argument("file", metavar="CLIP")
+    p.add_argument("-o", "--output", required=True, metavar="POLICY.npz", help="the policy file to write")
+    p.add_argument("--minutes", type=positive, required=True, metavar="M", help="train for M minutes (wall time)")
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help="the segment's start in the clip (s)")
+    p.add_argument("--end", type=positive, default=None, metavar="T", help="the segment's end (default the clip's)")
+    p.add_argument(
+        "--envs",
+        type=count,
+        default=1,
+        metavar="N",
+        help="environments, each in its own worker process (spawned) when N > 1 (default 1: in this process)",
+    )
+    p.add_argument("--seed", type=whole, default=0, metavar="S", help="random seed (default 0)")
+    _add_model_options(p)
+
+    p = add_command(
+        commands,
+        "imitate",
+        cmd_imitate,
+        "run a trained policy (or none: PD toward the reference) on the clip",
+        "Simulate the character imitating the clip from --start for --seconds with a policy from kinema physics "
+        "train, or --policy none: PD toward the reference with no learned correction (the baseline). Nothing "
+        "helps the character: every force is its actuators' (--save-controls writes them for replay). Writes "
+        "the simulated motion as BVH; the report gives how long it stayed up and its joint error.",
+        examples=(
+            "kinema physics imitate walk.bvh --policy walk_policy.npz --seconds 5 --start 1 -o sim.bvh "
+            "--report r.json --save-controls ctrl.npz",
+        ),
+    )
+    p.add_argument("file", metavar="CLIP")
+    add_bvh_output_options(p)
+    p.add_argument("--policy", required=True, metavar="POLICY.npz|none", help="a policy file, or none")
+    p.add_argument("--seconds", type=positive, required=True, metavar="S", help="simulate S seconds")
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help="start at T seconds into the clip")
+    p.add_argument("--save-controls", metavar="CTRL.npz", help="write every control and state, for replay")
+    add_report_option(p, "the imitation report")
     _add_model_options(p)

@@ -38,6 +38,7 @@ from ..errors import PhysicsError
 from ..io._npz import write_arrays
 
 POLICY_FORMAT = "kinema-ppo-policy-1"
+CURVE_COLUMNS = ("samples", "seconds", "episode_return", "episode_length", "step_reward", "samples_per_second")
 _OBS_CLIP = 10.0
 
 
@@ -76,6 +77,7 @@ class Policy:
     low: np.ndarray  # the action space's bounds
     high: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)  # what it was trained on (strings and numbers)
+    curve: np.ndarray | None = None  # (updates, len(CURVE_COLUMNS)): the learning curve
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + 1e-8), -_OBS_CLIP, _OBS_CLIP)
@@ -139,6 +141,8 @@ def write_policy(policy: Policy, path: str | os.PathLike) -> None:
     for name, layers in (("actor", policy.actor), ("critic", policy.critic)):
         for i, (w, b) in enumerate(layers):
             arrays[f"{name}_w{i}"], arrays[f"{name}_b{i}"] = w, b
+    if policy.curve is not None:
+        arrays["curve"] = np.asarray(policy.curve, np.float64)
     for k, v in policy.meta.items():
         arrays[f"meta_{k}"] = np.str_(v) if isinstance(v, str) else np.float64(v)
     write_arrays(path, arrays)
@@ -176,12 +180,16 @@ def read_policy(path: str | os.PathLike) -> Policy:
     for k, v in members.items():
         if k.startswith("meta_"):
             meta[k[5:]] = str(v) if v.dtype.kind == "U" else float(v)
+    curve = members.get("curve")
+    if curve is not None and (curve.ndim != 2 or curve.shape[1] != len(CURVE_COLUMNS) or curve.dtype.kind != "f"):
+        raise PhysicsError(f"{name}: a damaged policy file (curve must be (updates, {len(CURVE_COLUMNS)}) numbers)")
     f = np.float64
     return Policy(
         [(w.astype(f), b.astype(f)) for w, b in actor],
         [(w.astype(f), b.astype(f)) for w, b in critic],
         *(arrays[k].astype(f) for k in ("log_std", "obs_mean", "obs_var", "low", "high")),
         meta=meta,
+        curve=None if curve is None else curve.astype(f),
     )
 
 
@@ -262,7 +270,11 @@ def train(
     progress: Callable[[Progress], None] | None = None,
 ) -> tuple[Policy, list[Progress]]:
     """Train a policy on ``envs`` copies of ``make_env()`` for ``seconds`` of wall time or ``samples``
-    environment steps (whichever comes first; at least one update). Returns it and its learning curve."""
+    environment steps (whichever comes first; at least one update). Returns it and its learning curve.
+
+    With ``envs`` > 1 the environments run in spawned processes, which import the caller's main
+    module: a script that calls this must guard its work with ``if __name__ == "__main__":``.
+    ``make_env`` must be picklable (a module-level function, a ``functools.partial`` of a class)."""
     try:
         import jax
         import jax.numpy as jnp
@@ -375,6 +387,7 @@ def train(
     finally:
         venv.close()
     out = _from_jax(params, pol, obs_stats)
+    out.curve = np.array([[getattr(p, k) for k in CURVE_COLUMNS] for p in curve], np.float64)
     return out, curve
 
 

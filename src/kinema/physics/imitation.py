@@ -134,7 +134,14 @@ def _heading(rot: np.ndarray, axis: int) -> np.ndarray:
 
 class ImitationEnv(gymnasium.Env):
     """DeepMimic's imitation of ``clip`` (a :class:`~kinema.Motion` or a file :func:`kinema.io.read_motion`
-    reads) from ``start`` to ``end`` seconds; see :mod:`kinema.physics.imitation`."""
+    reads) from ``start`` to ``end`` seconds; see :mod:`kinema.physics.imitation`.
+
+    ``seconds``: the episode's longest (default the segment's; past its end the reference holds its
+    last frame); ``phase_seconds``: the length the phase is measured over (default the segment's);
+    ``gain_hz``: the PD gains' natural frequency; ``character_options``: more of
+    :func:`~kinema.physics.build_character`'s arguments (``up``, ``total_mass``...).
+    ``random_start``: reference state initialisation (else every episode starts at the clip's start).
+    """
 
     metadata = {"render_modes": []}
 
@@ -151,7 +158,7 @@ class ImitationEnv(gymnasium.Env):
         gain_hz: float = 5.0,
         action_scale: float = 0.5,
         random_start: bool = True,
-        character: Character | None = None,
+        character_options: dict[str, Any] | None = None,
     ) -> None:
         mujoco = require_mujoco()
         self.mujoco = mujoco
@@ -162,7 +169,8 @@ class ImitationEnv(gymnasium.Env):
         self.substeps = int(round(substeps))
         self.dt = 1.0 / physics_hz
         self.motion = motion
-        c = character if character is not None else build_character(motion, timestep=self.dt, frequency=gain_hz)
+        options = dict(character_options or {})
+        c = build_character(motion, timestep=self.dt, frequency=gain_hz, **options)
         self.character = c
         self.duration = motion.duration if seconds is None else float(seconds)
         self.phase_seconds = motion.duration if phase_seconds is None else float(phase_seconds)
@@ -174,6 +182,7 @@ class ImitationEnv(gymnasium.Env):
         base_xml = mjcf(c)
         base = mujoco.MjModel.from_xml_string(base_xml)
         ref = _Reference(c, motion, 8.0, base)
+        self.reference = ref
         times = np.arange(self.steps + 1) * self.dt
         self.ref_q, self.ref_v, _, _ = ref.at(times)
         targets = self.ref_q[:, c.dof_qpos]
@@ -334,6 +343,7 @@ class ImitationEnv(gymnasium.Env):
         return np.clip(self.ref_ctrl[idx] + a, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
 
     def step(self, action: np.ndarray, record: list | None = None):
+        """Gymnasium's step; ``record``: a list to append each physics step's ``(ctrl, qpos after)`` to."""
         m, d, mujoco = self.model, self.data, self.mujoco
         targets = self.targets(action)
         ctrl, step = d.ctrl, mujoco.mj_step
@@ -341,7 +351,7 @@ class ImitationEnv(gymnasium.Env):
             ctrl[:] = targets[i]
             step(m, d)
             if record is not None:
-                record.append(d.qpos.copy())
+                record.append((targets[i], d.qpos.copy()))
         self.step_index += self.substeps
         self._kinematics()
         unstable = bool(d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number) or not np.all(np.isfinite(d.qpos))
@@ -375,3 +385,134 @@ def register() -> None:
     """Register :data:`ENV_ID` in Gymnasium's registry (what importing :mod:`kinema.physics.gym` does)."""
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(ENV_ID, entry_point="kinema.physics.imitation:ImitationEnv")
+
+
+def _ppo_settings() -> Any:
+    from ..learn.ppo import PPOSettings
+
+    # DeepMimic's discount (0.95) and a bigger batch and network than CleanRL's MuJoCo defaults
+    return PPOSettings(
+        steps=4096, minibatches=8, epochs=5, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-1.0
+    )
+
+
+IMITATION_PPO = _ppo_settings()
+
+
+def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, progress: Any = None) -> Any:
+    """A policy for ``make_env()`` (an :class:`ImitationEnv`, picklable) by :func:`kinema.learn.ppo.train`
+    with :data:`IMITATION_PPO` for ``seconds`` of wall time."""
+    from ..learn.ppo import train
+
+    policy, _ = train(make_env, envs=envs, seconds=seconds, seed=seed, settings=IMITATION_PPO, progress=progress)
+    return policy
+
+
+_SURVIVAL_HEIGHT = 0.6  # of the reference's pelvis height: below it, the character has fallen
+
+
+@dataclass(frozen=True)
+class Imitation:
+    """What :func:`imitate` did: every physics step's control and state, and how close it stayed to the clip."""
+
+    motion: Motion  # the simulated motion at the clip's frame rate, on its skeleton
+    qpos0: np.ndarray
+    qvel0: np.ndarray
+    ctrl: np.ndarray  # (steps, nu): data.ctrl before each mj_step
+    states: np.ndarray  # (steps + 1, nq)
+    frames: np.ndarray  # (frames,) the physics steps whose states are the output frames
+    joint_error: np.ndarray  # (frames, J) metres, against the clip
+    pelvis_height: np.ndarray  # (frames,) metres above the ground
+    reference_pelvis_height: np.ndarray
+    survived: float  # seconds until the pelvis fell below 60% of the reference's (all of them: never)
+    terminated: float | None  # when a torso or head geom first touched the ground (the training's end)
+    rewards: np.ndarray  # (control steps,)
+    seconds: float
+    wall: float
+    policy: str  # "none" (PD toward the reference) or the policy's file
+
+    def summary(self) -> dict:
+        """The report as plain data (JSON-ready; errors in centimetres)."""
+        fps = self.motion.fps
+        alive = max(int(np.ceil(self.survived * fps - 1e-9)), 1)
+        err = self.joint_error
+        return {
+            "policy": self.policy,
+            "seconds": self.seconds,
+            "frames": int(len(err)),
+            "physics_steps": int(len(self.ctrl)),
+            "survived_seconds": self.survived,
+            "fell": self.survived < self.seconds,
+            "torso_or_head_contact_seconds": self.terminated,
+            "mean_joint_error_cm": float(err.mean() * 100),
+            "mean_joint_error_survived_cm": float(err[:alive].mean() * 100),
+            "max_frame_joint_error_cm": float(err.mean(axis=1).max() * 100),
+            "mean_reward": float(self.rewards.mean()) if len(self.rewards) else 0.0,
+            "wall_seconds": self.wall,
+            "real_time_ratio": self.seconds / self.wall if self.wall > 0 else float("inf"),
+            "survival_rule": f"pelvis at least {_SURVIVAL_HEIGHT:.0%} of the reference's height",
+        }
+
+
+def imitate(env: ImitationEnv, policy: Any | None, *, label: str = "none") -> Imitation:
+    """Run ``env`` from the clip's start for its whole length (``seconds``) with ``policy`` (an object with
+    ``act(obs)``, e.g. :class:`kinema.learn.ppo.Policy`; None: the zero action, PD toward the reference),
+    recording every control and state (sequential: each step needs the last). A torso touching the ground
+    does not stop it; it is reported."""
+    import time
+
+    from ..body.roles import find_roles
+    from ..kinematics import forward_kinematics
+    from .qpos import local_from_qpos, motion_from_qpos
+
+    c = env.character
+    obs, _ = env.reset(options={"step": 0})
+    qpos0, qvel0 = env.data.qpos.copy(), env.data.qvel.copy()
+    record: list = []
+    rewards = []
+    terminated = None
+    zero = np.zeros(env.action_space.shape)
+    start = time.perf_counter()
+    while env.step_index < env.steps:
+        action = zero if policy is None else policy.act(obs)
+        obs, reward, term, _trunc, _ = env.step(action, record)
+        rewards.append(reward)
+        if term and terminated is None:
+            terminated = env.step_index * env.dt
+        if not np.all(np.isfinite(env.data.qpos)):
+            break
+    wall = time.perf_counter() - start
+    ctrl = np.array([u for u, _ in record])
+    states = np.concatenate([qpos0[None], np.array([q for _, q in record])])
+    steps = len(ctrl)
+    fps = env.motion.fps
+    count = int(np.floor(steps * env.dt * fps + 1e-9))
+    frames = np.round(np.arange(count) / fps / env.dt).astype(np.int64)
+    qpos = states[frames]
+    want, _, _, _ = env.reference.at(frames * env.dt, clip=True)
+    parents = c.skeleton.parents
+    sim = forward_kinematics(parents, *local_from_qpos(c, qpos)).positions @ c.rotation.T * c.metres_per_unit
+    ref = forward_kinematics(parents, *local_from_qpos(c, want)).positions @ c.rotation.T * c.metres_per_unit
+    joint_error = np.linalg.norm(sim - ref, axis=2)
+    roles = find_roles(c.skeleton)
+    pelvis = roles["hips"] if "hips" in roles else int(c.skeleton.roots[0])
+    height, ref_height = sim[:, pelvis, 2] - c.ground, ref[:, pelvis, 2] - c.ground
+    down = np.flatnonzero(height < _SURVIVAL_HEIGHT * ref_height)
+    seconds = steps * env.dt
+    return Imitation(
+        motion_from_qpos(c, qpos, 1.0 / fps, reference=env.motion),
+        qpos0,
+        qvel0,
+        ctrl,
+        states,
+        frames,
+        joint_error,
+        height,
+        ref_height,
+        float(frames[down[0]] * env.dt) if len(down) else seconds,
+        terminated,
+        np.array(rewards),
+        seconds,
+        wall,
+        label,
+    )
