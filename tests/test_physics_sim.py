@@ -51,9 +51,16 @@ def held_past_end(motion, frames: int):
     return motion[np.minimum(np.arange(frames), motion.num_frames - 1)]
 
 
+# The hand of god's goal (under 5 cm) was set for the earlier motors, about 20 times human scale. With
+# human-scale motors (the default) the clips' own inverse-dynamics torques saturate them (CMU 12_01 asks
+# 674 N m at a hip at the 99th percentile, its 120 fps noise differentiated twice): 5.1 cm there, 8.8 cm
+# on games105_walkF. These tests keep the goal for motors of that strength (torque_scale=20).
+STRONG = 20.0
+
+
 def test_walk_tracked_with_the_root_assisted():
     walk = _read(kinema.sample_path())  # CMU 12_01: a walk
-    character = build_character(walk)
+    character = build_character(walk, torque_scale=STRONG)
     model = build_model(character)
     result = track(character, walk, assist="root", seconds=3.0, model=model)
     summary = result.summary()
@@ -70,7 +77,7 @@ def test_walk_tracked_with_the_root_assisted():
 
 def test_tracking_a_second_walk_on_another_rig():
     walk = _read(mocap_file("games105_walkF.bvh"))
-    character = build_character(walk)
+    character = build_character(walk, torque_scale=STRONG)
     model = build_model(character)
     result = track(character, walk, assist="root", model=model)
     assert _mujoco_joint_error(character, model, result.qpos, walk).mean() < 0.05 and not result.fell

@@ -1,8 +1,8 @@
-"""``kinema physics export|check|track``: BVH skeletons as simulated characters (the ``physics`` extra).
+"""``kinema physics export|check|track|replay``: BVH skeletons as simulated characters (the ``physics`` extra).
 
-``export`` writes MJCF or URDF text (and ``--motion`` the clip's qpos) without MuJoCo; ``check``
-and ``track`` run MuJoCo, which :mod:`kinema.physics` imports when they start, so a missing
-extra is one line.
+``export`` writes MJCF or URDF text (and ``--motion`` the clip's qpos) without MuJoCo; ``check``,
+``track`` and ``replay`` run MuJoCo, which :mod:`kinema.physics` imports when they start, so a
+missing extra is one line.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from ..motion import Motion
 from ..physics import (
     Character,
+    ControlRecord,
     Push,
     build_character,
     build_model,
@@ -62,6 +64,13 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
     )
     add_ground_option(p)
     p.add_argument(
+        "--torque-scale",
+        type=positive,
+        default=1.0,
+        metavar="X",
+        help="motor limits X times human scale (DeepMimic's humanoid scaled by mass: hips 311 N m at 70 kg; default 1)",
+    )
+    p.add_argument(
         "--gain-hz",
         type=positive,
         default=10.0,
@@ -80,6 +89,7 @@ def _character(motion: Motion, args: argparse.Namespace, **extra: Any) -> Charac
         table=args.body,
         ground=args.ground,
         frequency=args.gain_hz,
+        torque_scale=args.torque_scale,
         name=os.path.splitext(os.path.basename(args.file))[0] or "character",
         **extra,
     )
@@ -183,11 +193,29 @@ def _pushes(texts: list[str] | None) -> list[Push]:
     return out
 
 
+def _check_controls_path(path: str | None) -> None:
+    if path is not None and os.path.splitext(path)[1].lower() != ".npz":
+        raise CommandError(f"{path}: expected a control record ending in .npz")
+
+
+def _save_controls(record: ControlRecord, path: str | None) -> None:
+    if path is None:
+        return
+    with writing(path):
+        record.save(path)
+    written(path, f" (controls: {record.steps} steps x {record.ctrl.shape[1]} actuators at {1 / record.timestep:g} Hz)")
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     if os.path.splitext(args.output)[1].lower() != ".bvh":
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    _check_controls_path(args.save_controls)
     pushes = _pushes(args.push)
-    check_output(args.output, args.report)
+    if args.save_controls and (args.assist != "none" or pushes):
+        raise CommandError(
+            "--save-controls needs --assist none and no --push: a replay applies no force but the controls"
+        )
+    check_output(args.output, args.report, args.save_controls)
     motion, character, model = _prepared(args, 2, "tracking")
     seconds = args.seconds if args.seconds is not None else motion.duration
     bar = Progress(int(round(seconds)), "simulating", unit="s")
@@ -208,6 +236,7 @@ def cmd_track(args: argparse.Namespace) -> int:
             assist_frequency=args.assist_hz,
             model=model,
             progress=tick,
+            save_controls=args.save_controls is not None,
         )
     finally:
         bar.close()
@@ -226,12 +255,53 @@ def cmd_track(args: argparse.Namespace) -> int:
         f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
         f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}",
     )
+    if result.controls is not None:
+        _save_controls(result.controls, args.save_controls)
     write_report(args.report, summary)
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    if os.path.splitext(args.output)[1].lower() != ".bvh":
+        raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    check_output(args.output, args.report)
+    record = ControlRecord.load(args.file)
+    replay = record.replay()
+    broken = record.check_rules()
+    difference = float(np.abs(replay.qpos - record.qpos).max()) if record.steps else 0.0
+    motion = record.motion(replay.qpos)
+    exact = "exactly" if difference == 0 else f"within {difference:.3g}"
+    rules = "obeys every rule of an unassisted run" if not broken else f"breaks {len(broken)} rules"
+    write_motion(
+        motion,
+        args,
+        f"; {record.steps} steps replayed ({record.method or 'unknown method'}): reproduces the recorded states "
+        f"{exact}; {rules}",
+    )
+    for line in broken:
+        print(f"{args.file}: rule broken: {line}", file=sys.stderr)
+    if difference:
+        print(f"{args.file}: the replay differs from the recorded states by up to {difference:.3g}", file=sys.stderr)
+    c = record.character()
+    write_report(
+        args.report,
+        {
+            "file": os.path.basename(args.file),
+            "steps": record.steps,
+            "timestep": record.timestep,
+            "method": record.method,
+            "assist": record.assist,
+            "max_state_difference": difference,
+            "rules_broken": broken,
+            "peak_actuator_force": {n: float(v) for n, v in zip(c.dof_names(), replay.actuator_peak)},
+            "peak_passive_force": {n: float(v) for n, v in zip(c.dof_names(), replay.passive_peak[c.dof_qvel])},
+        },
+    )
+    return 1 if broken or difference else 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``physics`` (export, check, track) to the ``kinema`` command's subparsers."""
+    """Add ``physics`` (export, check, track, replay) to the ``kinema`` command's subparsers."""
     commands = add_group(
         sub,
         "physics",
@@ -310,4 +380,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="push the root body with FX,FY,FZ newtons (file axes) for 0.1 s from T seconds; repeatable",
     )
     add_report_option(p, "the tracking report")
+    p.add_argument(
+        "--save-controls",
+        metavar="CTRL.npz",
+        help="with --assist none: also write the model, initial state and every step's controls, to replay",
+    )
     _add_model_options(p)
+
+    p = add_command(
+        commands,
+        "replay",
+        cmd_replay,
+        "replay a control record (MuJoCo only) and write its states as BVH",
+        "Load the model of CTRL.npz (kinema physics track --save-controls), set its initial state and step it "
+        "with the recorded controls and no other force; write the states as BVH on the reference's skeleton, "
+        "say whether they reproduce the recorded ones and check the rules of an unassisted run "
+        "(exit 1 if a rule is broken or the states differ).",
+        examples=("kinema physics replay ctrl.npz -o replay.bvh --report replay.json",),
+    )
+    p.add_argument("file", metavar="CTRL.npz")
+    add_bvh_output_options(p)
+    add_report_option(p, "the replay report (rules, peak forces)")

@@ -44,7 +44,12 @@ VIDEO_FPS = 30.0
 
 
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("files", nargs="*", metavar="FILE", help="BVH files, up to 8 (default: the bundled sample)")
+    p.add_argument(
+        "files",
+        nargs="*",
+        metavar="FILE",
+        help="motion files (BVH, AMC, glTF, a control record CTRL.npz), up to 8 (default: the bundled sample)",
+    )
     add_up_option(p)
     add_metres_per_unit_option(p, "--scale")
     p.add_argument(

@@ -18,7 +18,7 @@ from .gltf import read_gltf
 PathLike = str | os.PathLike
 
 #: The suffixes :func:`read_motion` reads, lower case.
-MOTION_SUFFIXES: tuple[str, ...] = (".bvh", ".amc", ".glb", ".gltf")
+MOTION_SUFFIXES: tuple[str, ...] = (".bvh", ".amc", ".glb", ".gltf", ".npz")
 
 
 def motion_suffix(path: PathLike) -> str:
@@ -44,8 +44,17 @@ def read_motion(
     and ``amc_fps`` is its frame rate, which AMC files do not store (``None``: the rate kinema's writer
     states in the file, else 120, the CMU database's). glTF
     files (``.glb``, ``.gltf``) are read by :func:`~kinema.io.gltf.read_gltf` (their first animation).
+    An ``.npz`` is read only if it is a control record (``kinema physics track --save-controls``,
+    :class:`~kinema.physics.ControlRecord`): it is replayed by MuJoCo (the ``physics`` extra) and its states
+    are the motion, on the reference's skeleton at its frame rate. kinema's other ``.npz`` files (features,
+    datasets, qpos) hold no skeleton to read a motion with, and are a one-line error.
     """
     ext = motion_suffix(path)
+    if ext == ".npz":
+        from ..physics.controls import ControlRecord
+
+        record = ControlRecord.load(path)
+        return record.motion(record.replay().qpos)
     if ext == ".amc":
         return read_amc(path, asf, fps=amc_fps)
     if ext in (".glb", ".gltf"):

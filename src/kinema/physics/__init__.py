@@ -7,7 +7,9 @@
 * :mod:`.qpos`: motions as MuJoCo coordinates and back;
 * :mod:`.dynamics`: :func:`plausibility`, inverse dynamics of a clip (:class:`Plausibility`);
 * :mod:`.simulate`: :func:`track`, stable-PD tracking, the root's "hand of god", balance,
-  :class:`Push` (:class:`Tracking`).
+  :class:`Push` (:class:`Tracking`);
+* :mod:`.controls`: :class:`ControlRecord`, a run as its model, initial state and controls,
+  replayed by MuJoCo alone, and the rules of an unassisted run.
 
 MuJoCo (the ``physics`` extra, ``pip install 'kinema[physics]'``) is imported only by the
 functions that run it; without it they raise :class:`~kinema.errors.PhysicsError`.
@@ -15,6 +17,7 @@ functions that run it; without it they raise :class:`~kinema.errors.PhysicsError
 
 from ..errors import PhysicsError
 from .character import Character, Geom, build_character
+from .controls import ControlRecord
 from .dof import Dof
 from .dynamics import Plausibility, plausibility
 from .export import QposClip, build_model, mjcf, read_qpos, urdf, write_mjcf, write_qpos, write_urdf
@@ -23,6 +26,7 @@ from .simulate import Push, Tracking, track
 
 __all__ = [
     "Character",
+    "ControlRecord",
     "Dof",
     "Geom",
     "PhysicsError",

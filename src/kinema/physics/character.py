@@ -41,9 +41,16 @@ Conventions:
   joint carries about its centre (the trace of the subtree's inertia tensor over 3, in the
   rest pose; for a slide joint the subtree's mass), ``w = 2 pi frequency`` (10 Hz). A leg carries the
   whole body in stance, so its joints' ``I`` is at least the body's mass at a tenth of its
-  height, ``M (H / 10)^2``. Motor actuators (gear 1) clip the torque at ``kp`` times
-  ``torque_limit`` radians of error. Each dof's armature (rotor inertia) is 1% of its ``I``, which
+  height, ``M (H / 10)^2``. Each dof's armature (rotor inertia) is 1% of its ``I``, which
   keeps the lightest joints (fingers, toes) stable at the 600 Hz timestep.
+* **Torque limits** of human scale: DeepMimic's humanoid (Peng et al. 2018,
+  ``data/characters/humanoid3d.txt``, 45 kg) caps the chest and hips at 200 N m, the knees at
+  150, the ankles at 90, the shoulders at 100, the elbows at 60 and the neck at 50 (its wrists
+  are welded). Each hinge takes its segment's (``TORQUE_LIMITS``: trunk joints the chest's,
+  head and neck the neck's, hands and fingers half the elbow's, toes the ankle's) times
+  ``total_mass / 45 kg`` (torques of a body of the same build scale with its mass and size;
+  mass alone is the plain choice), times ``torque_scale``; a slide joint (position channels
+  below a root) takes the body's weight in newtons. A 70 kg body: hips 311 N m, knees 233, ankles 140.
 """
 
 from __future__ import annotations
@@ -76,6 +83,18 @@ RADII = {
 }
 SINGLE_BONE = ("upper_arm", "forearm", "thigh", "shank")  # segments a rig carries on one bone
 LEGS = ("thigh", "shank", "foot")
+# N m at each segment's proximal joint: DeepMimic's humanoid3d (TorqueLim), for its 45 kg body
+TORQUE_LIMITS = {
+    "trunk": 200.0,
+    "head": 50.0,
+    "thigh": 200.0,
+    "shank": 150.0,
+    "foot": 90.0,
+    "upper_arm": 100.0,
+    "forearm": 60.0,
+    "hand": 30.0,  # welded in DeepMimic: half the elbow's
+}
+TORQUE_MASS = 45.0  # kg: DeepMimic's humanoid, whose limits TORQUE_LIMITS are
 _SAMPLES = 64  # frames looked at to place the geometry
 _MIN_BONE = 0.01  # of the height: the least bone length a body's mass share counts
 
@@ -420,7 +439,7 @@ def build_character(
     ground: float = 0.0,
     frequency: float = 10.0,
     damping_ratio: float = 1.0,
-    torque_limit: float = 1.0,
+    torque_scale: float = 1.0,
     limits: bool = False,
     timestep: float = 1 / 600,
     friction: float = 1.0,
@@ -437,13 +456,15 @@ def build_character(
     height) on either side.
     """
     _check_parameters(motion.skeleton, table, total_mass, frequency, timestep, damping_ratio)
+    if not (np.isfinite(torque_scale) and torque_scale > 0):
+        raise PhysicsError(f"torque scale must be a positive number, got {torque_scale!r}")
     skeleton = motion.skeleton
     frame = _frame(motion, up, metres_per_unit)
     sample = _sample(motion)
     bodies = _bodies(skeleton, sample, frame, total_mass, table)
     floor = float(ground) * frame.metres_per_unit
     dofs = skeleton_dofs(skeleton)
-    gains = _gains(skeleton, dofs, bodies, frame.height, total_mass, frequency, damping_ratio, torque_limit)
+    gains = _gains(skeleton, dofs, bodies, frame.height, total_mass, frequency, damping_ratio, torque_scale)
     return Character(
         skeleton,
         motion.offset_rule,
@@ -541,11 +562,11 @@ def _gains(
     total_mass: float,
     frequency: float,
     damping_ratio: float,
-    torque_limit: float,
+    torque_scale: float,
 ) -> _Gains:
-    """Stable-PD gains ``kp = I w^2``, ``kd = 2 zeta I w`` per dof (``w = 2 pi frequency``), the motors'
-    limits (``kp`` times ``torque_limit`` radians) and armatures, from the inertia ``I`` each joint carries
-    (a leg's at least ``M (H / 10)^2``)."""
+    """Stable-PD gains ``kp = I w^2``, ``kd = 2 zeta I w`` per dof (``w = 2 pi frequency``) and armatures,
+    from the inertia ``I`` each joint carries (a leg's at least ``M (H / 10)^2``); the motors' human-scale
+    limits (see the module's description)."""
     sub_mass, sub_inertia = _subtree_inertia(skeleton, bodies.bones, bodies.masses, bodies.coms, bodies.inertias)
     legs = total_mass * (0.1 * height) ** 2  # a leg carries the body in stance
     carried = np.array(
@@ -561,9 +582,18 @@ def _gains(
     return _Gains(
         kp,
         2 * damping_ratio * carried * omega,
-        kp * torque_limit,
+        torque_limits(bodies.segments, dofs, total_mass) * torque_scale,
         0.01 * carried,
         float(sub_inertia[skeleton.roots[0]]),
+    )
+
+
+def torque_limits(segments: tuple[str, ...], dofs: tuple[Dof, ...], total_mass: float) -> np.ndarray:
+    """Each dof's human-scale limit: its joint's segment's ``TORQUE_LIMITS`` times ``total_mass / TORQUE_MASS``
+    (N m) for a hinge, the body's weight (N) for a slide."""
+    scale = total_mass / TORQUE_MASS
+    return np.array(
+        [total_mass * GRAVITY if d.kind == "slide" else TORQUE_LIMITS[segments[d.joint]] * scale for d in dofs]
     )
 
 

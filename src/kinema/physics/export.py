@@ -4,8 +4,8 @@
 character with MuJoCo (the ``physics`` extra). :func:`write_qpos` writes a clip's ``qpos`` as an
 ``.npz`` that :func:`read_qpos` (or ``numpy.load``) reads. The MJCF has everything :mod:`.character`
 describes, plus a ground plane (friction ``character.friction``), gravity -Z, the timestep,
-one motor per hinge and slide (gear 1, control range +-``torque_limit``; ``user`` holds its
-stable-PD gains ``kp kd``) and, with limits, joint ranges.
+one motor per hinge and slide (gear 1, control and force range +-``torque_limit``, human-scale; ``user``
+holds its stable-PD gains ``kp kd``) and, with limits, joint ranges.
 
 URDF has no multi-axis joints and no free joint: a BVH joint with k channels becomes a chain
 of k URDF joints through k - 1 links named ``{joint}__{channel}`` (0.1 g each, taken from the
@@ -68,13 +68,39 @@ def _mjcf_geom(parent: ET.Element, g: Geom, rgba: str) -> None:
 _COLOURS = {"foot": "0.35 0.45 0.6 1", "hand": "0.85 0.7 0.55 1", "head": "0.85 0.7 0.55 1"}
 
 
-def mjcf(character: Character) -> str:
-    """The character as an MJCF document (see the module's description)."""
+@dataclass(frozen=True)
+class Servos:
+    """Position servos in place of the motors (MuJoCo's ``position`` actuators): per dof, ``ctrl`` is the
+    target, the force ``kp (ctrl - q) - kv qdot`` clipped at the character's ``torque_limit``."""
+
+    kp: np.ndarray
+    kv: np.ndarray
+    ctrlrange: np.ndarray  # (dofs, 2)
+
+
+def mjcf(
+    character: Character,
+    *,
+    joint_damping: np.ndarray | None = None,
+    servos: Servos | None = None,
+    integrator: str = "Euler",
+) -> str:
+    """The character as an MJCF document (see the module's description).
+
+    For a simulation's own model: ``joint_damping`` gives each dof (``dofs`` order) that damping (the
+    stable PD's implicit half), ``servos`` replaces the motors by position servos, ``integrator``
+    is MuJoCo's.
+    """
     c, skel = character, character.skeleton
     root = ET.Element("mujoco", model=c.name)
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
     ET.SubElement(
-        root, "option", timestep=_num(c.timestep), gravity=_vec([0, 0, -GRAVITY]), integrator="Euler", cone="elliptic"
+        root,
+        "option",
+        timestep=_num(c.timestep),
+        gravity=_vec([0, 0, -GRAVITY]),
+        integrator=integrator,
+        cone="elliptic",
     )
     ET.SubElement(root, "size", nuser_actuator="2")
     visual = ET.SubElement(root, "visual")
@@ -126,6 +152,8 @@ def mjcf(character: Character) -> str:
             d = c.dofs[k]
             axis = np.eye(3)[d.axis]
             attrs = {"name": d.name, "type": d.kind, "axis": _vec(axis), "armature": _num(c.armature[k])}
+            if joint_damping is not None:
+                attrs["damping"] = _num(joint_damping[k])
             if c.ranges is not None:
                 attrs.update(limited="true", range=_vec(c.ranges[k]))
             ET.SubElement(body, "joint", attrs)
@@ -139,15 +167,20 @@ def mjcf(character: Character) -> str:
             ET.SubElement(body, "site", name=c.site_names[e], pos=_vec(skel.end_offsets[e] * c.metres_per_unit))
     actuators = ET.SubElement(root, "actuator")
     for k, d in enumerate(c.dofs):
-        limit = c.torque_limit[k]
+        limit = _vec([-c.torque_limit[k], c.torque_limit[k]])
+        if servos is None:
+            attrs = {"ctrlrange": limit}
+        else:
+            attrs = {"kp": _num(servos.kp[k]), "kv": _num(servos.kv[k]), "ctrlrange": _vec(servos.ctrlrange[k])}
         ET.SubElement(
             actuators,
-            "motor",
+            "motor" if servos is None else "position",
             name=d.name,
             joint=d.name,
             gear="1",
-            ctrlrange=_vec([-limit, limit]),
+            forcerange=limit,
             user=_vec([c.kp[k], c.kd[k]]),
+            **attrs,
         )
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"

@@ -66,9 +66,10 @@ from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import matrix_from_quat, quat_inv, quat_mul, slerp
 from .character import Character
+from .controls import ControlRecord, skeleton_text
 from .dof import ancestry
 from .dynamics import centre_of_mass, copy_model, finite_differences, plausibility
-from .export import build_model, require_mujoco
+from .export import build_model, mjcf, require_mujoco
 from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
 
 PUSH_SECONDS = 0.1
@@ -106,6 +107,9 @@ class Tracking:
     steps: int
     assist: str
     pushes: tuple[Push, ...] = ()
+    controls: ControlRecord | None = None  # with save_controls: the run as replayable controls
+    peak_torque: np.ndarray | None = None  # (dofs,) with save_controls: the largest |motor torque| per dof
+    peak_passive: np.ndarray | None = None  # (dofs,) and of the joints' own damping (passive)
 
     @property
     def real_time_ratio(self) -> float:
@@ -147,7 +151,20 @@ class Tracking:
             "body_mass_kg": c.total_mass,
             "metres_per_unit": c.metres_per_unit,
             "up_axis": c.up.name,
-        }
+        } | _torque_report(c, self.peak_torque, self.peak_passive)
+
+
+def _torque_report(c: Character, actuator: np.ndarray | None, passive: np.ndarray | None) -> dict:
+    """Peak torques per dof (N m; N for a slide) beside the limits, when they were recorded."""
+    if actuator is None or passive is None:
+        return {}
+    names = c.dof_names()
+    return {
+        "peak_torque_nm": {n: float(v) for n, v in zip(names, actuator)},
+        "peak_passive_torque_nm": {n: float(v) for n, v in zip(names, passive)},
+        "torque_limit_nm": {n: float(v) for n, v in zip(names, c.torque_limit)},
+        "peak_torque_fraction_of_limit": float(np.max(actuator / c.torque_limit)) if len(names) else 0.0,
+    }
 
 
 def _stats(x: np.ndarray) -> dict:
@@ -222,29 +239,57 @@ def track(
     feedforward: bool = True,
     model: object | None = None,
     progress: Callable[[float], None] | None = None,
+    save_controls: bool = False,
 ) -> Tracking:
     """Simulate ``character`` tracking ``motion`` for ``seconds`` (default: the clip's length).
 
     See the module's description for the controllers; ``assist`` is ``"root"`` (the hand of
     god) or ``"none"`` (balance, for standing clips). Returns the simulated motion at the
     clip's frame rate with its errors. Deterministic: the same call gives the same result.
+    ``save_controls`` (``assist="none"``, no pushes: a replay applies no force but the controls)
+    records the run as a :class:`~kinema.physics.controls.ControlRecord` (``Tracking.controls``)
+    and the peak torques.
     """
     require_mujoco()
     c = character
     duration, pushes = _checked(c, motion, assist, seconds, pushes)
+    if save_controls and (assist != "none" or pushes):
+        raise PhysicsError(
+            "saving the controls needs assist none and no pushes: a replay applies no force but the controls"
+        )
     base = build_model(c) if model is None else model
-    sim, gains = _controlled_model(c, base, assist, assist_frequency)
+    sim, gains, xml = _controlled_model(c, base, assist, assist_frequency)
     ref = _Reference(c, motion, cutoff, base)
     data = _start(c, sim, ref)
     steps = int(round(duration / c.timestep))
     frames = int(np.floor(duration * motion.fps + 1e-9))
     out_steps = np.round(np.arange(frames) / motion.fps / c.timestep).astype(np.int64)
     balance = _Balance(c, sim, data, balance_frequency) if assist == "none" else None
+    log = _Log.empty(c, steps, data) if save_controls else None
     start = time.perf_counter()
     recorded, assisted = _simulate(
-        c, sim, data, ref, gains, assist, balance, pushes, steps, out_steps, feedforward, progress
+        c, sim, data, ref, gains, assist, balance, pushes, steps, out_steps, feedforward, progress, log
     )
     wall = time.perf_counter() - start
+    controls = (
+        None
+        if log is None
+        else ControlRecord(
+            xml,
+            c.timestep,
+            log.qpos[0].copy(),
+            log.qvel0,
+            log.ctrl,
+            log.qpos,
+            skeleton_text(motion),
+            motion.offset_rule,
+            c.up.name,
+            c.metres_per_unit,
+            motion.fps,
+            method="stable-pd",
+            assist=assist,
+        )
+    )
     return Tracking(
         c,
         motion_from_qpos(c, recorded, motion.frame_time, reference=motion),
@@ -257,7 +302,27 @@ def track(
         steps=steps,
         assist=assist,
         pushes=pushes,
+        controls=controls,
+        peak_torque=None if log is None else log.actuator,
+        peak_passive=None if log is None else log.passive[c.dof_qvel],
     )
+
+
+@dataclass
+class _Log:
+    """What a run saving its controls records at every step."""
+
+    ctrl: np.ndarray  # (steps, nu)
+    qpos: np.ndarray  # (steps + 1, nq)
+    qvel0: np.ndarray
+    actuator: np.ndarray  # (nu,) peak |actuator force|
+    passive: np.ndarray  # (nv,) peak |passive force|
+
+    @classmethod
+    def empty(cls, c: Character, steps: int, data: Any) -> _Log:
+        qpos = np.empty((steps + 1, c.nq))
+        qpos[0] = data.qpos
+        return cls(np.empty((steps, len(c.dofs))), qpos, data.qvel.copy(), np.zeros(len(c.dofs)), np.zeros(c.nv))
 
 
 def _checked(
@@ -281,10 +346,16 @@ def _checked(
 
 def _controlled_model(
     c: Character, base: Any, assist: str, assist_frequency: float | None
-) -> tuple[Any, tuple[np.ndarray, np.ndarray]]:
-    """A copy of the model to simulate, its joint damping the stable PD's ``kd`` (the implicit half), and
-    the gains ``(kp, kd)`` per qvel: the joints', and with ``assist="root"`` the roots' hand of god."""
-    sim = copy_model(base)
+) -> tuple[Any, tuple[np.ndarray, np.ndarray], str]:
+    """The model to simulate, its joint damping the stable PD's ``kd`` (the implicit half), the gains
+    ``(kp, kd)`` per qvel (the joints', and with ``assist="root"`` the roots' hand of god), and, without
+    assistance, its MJCF (compiled from it, so a replay of that text is this model)."""
+    xml = ""
+    if assist == "none":
+        xml = mjcf(c, joint_damping=c.kd)
+        sim = require_mujoco().MjModel.from_xml_string(xml)
+    else:
+        sim = copy_model(base)
     sim.opt.timestep = c.timestep
     kp = np.zeros(c.nv)
     kd = np.zeros(c.nv)
@@ -297,7 +368,7 @@ def _controlled_model(
             kp[a : a + 6] = rkp
             kd[a : a + 6] = rkd
     sim.dof_damping[:] = kd
-    return sim, (kp, kd)
+    return sim, (kp, kd), xml
 
 
 def _start(c: Character, sim: Any, ref: _Reference) -> Any:
@@ -329,9 +400,11 @@ def _simulate(
     out_steps: np.ndarray,
     feedforward: bool,
     progress: Callable[[float], None] | None,
+    log: _Log | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run ``steps`` physics steps of stable PD (sequential: every step needs the last) and return the
-    ``qpos`` at ``out_steps`` and the root wrench ``(frames, 6)`` the hand of god applied the step before."""
+    ``qpos`` at ``out_steps`` and the root wrench ``(frames, 6)`` the hand of god applied the step before;
+    ``log`` records every step's controls and state."""
     mujoco = require_mujoco()
     kp, kd = gains
     dt, act = c.timestep, c.dof_qvel
@@ -378,6 +451,11 @@ def _simulate(
                 qfrc[rv : rv + 6] = applied = tau[rv : rv + 6]
             xfrc[root_body, :3] = pushing[i]
             step(sim, data)
+            if log is not None:
+                log.ctrl[s] = ctrl
+                log.qpos[s + 1] = qpos
+                np.maximum(log.actuator, np.abs(data.actuator_force), out=log.actuator)
+                np.maximum(log.passive, np.abs(data.qfrc_passive), out=log.passive)
         if progress is not None:
             progress(s1 * dt)
     _check_stable(sim, data, checked, steps * dt)
