@@ -8,6 +8,8 @@
 * :mod:`.dynamics`: :func:`plausibility`, inverse dynamics of a clip (:class:`Plausibility`);
 * :mod:`.simulate`: :func:`track`, stable-PD tracking, the root's "hand of god", balance,
   :class:`Push` (:class:`Tracking`);
+* :mod:`.controls`: :class:`ControlRecord`, a run as its model, initial state and controls,
+  replayed by MuJoCo alone, and the rules of an unassisted run;
 * :mod:`.imitation`: :class:`ImitationEnv`, DeepMimic's imitation task as a Gymnasium environment
   (imported on first use; :mod:`.gym` registers it as ``kinema/Imitation-v0``).
 
@@ -17,6 +19,7 @@ functions that run it; without it they raise :class:`~kinema.errors.PhysicsError
 
 from ..errors import PhysicsError
 from .character import Character, Geom, build_character
+from .controls import ControlRecord
 from .dof import Dof
 from .dynamics import Plausibility, plausibility
 from .export import QposClip, build_model, mjcf, read_qpos, urdf, write_mjcf, write_qpos, write_urdf
@@ -34,6 +37,7 @@ def __getattr__(name: str) -> object:
 
 __all__ = [
     "Character",
+    "ControlRecord",
     "Dof",
     "Geom",
     "ImitationEnv",
