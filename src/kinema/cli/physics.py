@@ -364,7 +364,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         {
             "clip": os.path.basename(args.file),
             "start": float(args.start),
-            "phase_seconds": float(motion.duration),
+            "phase_seconds": float((motion.num_frames - 1) * motion.frame_time),
             "gain_hz": float(args.gain_hz),
             "envs": float(args.envs),
             "seed": float(args.seed),

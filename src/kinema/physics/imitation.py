@@ -5,10 +5,10 @@ MuJoCo) imitate a clip, with nothing helping it: every force that acts on it com
 actuators through ``data.ctrl`` (so a run can be saved and replayed), the root is free.
 
 * **Actions** at ``control_hz`` (30 Hz), simulation at ``physics_hz`` (1200 Hz, 40 steps per
-  action): one PD target per hinge and slide. The action is a correction in ``[-1, 1]`` times
-  ``action_scale`` (radians for hinges; a tenth of it in metres for slides) on the reference's
-  own angles, which move with the clip at every physics step: the zero action is PD toward the
-  reference, the baseline. The PD is MuJoCo's position actuators (``kp`` and ``kv`` the
+  action): one PD target per hinge and slide, held through the control step (as the paper's).
+  The action is a correction in ``[-1, 1]`` times ``action_scale`` (radians for hinges; a tenth
+  of it in metres for slides) on the reference's angles in the middle of the step: the zero
+  action is PD toward the reference, the baseline. The PD is MuJoCo's position actuators (``kp`` and ``kv`` the
   character's stable-PD gains at ``gain_hz``; MuJoCo's ``implicitfast`` integrator takes the
   damping implicitly), their force bounded by the character's ``torque_limit``.
 * **Observations** (Peng et al. section 5): the root's height; each body's position relative to
@@ -30,8 +30,7 @@ actuators through ``data.ctrl`` (so a run can be saved and replayed), the root i
 
 The reference (the clip's ``qpos`` interpolated at every physics step, velocities by low-passed
 finite differences, see :mod:`.simulate`) and its bodies' poses are computed once for the whole
-clip; a step is 40 ``mj_step`` calls (a Python loop: each physics step needs its own target)
-and a few array operations.
+clip; a step is one ``mj_step`` call of 40 physics steps and a few array operations.
 
 Gymnasium's registry: ``gymnasium.make("kinema.physics.gym:kinema/Imitation-v0", clip=...)``
 imports :mod:`kinema.physics.gym`, whose import registers the id (nothing else in kinema
@@ -49,8 +48,9 @@ import numpy as np
 from ..errors import PhysicsError
 from ..motion import Motion
 from ..rotations import quat_inv, quat_mul, sixd_from_matrix
-from .character import Character, build_character
-from .export import mjcf, require_mujoco
+from .character import build_character
+from .controls import ControlRecord, output_steps, skeleton_text
+from .export import Servos, mjcf, require_mujoco
 from .simulate import _Reference
 
 WEIGHTS = {"pose": 0.65, "vel": 0.1, "end": 0.15, "com": 0.1}
@@ -91,35 +91,6 @@ def reward_terms(sim: Pose, ref: Pose) -> dict[str, float]:
     out = {k: float(np.exp(-SCALES[k] * e)) for k, e in errors.items()}
     out["reward"] = sum(WEIGHTS[k] * out[k] for k in WEIGHTS)
     return out
-
-
-def imitation_mjcf(character: Character, *, ctrl_range: np.ndarray) -> str:
-    """The character's MJCF with position actuators (``kp``, ``kv``, force bounded by ``torque_limit``,
-    targets within ``ctrl_range`` ``(dofs, 2)``) and MuJoCo's ``implicitfast`` integrator."""
-    import xml.etree.ElementTree as ET
-
-    root = ET.fromstring(mjcf(character))
-    option = root.find("option")
-    assert option is not None
-    option.set("integrator", "implicitfast")
-    actuators = root.find("actuator")
-    assert actuators is not None
-    for motor in list(actuators):
-        actuators.remove(motor)
-    for k, d in enumerate(character.dofs):
-        limit = character.torque_limit[k]
-        ET.SubElement(
-            actuators,
-            "position",
-            name=d.name,
-            joint=d.name,
-            kp=repr(float(character.kp[k])),
-            kv=repr(float(character.kd[k])),
-            ctrlrange=f"{float(ctrl_range[k, 0])!r} {float(ctrl_range[k, 1])!r}",
-            forcerange=f"{-float(limit)!r} {float(limit)!r}",
-        )
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode") + "\n"
 
 
 def _heading(rot: np.ndarray, axis: int) -> np.ndarray:
@@ -172,8 +143,9 @@ class ImitationEnv(gymnasium.Env):
         options = dict(character_options or {})
         c = build_character(motion, timestep=self.dt, frequency=gain_hz, **options)
         self.character = c
-        self.duration = motion.duration if seconds is None else float(seconds)
-        self.phase_seconds = motion.duration if phase_seconds is None else float(phase_seconds)
+        length = (motion.num_frames - 1) * motion.frame_time  # the segment's first frame to its last
+        self.duration = length if seconds is None else float(seconds)
+        self.phase_seconds = length if phase_seconds is None else float(phase_seconds)
         self.random_start = random_start
         self.action_scale = float(action_scale)
         self.scale = np.array([1.0 if d.kind == "hinge" else 0.1 for d in c.dofs]) * self.action_scale
@@ -188,7 +160,7 @@ class ImitationEnv(gymnasium.Env):
         targets = self.ref_q[:, c.dof_qpos]
         margin = 1.01 * self.scale
         ctrl_range = np.stack([targets.min(axis=0) - margin, targets.max(axis=0) + margin], axis=1)
-        self.xml = imitation_mjcf(c, ctrl_range=ctrl_range)
+        self.xml = mjcf(c, servos=Servos(c.kp, c.kd, ctrl_range), integrator="implicitfast")
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self.ref_ctrl = targets
@@ -336,22 +308,23 @@ class ImitationEnv(gymnasium.Env):
         return self._observation(), {"time": s0 * self.dt}
 
     def targets(self, action: np.ndarray) -> np.ndarray:
-        """The PD targets ``(substeps, nu)`` of the next control step for ``action`` (clipped to [-1, 1])."""
+        """The PD targets ``(nu,)`` held through the next control step for ``action`` (clipped to [-1, 1]): the
+        reference's in the middle of the step plus the correction."""
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.scale
-        s = self.step_index
-        idx = np.minimum(np.arange(s + 1, s + 1 + self.substeps), self.steps)
-        return np.clip(self.ref_ctrl[idx] + a, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
+        mid = min(self.step_index + self.substeps // 2, self.steps)
+        return np.clip(self.ref_ctrl[mid] + a, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
 
     def step(self, action: np.ndarray, record: list | None = None):
         """Gymnasium's step; ``record``: a list to append each physics step's ``(ctrl, qpos after)`` to."""
         m, d, mujoco = self.model, self.data, self.mujoco
         targets = self.targets(action)
-        ctrl, step = d.ctrl, mujoco.mj_step
-        for i in range(self.substeps):  # sequential: each physics step has its own target
-            ctrl[:] = targets[i]
-            step(m, d)
-            if record is not None:
-                record.append((targets[i], d.qpos.copy()))
+        d.ctrl[:] = targets
+        if record is None:
+            mujoco.mj_step(m, d, nstep=self.substeps)
+        else:
+            for _ in range(self.substeps):  # the same steps, each state kept
+                mujoco.mj_step(m, d)
+                record.append((targets, d.qpos.copy()))
         self.step_index += self.substeps
         self._kinematics()
         unstable = bool(d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number) or not np.all(np.isfinite(d.qpos))
@@ -392,7 +365,7 @@ def _ppo_settings() -> Any:
 
     # DeepMimic's discount (0.95) and a bigger batch and network than CleanRL's MuJoCo defaults
     return PPOSettings(
-        steps=4096, minibatches=8, epochs=5, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-1.0
+        steps=1024, minibatches=4, epochs=10, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-1.0
     )
 
 
@@ -430,6 +403,25 @@ class Imitation:
     seconds: float
     wall: float
     policy: str  # "none" (PD toward the reference) or the policy's file
+
+    def record(self, env: ImitationEnv) -> ControlRecord:
+        """The run as a :class:`~kinema.physics.ControlRecord` (``--save-controls``), replayable by MuJoCo alone."""
+        c = env.character
+        return ControlRecord(
+            env.xml,
+            env.dt,
+            self.qpos0,
+            self.qvel0,
+            self.ctrl,
+            self.states,
+            skeleton_text(env.motion),
+            env.motion.offset_rule,
+            c.up.name,
+            c.metres_per_unit,
+            env.motion.fps,
+            method="deepmimic" if self.policy != "none" else "pd",
+            assist="none",
+        )
 
     def summary(self) -> dict:
         """The report as plain data (JSON-ready; errors in centimetres)."""
@@ -486,8 +478,7 @@ def imitate(env: ImitationEnv, policy: Any | None, *, label: str = "none") -> Im
     states = np.concatenate([qpos0[None], np.array([q for _, q in record])])
     steps = len(ctrl)
     fps = env.motion.fps
-    count = int(np.floor(steps * env.dt * fps + 1e-9))
-    frames = np.round(np.arange(count) / fps / env.dt).astype(np.int64)
+    frames = output_steps(steps, env.dt, fps)
     qpos = states[frames]
     want, _, _, _ = env.reference.at(frames * env.dt, clip=True)
     parents = c.skeleton.parents

@@ -1,0 +1,260 @@
+"""DeepMimic's imitation environment, PPO and ``kinema physics train|imitate``.
+
+The reward terms are checked against values worked out here from MuJoCo's own kinematics (joint
+anchors and axes, body positions, the centre of mass) and the paper's kernels; every saved run is
+replayed by tests/_replay.py (MuJoCo's API only).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from kinema.cli import main
+
+from ._replay import assert_honest
+from .conftest import mocap_file
+
+mujoco = pytest.importorskip("mujoco", reason="MuJoCo is not installed: pip install 'kinema[physics]'")
+gymnasium = pytest.importorskip("gymnasium", reason="Gymnasium is not installed: pip install 'kinema[physics]'")
+
+from kinema.physics import ImitationEnv  # noqa: E402
+from kinema.physics.imitation import WEIGHTS, reward_terms  # noqa: E402
+
+CLIP = "games105_walk_forward.bvh"  # 1 s at 100 fps
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ImitationEnv(str(mocap_file(CLIP)))
+    yield e
+    e.close()
+
+
+def _at_reference(env, step: int):
+    """The environment reset to the reference's state at ``step``, and an MjData of that state."""
+    env.reset(options={"step": step})
+    ref = mujoco.MjData(env.model)
+    ref.qpos[:] = env.ref_q[step]
+    ref.qvel[:] = env.ref_v[step]
+    mujoco.mj_forward(env.model, ref)
+    return ref
+
+
+def _changed(env) -> dict:
+    env._kinematics()
+    return reward_terms(env.pose(), env.reference_pose())
+
+
+def _joint(env, name: str) -> tuple[int, int, int]:
+    j = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_JOINT, name)
+    return j, int(env.model.jnt_qposadr[j]), int(env.model.jnt_dofadr[j])
+
+
+def test_in_the_reference_state_every_term_is_one(env):
+    _at_reference(env, 30)
+    terms = _changed(env)
+    for k in WEIGHTS:
+        assert terms[k] == pytest.approx(1.0, abs=1e-9)
+    assert terms["reward"] == pytest.approx(1.0)
+    assert sum(WEIGHTS.values()) == pytest.approx(1.0)
+
+
+def test_pose_term_two_hinges_turned(env):
+    # a hinge turned by d turns its body's local rotation by d (whatever hinge of the joint it is)
+    _at_reference(env, 30)
+    _, knee, _ = _joint(env, "lKnee_Xrotation")
+    _, elbow, _ = _joint(env, "rElbow_Yrotation")
+    env.data.qpos[knee] += 0.3
+    env.data.qpos[elbow] -= 0.2
+    terms = _changed(env)
+    assert terms["pose"] == pytest.approx(np.exp(-2 * (0.3**2 + 0.2**2)), rel=1e-9)
+    assert terms["com"] < 1.0 and terms["vel"] == pytest.approx(1.0)
+
+
+def test_velocity_term(env):
+    _at_reference(env, 30)
+    _, _, knee = _joint(env, "lKnee_Xrotation")
+    env.data.qvel[knee] += 1.5
+    env.data.qvel[env.root_v + 4] -= 0.5  # the root's angular velocity counts; its linear velocity does not
+    env.data.qvel[env.root_v + 0] += 3.0
+    terms = _changed(env)
+    assert terms["vel"] == pytest.approx(np.exp(-0.1 * (1.5**2 + 0.5**2)), rel=1e-9)
+    assert terms["pose"] == pytest.approx(1.0) and terms["end"] == pytest.approx(1.0)
+
+
+def test_centre_of_mass_term_and_ends_relative_to_the_root(env):
+    _at_reference(env, 30)
+    env.data.qpos[env.root_q : env.root_q + 3] += [0.1, -0.05, 0.0]  # the whole body moved
+    terms = _changed(env)
+    assert terms["com"] == pytest.approx(np.exp(-10 * (0.1**2 + 0.05**2)), rel=1e-9)
+    assert terms["end"] == pytest.approx(1.0) and terms["pose"] == pytest.approx(1.0)
+    weighted = 0.65 + 0.1 + 0.15 + 0.1 * np.exp(-10 * 0.0125)
+    assert terms["reward"] == pytest.approx(weighted, rel=1e-9)
+
+
+def test_end_effector_term_a_turned_elbow_moves_the_hand_on_a_circle(env):
+    ref = _at_reference(env, 30)
+    j, elbow, _ = _joint(env, "rElbow_Yrotation")
+    d = 0.4
+    env.data.qpos[elbow] += d
+    # the wrist turns about the elbow hinge's axis: it moves 2 r sin(d / 2), r its distance from the axis
+    wrist = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_BODY, "rWrist")
+    axis, anchor = ref.xaxis[j], ref.xanchor[j]
+    p = ref.xpos[wrist] - anchor
+    r = np.linalg.norm(p - (p @ axis) * axis)
+    moved = 2 * r * np.sin(d / 2)
+    terms = _changed(env)
+    assert r > 0.1
+    assert terms["end"] == pytest.approx(np.exp(-40 * moved**2), rel=1e-9)
+    assert terms["pose"] == pytest.approx(np.exp(-2 * d**2), rel=1e-9)
+
+
+def test_the_environment_passes_gymnasiums_checker(env):
+    from gymnasium.utils.env_checker import check_env
+
+    with pytest.warns(UserWarning, match="infinity"):  # observations are unbounded
+        check_env(env, skip_render_check=True)
+
+
+def test_reference_state_initialisation_and_phase(env):
+    starts = set()
+    for seed in range(5):
+        obs, info = env.reset(seed=seed)
+        s = env.step_index
+        starts.add(s)
+        assert np.array_equal(env.data.qpos, env.ref_q[s]) and np.array_equal(env.data.qvel, env.ref_v[s])
+        assert obs[1] == pytest.approx(s * env.dt / env.phase_seconds)
+        assert info["time"] == pytest.approx(s * env.dt)
+    assert len(starts) > 1  # random starts
+    obs, _ = env.reset(options={"step": 0})
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+    assert env.step_index == 3 * 40 and info["time"] == pytest.approx(0.1)  # 30 Hz actions, 1200 Hz physics
+    assert 0 < reward <= 1 and not terminated and not truncated
+
+
+def test_early_termination_when_the_torso_touches_the_ground(env):
+    from kinema.rotations import quat_mul
+
+    env.reset(options={"step": 0})
+    q = env.data.qpos[env.root_q + 3 : env.root_q + 7].copy()
+    env.data.qpos[env.root_q + 3 : env.root_q + 7] = quat_mul([np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0], q)
+    env.data.qpos[env.root_q + 2] = 0.12  # lying on its side: the trunk's capsules (9.4 cm) on the floor
+    env.data.qvel[:] = 0
+    mujoco.mj_forward(env.model, env.data)
+    _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+    assert terminated and not truncated
+    env.reset(options={"step": 0})
+    _, _, terminated, _, _ = env.step(np.zeros(env.action_space.shape))
+    assert not terminated
+
+
+def test_an_episode_that_reaches_the_clips_end_is_truncated(env):
+    env.reset(options={"step": env.steps - 40})
+    _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+    assert truncated and not terminated
+
+
+def test_gymnasium_id_registered_by_its_module_only():
+    code = (
+        "import gymnasium, kinema, kinema.physics\n"
+        "assert 'kinema/Imitation-v0' not in gymnasium.registry\n"
+        f"env = gymnasium.make('kinema.physics.gym:kinema/Imitation-v0', clip={str(mocap_file(CLIP))!r})\n"
+        "print(env.spec.id, env.action_space.shape[0])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["kinema/Imitation-v0", "57"]
+
+
+# -- PPO ---------------------------------------------------------------------------------------------------------
+def test_ppo_learns_the_inverted_pendulum():
+    pytest.importorskip("jax", reason="JAX is not installed: pip install 'kinema[learn]'")
+    from functools import partial
+
+    from kinema.learn.ppo import train
+
+    policy, curve = train(partial(gymnasium.make, "InvertedPendulum-v5"), samples=20480, seed=1)
+    returns = [p.episode_return for p in curve]
+    assert returns[0] < 30 and np.mean(returns[-2:]) > 300, returns  # CleanRL's PPO: 1000 by ~100k samples
+    assert curve[-1].samples == 20480 and policy.curve.shape == (10, 6)
+    env = gymnasium.make("InvertedPendulum-v5")
+    obs, _ = env.reset(seed=5)
+    upright = 0
+    for _ in range(300):  # the deterministic policy, NumPy only
+        obs, _, terminated, truncated, _ = env.step(policy.act(obs))
+        if terminated or truncated:
+            break
+        upright += 1
+    assert upright == 300
+
+
+# -- the command line ----------------------------------------------------------------------------------------------
+def test_cli_imitate_with_no_policy_replays_honestly(tmp_path, capsys):
+    out, report, ctrl = tmp_path / "sim.bvh", tmp_path / "r.json", tmp_path / "ctrl.npz"
+    clip = str(mocap_file("games105_walkF.bvh"))
+    args = ["physics", "imitate", clip, "--policy", "none", "--seconds", "1", "--start", "0.5", "-o", str(out)]
+    assert main([*args, "--report", str(report), "--save-controls", str(ctrl)]) == 0
+    record = assert_honest(mujoco, ctrl)
+    assert record["ctrl"].shape == (1200, 57) and record["qpos"].shape == (1201, 64)
+    summary = json.loads(report.read_text())
+    assert summary["policy"] == "none" and summary["physics_steps"] == 1200
+    assert 0 < summary["survived_seconds"] <= 1.0
+    capsys.readouterr()
+    again = tmp_path / "again.bvh"
+    assert main(["physics", "replay", str(ctrl), "-o", str(again)]) == 0
+    assert again.read_bytes() == out.read_bytes()  # the written BVH is the replayed states
+
+
+def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys):
+    pytest.importorskip("jax", reason="JAX is not installed: pip install 'kinema[learn]'")
+    from kinema.learn.ppo import CURVE_COLUMNS, read_policy
+
+    clip = str(mocap_file(CLIP))
+    policy = tmp_path / "p.npz"
+    assert main(["physics", "train", clip, "-o", str(policy), "--minutes", "0.01", "--end", "0.5"]) == 0
+    p = read_policy(policy)
+    assert p.curve.shape[1] == len(CURVE_COLUMNS) and p.meta["clip"] == CLIP
+    assert p.meta["phase_seconds"] == pytest.approx(0.5)
+    ctrl = tmp_path / "ctrl.npz"
+    args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
+    assert main([*args, "--save-controls", str(ctrl)]) == 0
+    assert_honest(mujoco, ctrl)
+
+
+def _damaged_policies(tmp_path):
+    from kinema.learn.ppo import init_policy, write_policy
+    from kinema.physics.imitation import IMITATION_PPO
+
+    good = init_policy(4, -np.ones(2), np.ones(2), IMITATION_PPO)
+    write_policy(good, tmp_path / "small.npz")
+    cut = (tmp_path / "small.npz").read_bytes()
+    yield "garbage", b"not a zip", "not a policy file"
+    yield "truncated", cut[: len(cut) // 2], "not a policy file"
+    np.savez(tmp_path / "other.npz", qpos=np.zeros(3))
+    yield "foreign", (tmp_path / "other.npz").read_bytes(), "no format"
+    with np.load(tmp_path / "small.npz") as z:
+        members = dict(z)
+    members["actor_w1"] = members["actor_w1"][:-1]
+    np.savez(tmp_path / "shapes.npz", **members)
+    yield "shapes", (tmp_path / "shapes.npz").read_bytes(), "do not chain"
+    members = {k: np.array(v, dtype=object) if k == "log_std" else v for k, v in dict(members).items()}
+    np.savez(tmp_path / "pickle.npz", **members)
+    yield "pickle", (tmp_path / "pickle.npz").read_bytes(), "not a policy file"
+    yield "wrong skeleton", cut, "observations"
+
+
+def test_cli_a_bad_policy_file_is_one_line_and_exit_2(tmp_path, capsys):
+    clip = str(mocap_file(CLIP))
+    for label, content, message in list(_damaged_policies(tmp_path)):
+        path = tmp_path / f"{label.replace(' ', '_')}.policy.npz"
+        path.write_bytes(content)
+        out = tmp_path / "x.bvh"
+        assert main(["physics", "imitate", clip, "--policy", str(path), "--seconds", "0.2", "-o", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err and str(path) in err, (label, err)
+        assert not out.exists()
