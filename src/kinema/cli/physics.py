@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import PhysicsError
 from ..motion import Motion
 from ..physics import (
     Character,
@@ -55,8 +56,6 @@ from .options import (
     written,
 )
 from .progress import Progress
-
-_SEGMENT_FRAMES = 2  # the least frames a segment to imitate holds
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
@@ -319,17 +318,13 @@ def _character_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _segment(motion: Motion, path: str, start: float, end: float | None) -> Motion:
-    """The clip's frames from ``start`` to ``end`` seconds, or a one-line error."""
-    first = int(round(start * motion.fps))
-    last = motion.num_frames - 1 if end is None else min(int(round(end * motion.fps)), motion.num_frames - 1)
-    if end is not None and end <= start:
-        raise CommandError(f"--end {end:g} must be after --start {start:g}")
-    if last - first + 1 < _SEGMENT_FRAMES:
-        raise CommandError(
-            f"{path}: the segment from {start:g} s holds fewer than {_SEGMENT_FRAMES} frames "
-            f"(the clip has {motion.num_frames} frames, {motion.duration:.2f} s)"
-        )
-    return motion[first : last + 1]
+    """The clip's frames from ``start`` to ``end`` seconds, or one line naming the file."""
+    from ..physics.imitation import segment
+
+    try:
+        return segment(motion, start, end)
+    except PhysicsError as exc:
+        raise CommandError(f"{path}: {exc}") from None
 
 
 def cmd_train(args: argparse.Namespace) -> int:

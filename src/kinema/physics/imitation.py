@@ -133,7 +133,7 @@ class ImitationEnv(gymnasium.Env):
     ) -> None:
         mujoco = require_mujoco()
         self.mujoco = mujoco
-        motion = _clip(clip, start, end)
+        motion = segment(clip, start, end)
         substeps = physics_hz / control_hz
         if not (np.isfinite(substeps) and substeps >= 1 and abs(substeps - round(substeps)) < 1e-9):
             raise PhysicsError(f"physics_hz must be a whole multiple of control_hz, got {physics_hz}, {control_hz}")
@@ -338,15 +338,17 @@ class ImitationEnv(gymnasium.Env):
         return obs, (0.0 if unstable else terms["reward"]), terminated, truncated, info
 
 
-def _clip(clip: Motion | str | os.PathLike, start: float, end: float | None) -> Motion:
-    """The clip's frames from ``start`` to ``end`` seconds."""
+def segment(clip: Motion | str | os.PathLike, start: float = 0.0, end: float | None = None) -> Motion:
+    """The clip's frames from ``start`` to ``end`` seconds (default its last), at least two."""
     if not isinstance(clip, Motion):
         from ..io.formats import read_motion
 
         clip = read_motion(clip)
+    if end is not None and end <= start:
+        raise PhysicsError(f"the segment's end {end:g} s must be after its start {start:g} s")
     first = int(round(start * clip.fps))
     last = clip.num_frames if end is None else int(round(end * clip.fps)) + 1
-    if not (0 <= first < clip.num_frames - 1) or last - first < 2:
+    if not (0 <= first < clip.num_frames - 1) or min(last, clip.num_frames) - first < 2:
         raise PhysicsError(
             f"the segment {start:g} to {end if end is not None else clip.duration:g} s holds fewer than 2 of the "
             f"clip's frames ({clip.num_frames} frames, {clip.duration:.2f} s)"
@@ -365,7 +367,7 @@ def _ppo_settings() -> Any:
 
     # DeepMimic's discount (0.95) and a bigger batch and network than CleanRL's MuJoCo defaults
     return PPOSettings(
-        steps=1024, minibatches=4, epochs=10, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-1.0
+        steps=1024, minibatches=4, epochs=10, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-2.0
     )
 
 

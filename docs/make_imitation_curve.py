@@ -1,0 +1,48 @@
+"""Make the learning curve of the README's "Imitation by learning (DeepMimic)" section.
+
+    python docs/make_imitation_curve.py POLICY.npz [POLICY.npz ...]   # needs matplotlib
+
+Reads each policy's learning curve (``kinema physics train`` keeps it in the policy file) and writes
+docs/images/imitation_curve.png: samples against the mean episode length and the mean reward per
+step, one line per policy.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from kinema.learn.ppo import CURVE_COLUMNS, read_policy  # noqa: E402
+
+OUT = Path(__file__).resolve().parent / "images" / "imitation_curve.png"
+plt.rcParams.update({"figure.dpi": 80, "font.size": 9, "axes.grid": True, "grid.alpha": 0.3})
+
+
+def main(paths: list[str]) -> None:
+    fig, (length_ax, reward_ax) = plt.subplots(1, 2, figsize=(10, 3.4))
+    column = {k: i for i, k in enumerate(CURVE_COLUMNS)}
+    for path in paths:
+        policy = read_policy(path)
+        curve = policy.curve
+        samples = curve[:, column["samples"]]
+        label = f"{policy.meta.get('clip', Path(path).stem)} ({curve[-1, column['seconds']] / 60:.0f} min)"
+        length = curve[:, column["episode_length"]] / 30.0  # 30 Hz actions: seconds
+        length_ax.plot(samples, length, label=label)
+        reward_ax.plot(samples, curve[:, column["step_reward"]], label=label)
+    length_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode length (s)", title="episode length")
+    reward_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean reward per step", title="reward per step")
+    reward_ax.set_ylim(0, 1)
+    length_ax.legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(OUT)
+    print(f"wrote {OUT} ({len(paths)} curves, last {int(np.max(samples))} samples)")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
