@@ -258,3 +258,22 @@ def test_cli_a_bad_policy_file_is_one_line_and_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and message in err and str(path) in err, (label, err)
         assert not out.exists()
+
+
+def test_imitating_with_a_policy_needs_no_jax(tmp_path):
+    from kinema.learn.ppo import init_policy, write_policy
+    from kinema.physics.imitation import IMITATION_PPO
+
+    env = ImitationEnv(str(mocap_file(CLIP)))
+    policy = init_policy(env.observation_space.shape[0], env.action_space.low, env.action_space.high, IMITATION_PPO)
+    write_policy(policy, tmp_path / "p.npz")
+    code = (
+        "import sys\n"
+        "sys.modules['jax'] = sys.modules['optax'] = None  # importing either fails\n"
+        "from kinema.cli import main\n"
+        f"sys.exit(main(['physics', 'imitate', {str(mocap_file(CLIP))!r}, '--policy', {str(tmp_path / 'p.npz')!r}, "
+        f"'--seconds', '0.3', '-o', {str(tmp_path / 's.bvh')!r}]))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "s.bvh").exists()
