@@ -3,8 +3,8 @@
     python docs/make_imitation_curve.py POLICY.npz [POLICY.npz ...]   # needs matplotlib
 
 Reads each policy's learning curve (``kinema physics train`` keeps it in the policy file) and writes
-docs/images/imitation_curve.png: samples against the mean episode length and the mean reward per
-step, one line per policy.
+docs/images/imitation_curve.png: samples against the mean episode return, the mean episode length
+and the mean reward per step, one line per policy.
 """
 
 from __future__ import annotations
@@ -25,20 +25,25 @@ plt.rcParams.update({"figure.dpi": 80, "font.size": 9, "axes.grid": True, "grid.
 
 
 def main(paths: list[str]) -> None:
-    fig, (length_ax, reward_ax) = plt.subplots(1, 2, figsize=(10, 3.4))
+    fig, (return_ax, length_ax, reward_ax) = plt.subplots(1, 3, figsize=(13, 3.4))
     column = {k: i for i, k in enumerate(CURVE_COLUMNS)}
     for path in paths:
         policy = read_policy(path)
         curve = policy.curve
         samples = curve[:, column["samples"]]
-        label = f"{policy.meta.get('clip', Path(path).stem)} ({curve[-1, column['seconds']] / 60:.0f} min)"
+        minutes = curve[-1, column["seconds"]] / 60
+        label = f"{policy.meta.get('clip', Path(path).stem)}, {minutes:.0f} min"
+        if "ppo_steps" in policy.meta:
+            label += f", {policy.meta['ppo_steps']:.0f} samples per update"
         length = curve[:, column["episode_length"]] / 30.0  # 30 Hz actions: seconds
+        return_ax.plot(samples, curve[:, column["episode_return"]], label=label)
         length_ax.plot(samples, length, label=label)
         reward_ax.plot(samples, curve[:, column["step_reward"]], label=label)
+    return_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode return", title="reward per episode")
     length_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode length (s)", title="episode length")
     reward_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean reward per step", title="reward per step")
     reward_ax.set_ylim(0, 1)
-    length_ax.legend(loc="upper left")
+    return_ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
     fig.savefig(OUT)
     print(f"wrote {OUT} ({len(paths)} curves, last {int(np.max(samples))} samples)")

@@ -210,15 +210,20 @@ def test_cli_imitate_with_no_policy_replays_honestly(tmp_path, capsys):
     assert again.read_bytes() == out.read_bytes()  # the written BVH is the replayed states
 
 
-def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys):
+def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypatch):
     pytest.importorskip("jax", reason="JAX is not installed: pip install 'kinema[learn]'")
-    from kinema.learn.ppo import CURVE_COLUMNS, read_policy
+    from dataclasses import replace
 
+    from kinema.learn.ppo import CURVE_COLUMNS, read_policy
+    from kinema.physics import imitation
+
+    # one small update (256 samples), not the 2048 of a real one: this checks the command, not learning
+    monkeypatch.setattr(imitation, "IMITATION_PPO", replace(imitation.IMITATION_PPO, steps=256, minibatches=2))
     clip = str(mocap_file(CLIP))
     policy = tmp_path / "p.npz"
     assert main(["physics", "train", clip, "-o", str(policy), "--minutes", "0.01", "--end", "0.5"]) == 0
     p = read_policy(policy)
-    assert p.curve.shape[1] == len(CURVE_COLUMNS) and p.meta["clip"] == CLIP
+    assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
     assert p.meta["phase_seconds"] == pytest.approx(0.5)
     ctrl = tmp_path / "ctrl.npz"
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
