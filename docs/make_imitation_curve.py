@@ -4,7 +4,8 @@
 
 Reads each policy's learning curve (``kinema physics train`` keeps it in the policy file) and writes
 docs/images/imitation_curve.png: samples against the mean episode return, the mean episode length
-and the mean reward per step, one line per policy.
+and the mean reward per step, one line per policy; and the last policy's curve as numbers,
+docs/images/imitation_curve.csv.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ def main(paths: list[str]) -> None:
         label = f"{policy.meta.get('clip', Path(path).stem)}, {minutes:.0f} min"
         if "ppo_steps" in policy.meta:
             label += f", {policy.meta['ppo_steps']:.0f} samples per update"
+        if "gain_hz" in policy.meta:
+            label += f", PD {policy.meta['gain_hz']:g} Hz"
         length = curve[:, column["episode_length"]] / 30.0  # 30 Hz actions: seconds
         return_ax.plot(samples, curve[:, column["episode_return"]], label=label)
         length_ax.plot(samples, length, label=label)
@@ -43,9 +46,10 @@ def main(paths: list[str]) -> None:
     length_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode length (s)", title="episode length")
     reward_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean reward per step", title="reward per step")
     reward_ax.set_ylim(0, 1)
-    return_ax.legend(loc="lower right", fontsize=7)
+    return_ax.legend(loc="upper left", fontsize=7)
     fig.tight_layout()
     fig.savefig(OUT)
+    np.savetxt(OUT.with_suffix(".csv"), policy.curve, delimiter=",", fmt="%.6g", header=",".join(CURVE_COLUMNS))
     print(f"wrote {OUT} ({len(paths)} curves, last {int(np.max(samples))} samples)")
 
 

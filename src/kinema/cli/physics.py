@@ -57,8 +57,10 @@ from .options import (
 )
 from .progress import Progress
 
+IMITATION_GAIN_HZ = 5.0  # the PD gains' frequency for train and imitate (ImitationEnv's default)
 
-def _add_model_options(p: argparse.ArgumentParser) -> None:
+
+def _add_model_options(p: argparse.ArgumentParser, gain_hz: float = 10.0) -> None:
     add_up_option(p)
     add_metres_per_unit_option(p)
     p.add_argument("--mass", type=positive, default=70.0, metavar="KG", help="total body mass (default 70 kg)")
@@ -79,9 +81,9 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--gain-hz",
         type=positive,
-        default=10.0,
+        default=gain_hz,
         metavar="F",
-        help="natural frequency of the PD gains, kp = I (2 pi F)^2 (default 10)",
+        help=f"natural frequency of the PD gains, kp = I (2 pi F)^2 (default {gain_hz:g})",
     )
     add_read_options(p)
 
@@ -314,6 +316,7 @@ def _character_options(args: argparse.Namespace) -> dict[str, Any]:
         "total_mass": args.mass,
         "table": args.body,
         "ground": args.ground,
+        "torque_scale": args.torque_scale,
     }
 
 
@@ -552,7 +555,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="environments, each in its own worker process (spawned) when N > 1 (default 1: in this process)",
     )
     p.add_argument("--seed", type=whole, default=0, metavar="S", help="random seed (default 0)")
-    _add_model_options(p)
+    _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
 
     p = add_command(
         commands,
@@ -575,4 +578,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", type=number, default=0.0, metavar="T", help="start at T seconds into the clip")
     p.add_argument("--save-controls", metavar="CTRL.npz", help="write every control and state, for replay")
     add_report_option(p, "the imitation report")
-    _add_model_options(p)
+    _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)

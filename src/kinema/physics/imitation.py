@@ -367,7 +367,7 @@ def _ppo_settings() -> Any:
 
     # DeepMimic's discount (0.95) and a bigger batch and network than CleanRL's MuJoCo defaults
     return PPOSettings(
-        steps=2048, minibatches=4, epochs=5, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-2.0
+        steps=4096, minibatches=8, epochs=5, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-2.0
     )
 
 
