@@ -15,7 +15,7 @@ from kinema.synthesis import read_control
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 FILE = re.compile(r"\.(bvh|toml|json|csv|npz|py|png|gif|mp4|xml|urdf|tsv)$", re.IGNORECASE)
-OUTPUT_FLAGS = {"-o", "--output", "--warp", "--report", "--ik-output", "--motion", "-O", "--save-db"}
+OUTPUT_FLAGS = {"-o", "--output", "--warp", "--report", "--ik-output", "--motion", "-O", "--save-db", "--save-controls"}
 
 
 def _blocks(language: str) -> list[str]:
