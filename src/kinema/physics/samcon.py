@@ -1,0 +1,455 @@
+"""SAMCON: sampling-based control that tracks a clip with joint torques alone (no assistance).
+
+Liu, Yin, van de Panne, Shao and Xu, "Sampling-based contact-rich motion control" (SIGGRAPH
+2010), with the sampling distribution of Liu, Hu, van de Panne and Yin's "Improving sampling-based
+motion control" (Eurographics 2015) simplified to a CMA-style update per segment:
+
+* The clip is cut into segments of ``segment`` seconds (0.1). The character is driven by PD servos
+  (MuJoCo ``position`` actuators: force ``kp (u - q) - kv qdot`` clipped at the human-scale torque
+  limits, ``kp`` and ``kv`` the character's stable-PD gains, the ``implicitfast`` integrator, 600 Hz);
+  the target ``u`` of each step is the reference's pose one step ahead plus the segment's
+  **correction**, one offset per hinge held over the segment.
+* For each segment, ``samples`` corrections are drawn, in ``iterations`` rounds, from a normal
+  distribution (mean: the corrections the kept candidates used last; spread ``sigma`` radians),
+  each simulated from the saved state of one of the ``keep`` best candidates so far (round robin).
+  After each round the distribution moves toward its best quarter (their weighted mean and spread,
+  as CMA-ES's rank-mu update does for a diagonal covariance). The ``keep`` best ends of the segment
+  are kept; a candidate whose pelvis has dropped below 60% of the reference's height is dropped.
+* **Cost** at the segment's end: pose (each body's orientation relative to the root, squared
+  angle), root orientation and position, end effectors (feet, hands, head; relative to the root),
+  centre of mass (position and velocity) and balance (the centre of mass relative to the feet,
+  horizontally), each against the reference in metres and radians (weights ``COST_WEIGHTS``).
+* At the end the best path is followed back and its controls re-simulated in **one straight run**
+  from the initial state: the states were saved and restored with ``mjSTATE_INTEGRATION`` (the
+  solver's warm start included), so the straight run is the sampled one bit for bit, and its
+  :class:`~kinema.physics.controls.ControlRecord` replays exactly.
+
+**Parallel**: the samples of a round run in ``workers`` threads of this process, one ``MjData`` per
+thread: MuJoCo releases the GIL inside ``mj_step``, and the Python between steps is one array copy.
+No process is forked or spawned. Deterministic: the same call gives the same result whatever
+``workers`` is (the random draws come from ``seed``, the order of the results from the samples').
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import PhysicsError
+from ..kinematics import forward_kinematics
+from ..motion import Motion
+from .character import Character
+from .controls import ControlRecord, skeleton_text
+from .export import Servos, build_model, mjcf, require_mujoco
+from .qpos import local_from_qpos, motion_from_qpos
+from .simulate import Tracking, _errors, _lowest_geom, _Reference
+
+SEGMENT_SECONDS = 0.1
+FALL_HEIGHT = 0.6  # of the reference's pelvis height: below it a candidate has fallen
+COST_WEIGHTS = {
+    "pose": 1.0,  # per body, squared radians
+    "root_rotation": 2.0,
+    "root_position": 10.0,  # squared metres
+    "end_effectors": 10.0,
+    "com": 10.0,
+    "com_velocity": 0.2,  # squared m/s
+    "balance": 20.0,
+}
+# the corrections' spread per segment, of ``sigma``: the legs and trunk keep the balance, the arms and
+# head mostly follow (Liu et al. sample every joint; fewer dimensions need fewer samples)
+SPREAD = {
+    "thigh": 1.0,
+    "shank": 1.0,
+    "foot": 1.0,
+    "trunk": 0.5,
+    "head": 0.1,
+    "upper_arm": 0.1,
+    "forearm": 0.1,
+    "hand": 0.1,
+}
+_MARGIN = 1.0  # radians beyond the clip's range a servo's target may go (slides: a tenth of the height)
+
+
+@dataclass(frozen=True)
+class Samcon:
+    """What :func:`samcon` did: the tracking (as :func:`~kinema.physics.track` reports it, with its control
+    record) and the sampler's own numbers."""
+
+    tracking: Tracking
+    segment_cost: np.ndarray  # (segments,) the chosen path's cost at each segment's end
+    samples: np.ndarray  # (segments,) samples simulated per segment
+    workers: int
+    wall: float  # seconds, sampling and the straight run
+    exact: bool  # the straight run reproduced the sampled path's final state bit for bit
+    fitted_error: np.ndarray  # (frames, J) metres after one rigid fit of the whole run onto the clip
+    pelvis_ratio: np.ndarray  # (frames,) the root's height over the reference's
+
+    def summary(self) -> dict:
+        t = self.tracking
+        out = t.summary()
+        per_frame = self.fitted_error.mean(axis=1) if self.fitted_error.size else np.zeros(0)
+        out.update(
+            method="samcon",
+            segments=len(self.segment_cost),
+            segment_seconds=t.seconds / max(len(self.segment_cost), 1),
+            segment_cost=[float(x) for x in self.segment_cost],
+            samples=int(self.samples.sum()),
+            samples_per_segment=[int(x) for x in self.samples],
+            workers=self.workers,
+            wall_seconds=self.wall,
+            straight_run_exact=self.exact,
+            fitted_mean_joint_error_cm=float(per_frame.mean() * 100) if len(per_frame) else 0.0,
+            fitted_max_frame_error_cm=float(per_frame.max() * 100) if len(per_frame) else 0.0,
+            min_pelvis_height_ratio=float(self.pelvis_ratio.min()) if len(self.pelvis_ratio) else 1.0,
+        )
+        return out
+
+
+@dataclass
+class _Candidate:
+    state: np.ndarray  # mjSTATE_INTEGRATION
+    cost: float
+    parent: int  # index into the previous segment's kept candidates (-1: the start)
+    correction: np.ndarray  # (dofs,) the correction of the segment that led here
+
+
+def samcon(
+    character: Character,
+    motion: Motion,
+    *,
+    seconds: float | None = None,
+    samples: int = 200,
+    keep: int = 10,
+    iterations: int = 2,
+    sigma: float = 0.1,
+    segment: float = SEGMENT_SECONDS,
+    workers: int = 1,
+    seed: int = 0,
+    cutoff: float | None = 8.0,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> Samcon:
+    """Track ``motion`` (from its first frame) for ``seconds`` by SAMCON (see the module's description).
+
+    ``samples`` per segment in ``iterations`` rounds, ``keep`` candidates kept, corrections of spread
+    ``sigma`` radians at first, ``workers`` threads. ``progress(segment, segments, cost)`` after each
+    segment. The result's ``tracking.controls`` is the straight run's control record.
+    """
+    mujoco = require_mujoco()
+    c = character
+    duration = _checked(c, motion, seconds, samples, keep, iterations, sigma, segment, workers)
+    base = build_model(c)
+    ref = _Reference(c, motion, cutoff, base)
+    steps = int(round(duration / c.timestep))
+    seg_steps = max(int(round(segment / c.timestep)), 1)
+    bounds = np.arange(0, steps, seg_steps).tolist() + [steps]
+    act = c.dof_qpos
+    q_ref, v_ref, _, _ = ref.at(np.arange(steps + 1) * c.timestep)
+    # one step ahead, plus kv / kp of the reference's velocity: the servo's force is then
+    # kp (q_ref - q) + kv (qdot_ref - qdot), PD toward the reference's position and velocity
+    targets = q_ref[1:, act] + (c.kd / c.kp) * v_ref[1:, c.dof_qvel]
+    hinge = np.array([d.kind == "hinge" for d in c.dofs])
+    margin = np.where(hinge, _MARGIN, 0.1 * c.height)
+    lo, hi = targets.min(axis=0) - margin, targets.max(axis=0) + margin
+    xml = mjcf(c, servos=Servos(c.kp, c.kd, np.stack([lo, hi], axis=1)), integrator="implicitfast")
+    model = mujoco.MjModel.from_xml_string(xml)
+    spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    size = mujoco.mj_stateSize(model, spec)
+
+    start = mujoco.MjData(model)
+    qpos0, qvel0 = _initial_state(c, model, start, q_ref[0], v_ref[0])
+    state0 = np.empty(size)
+    mujoco.mj_getState(model, start, state0, spec)
+    features = _Features(c, model)
+    want = features.reference(q_ref[bounds[1:]], v_ref[bounds[1:]])
+    datas = [mujoco.MjData(model) for _ in range(workers)]
+    rng = np.random.default_rng(seed)
+    spread0 = np.where(hinge, sigma, 0.0) * np.array([SPREAD.get(c.segments[d.joint], 1.0) for d in c.dofs])
+
+    def run(chunk: list[tuple[np.ndarray, np.ndarray]], data: Any, s0: int, s1: int) -> list[tuple[np.ndarray, dict]]:
+        out = []
+        for state, correction in chunk:
+            mujoco.mj_setState(model, data, state, spec)
+            u = np.clip(targets[s0:s1] + correction, lo, hi)
+            for row in u:  # sequential by nature: each step needs the last
+                data.ctrl[:] = row
+                mujoco.mj_step(model, data)
+            end = np.empty(size)
+            mujoco.mj_getState(model, data, end, spec)
+            out.append((end, features.measure(data)))
+        return out
+
+    kept = [_Candidate(state0, 0.0, -1, np.zeros(len(c.dofs)))]
+    history: list[list[_Candidate]] = []
+    counts = np.zeros(len(bounds) - 1, np.int64)
+    began = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for k, (s0, s1) in enumerate(zip(bounds[:-1], bounds[1:])):
+            mean = np.mean([cand.correction for cand in kept], axis=0)
+            spread = spread0.copy()
+            pool_costs: list[float] = []
+            pool_cands: list[_Candidate] = []
+            per_round = max(samples // iterations, 1)
+            for _ in range(iterations):
+                corrections = mean + spread * rng.standard_normal((per_round, len(c.dofs)))
+                parents = np.arange(per_round) % len(kept)
+                jobs = [(kept[p].state, corrections[i]) for i, p in enumerate(parents)]
+                chunks = [jobs[w::workers] for w in range(workers)]
+                done = list(pool.map(run, chunks, datas, [s0] * workers, [s1] * workers))
+                results: list[tuple[np.ndarray, dict] | None] = [None] * per_round
+                for w, part in enumerate(done):
+                    for j, r in enumerate(part):
+                        results[w + j * workers] = r
+                measured = [r[1] for r in results if r is not None]
+                cost = features.cost(measured, want, k)
+                counts[k] += per_round
+                for i, r in enumerate(results):
+                    assert r is not None
+                    pool_costs.append(float(cost[i]))
+                    pool_cands.append(_Candidate(r[0], float(cost[i]), int(parents[i]), corrections[i]))
+                mean, spread = _update(corrections, cost, mean, spread0)
+            order = np.argsort(pool_costs, kind="stable")
+            alive = [pool_cands[i] for i in order if np.isfinite(pool_costs[i])][:keep]
+            if not alive:
+                raise PhysicsError(
+                    f"SAMCON lost the character at {s1 * c.timestep:.2f} s: every sample fell (try more samples)"
+                )
+            history.append(alive)
+            kept = alive
+            if progress is not None:
+                progress(k + 1, len(bounds) - 1, alive[0].cost)
+    # follow the best path back (segment by segment, each kept candidate names its parent)
+    path: list[_Candidate] = []
+    i = 0
+    for k in range(len(history) - 1, -1, -1):
+        cand = history[k][i]
+        path.append(cand)
+        i = cand.parent
+    path.reverse()
+    ctrl = np.concatenate(
+        [np.clip(targets[s0:s1] + cand.correction, lo, hi) for cand, s0, s1 in zip(path, bounds[:-1], bounds[1:])]
+    )
+    qpos, actuator, passive, final = _straight_run(mujoco, model, qpos0, qvel0, ctrl, spec, size)
+    wall = time.perf_counter() - began
+    exact = bool(np.array_equal(final, path[-1].state))
+    record = ControlRecord(
+        xml,
+        c.timestep,
+        qpos0,
+        qvel0,
+        ctrl,
+        qpos,
+        skeleton_text(motion),
+        motion.offset_rule,
+        c.up.name,
+        c.metres_per_unit,
+        motion.fps,
+        method="samcon",
+        assist="none",
+    )
+    frames = qpos[_output_steps(steps, c.timestep, motion.fps)]
+    errors = _errors(c, ref, frames, motion.fps)
+    tracking = Tracking(
+        c,
+        motion_from_qpos(c, frames, motion.frame_time, reference=motion),
+        frames,
+        **errors._asdict(),
+        assist_force=np.zeros(len(frames)),
+        assist_torque=np.zeros(len(frames)),
+        seconds=steps * c.timestep,
+        wall=wall,
+        steps=steps,
+        assist="none",
+        controls=record,
+        peak_torque=actuator,
+        peak_passive=passive[c.dof_qvel],
+    )
+    fitted, ratio = _judged(c, ref, frames, motion.fps)
+    return Samcon(tracking, np.array([cand.cost for cand in path]), counts, workers, wall, exact, fitted, ratio)
+
+
+def _output_steps(steps: int, timestep: float, fps: float) -> np.ndarray:
+    from .controls import output_steps
+
+    return output_steps(steps, timestep, fps)
+
+
+def _checked(
+    c: Character,
+    motion: Motion,
+    seconds: float | None,
+    samples: int,
+    keep: int,
+    iterations: int,
+    sigma: float,
+    segment: float,
+    workers: int,
+) -> float:
+    if motion.num_frames < 2:
+        raise PhysicsError("SAMCON needs a clip of 2 frames or more")
+    if motion.skeleton != c.skeleton:
+        raise PhysicsError("the motion's skeleton is not the character's")
+    duration = motion.duration if seconds is None else float(seconds)
+    if not (np.isfinite(duration) and duration > 0):
+        raise PhysicsError(f"seconds must be a positive number, got {seconds!r}")
+    for label, value in (("samples", samples), ("keep", keep), ("iterations", iterations), ("workers", workers)):
+        if int(value) != value or value < 1:
+            raise PhysicsError(f"{label} must be a whole number of 1 or more, got {value!r}")
+    if samples < iterations:
+        raise PhysicsError(f"samples ({samples}) must be at least iterations ({iterations})")
+    if not (np.isfinite(sigma) and sigma >= 0 and np.isfinite(segment) and segment > 0):
+        raise PhysicsError(f"sigma must be 0 or more and segment positive, got {sigma!r}, {segment!r}")
+    return duration
+
+
+def _initial_state(c: Character, model: Any, data: Any, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's first state, raised onto the ground if it starts in it."""
+    mujoco = require_mujoco()
+    data.qpos[:] = q
+    data.qvel[:] = v
+    mujoco.mj_kinematics(model, data)
+    lowest = _lowest_geom(model, data)
+    if lowest < c.ground:
+        for a in c.root_qpos.values():
+            data.qpos[a + 2] += c.ground - lowest
+    return data.qpos.copy(), data.qvel.copy()
+
+
+def _update(
+    corrections: np.ndarray, cost: np.ndarray, mean: np.ndarray, spread0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sampling distribution moved toward the best quarter (CMA-ES's log weights; a diagonal spread
+    from the elite's deviations about the old mean, kept between a fifth and twice the first)."""
+    finite = np.flatnonzero(np.isfinite(cost))
+    if len(finite) < 2:
+        return mean, spread0
+    elite = finite[np.argsort(cost[finite], kind="stable")][: max(len(finite) // 4, 2)]
+    w = np.log(len(elite) + 0.5) - np.log(np.arange(1, len(elite) + 1))
+    w /= w.sum()
+    new_mean = w @ corrections[elite]
+    spread = np.sqrt(w @ (corrections[elite] - mean) ** 2)
+    return new_mean, np.clip(spread, 0.2 * spread0, 2.0 * spread0)
+
+
+def _straight_run(
+    mujoco: Any, model: Any, qpos0: np.ndarray, qvel0: np.ndarray, ctrl: np.ndarray, spec: int, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The controls stepped from the initial state in a fresh ``MjData`` (sequential): the states, the peak
+    actuator and passive forces, and the final integration state."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos0
+    data.qvel[:] = qvel0
+    qpos = np.empty((len(ctrl) + 1, model.nq))
+    qpos[0] = data.qpos
+    actuator, passive = np.zeros(model.nu), np.zeros(model.nv)
+    for i, row in enumerate(ctrl):
+        data.ctrl[:] = row
+        mujoco.mj_step(model, data)
+        qpos[i + 1] = data.qpos
+        np.maximum(actuator, np.abs(data.actuator_force), out=actuator)
+        np.maximum(passive, np.abs(data.qfrc_passive), out=passive)
+    final = np.empty(size)
+    mujoco.mj_getState(model, data, final, spec)
+    return qpos, actuator, passive, final
+
+
+class _Features:
+    """What the cost compares, measured on a simulated ``MjData`` or the reference's states."""
+
+    def __init__(self, c: Character, model: Any) -> None:
+        mujoco = require_mujoco()
+        self.mujoco, self.c, self.model = mujoco, c, model
+        skel = c.skeleton
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in skel.names]
+        self.bodies = np.array(ids, np.int64)
+        self.root = int(self.bodies[skel.roots[0]])
+        from ..body.roles import find_roles
+
+        roles = find_roles(skel)
+        ends = [j for j in (roles.joints.get(r) for r in ("head", "left_hand", "right_hand")) if j is not None]
+        feet = [a for a, _ in c.feet] + [t for _, t in c.feet if t is not None]
+        self.ends = self.bodies[np.array(ends + feet, np.int64)] if ends + feet else self.bodies[:1]
+        self.feet = self.bodies[np.array(feet, np.int64)] if feet else self.bodies[:1]
+        self.ref_data = mujoco.MjData(model)
+
+    def measure(self, data: Any) -> dict:
+        """The features of ``data``'s current state (its position and velocity stages recomputed)."""
+        mujoco = self.mujoco
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_comPos(self.model, data)
+        mujoco.mj_comVel(self.model, data)
+        mujoco.mj_subtreeVel(self.model, data)
+        return {
+            "root": data.xpos[self.root].copy(),
+            "rot": data.xmat[self.bodies].reshape(-1, 3, 3).copy(),
+            "ends": data.xpos[self.ends].copy(),
+            "feet": data.xpos[self.feet].copy(),
+            "com": data.subtree_com[self.root].copy(),
+            "vcom": data.subtree_linvel[self.root].copy(),
+        }
+
+    def reference(self, q: np.ndarray, v: np.ndarray) -> list[dict]:
+        """The features of the reference at each segment's end."""
+        out = []
+        for qi, vi in zip(q, v):
+            self.ref_data.qpos[:] = qi
+            self.ref_data.qvel[:] = vi
+            out.append(self.measure(self.ref_data))
+        return out
+
+    def cost(self, measured: list[dict], want: list[dict], k: int) -> np.ndarray:
+        """Each sample's cost at the end of segment ``k`` (infinite for one that fell)."""
+        w = want[k]
+        stack = {key: np.stack([m[key] for m in measured]) for key in w}
+        root = stack["root"]
+        r_root = stack["rot"][:, self.c.skeleton.roots[0]]
+        rel = np.einsum("nji,nbjk->nbik", r_root, stack["rot"])  # each body relative to the root
+        w_root = w["rot"][self.c.skeleton.roots[0]]
+        w_rel = np.einsum("ji,bjk->bik", w_root, w["rot"])
+        pose = _angle(np.einsum("nbji,bjk->nbik", rel, w_rel)) ** 2
+        root_angle = _angle(np.einsum("nji,jk->nik", r_root, w_root)) ** 2
+        ends = np.sum(((stack["ends"] - root[:, None]) - (w["ends"] - w["root"])) ** 2, axis=2)
+        balance_sim = stack["com"][:, :2] - stack["feet"][:, :, :2].mean(axis=1)
+        balance_ref = w["com"][:2] - w["feet"][:, :2].mean(axis=0)
+        weights = COST_WEIGHTS
+        cost = (
+            weights["pose"] * pose.mean(axis=1)
+            + weights["root_rotation"] * root_angle
+            + weights["root_position"] * np.sum((root - w["root"]) ** 2, axis=1)
+            + weights["end_effectors"] * ends.mean(axis=1)
+            + weights["com"] * np.sum((stack["com"] - w["com"]) ** 2, axis=1)
+            + weights["com_velocity"] * np.sum((stack["vcom"] - w["vcom"]) ** 2, axis=1)
+            + weights["balance"] * np.sum((balance_sim - balance_ref) ** 2, axis=1)
+        )
+        ground = self.c.ground
+        fell = (root[:, 2] - ground) < FALL_HEIGHT * (w["root"][2] - ground)
+        return np.where(fell | ~np.isfinite(cost), np.inf, cost)
+
+
+def _angle(r: np.ndarray) -> np.ndarray:
+    """The rotation angles of rotation matrices ``(..., 3, 3)``."""
+    return np.arccos(np.clip((np.trace(r, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0))
+
+
+def _judged(c: Character, ref: _Reference, frames: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The issue's measures: joint position errors (metres) after one rigid fit of the whole run onto the clip
+    (Kabsch on all frames' joints), and the root's height over the reference's per frame."""
+    times = np.arange(len(frames)) / fps
+    q_want, _, _, _ = ref.at(times, clip=True)
+    parents = c.skeleton.parents
+    sim = forward_kinematics(parents, *local_from_qpos(c, frames)).positions * c.metres_per_unit
+    want = forward_kinematics(parents, *local_from_qpos(c, q_want)).positions * c.metres_per_unit
+    a, b = sim.reshape(-1, 3), want.reshape(-1, 3)
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((b - cb).T @ (a - ca))
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rot = u @ np.diag([1.0, 1.0, d]) @ vt
+    fitted = (a - ca) @ rot.T + cb
+    error = np.linalg.norm(fitted - b, axis=1).reshape(sim.shape[:2])
+    root = c.root_qpos[int(c.skeleton.roots[0])]
+    ratio = (frames[:, root + 2] - c.ground) / np.maximum(q_want[:, root + 2] - c.ground, 1e-9)
+    return error, ratio
