@@ -20,6 +20,7 @@ from ..physics import (
     Character,
     ControlRecord,
     Push,
+    Tracking,
     build_character,
     build_model,
     plausibility,
@@ -40,10 +41,12 @@ from .options import (
     add_report_option,
     add_up_option,
     check_output,
+    count,
     floats,
     load,
     number,
     positive,
+    whole,
     write_motion,
     write_report,
     writing,
@@ -211,13 +214,55 @@ def cmd_track(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
     _check_controls_path(args.save_controls)
     pushes = _pushes(args.push)
+    if args.method == "samcon" and (args.assist != "none" or pushes):
+        raise CommandError("--method samcon tracks without assistance or pushes: give --assist none")
     if args.save_controls and (args.assist != "none" or pushes):
         raise CommandError(
             "--save-controls needs --assist none and no --push: a replay applies no force but the controls"
         )
     check_output(args.output, args.report, args.save_controls)
     motion, character, model = _prepared(args, 2, "tracking")
+    first = int(round(args.start * motion.fps))
+    if args.start < 0 or first > motion.num_frames - 2:
+        raise CommandError(f"--start {args.start:g}: the clip ends at {motion.duration:.2f} s")
+    motion = motion[first:]
     seconds = args.seconds if args.seconds is not None else motion.duration
+    if args.method == "samcon":
+        summary, result = _samcon(args, character, motion, seconds)
+    else:
+        result = _stable_pd(args, character, motion, model, seconds, pushes)
+        summary = result.summary()
+    summary |= {"file": os.path.basename(args.file), "output": os.path.basename(args.output), "start": args.start}
+    fell = f"fell at {summary['fall_time']:.2f} s" if summary["fell"] else "did not fall"
+    assisted = (
+        f"; hand of god mean {summary['assist_force_n']['mean']:.0f} N (peak {summary['assist_force_n']['peak']:.0f}), "
+        f"{summary['assist_torque_nm']['mean']:.0f} N m (peak {summary['assist_torque_nm']['peak']:.0f})"
+        if args.assist == "root"
+        else ""
+    )
+    sampled = (
+        f"; SAMCON {summary['samples']} samples in {summary['segments']} segments, {summary['wall_seconds']:.0f} s "
+        f"on {summary['workers']} workers, {summary['fitted_mean_joint_error_cm']:.2f} cm after a rigid fit "
+        f"(worst frame {summary['fitted_max_frame_error_cm']:.2f} cm)"
+        if args.method == "samcon"
+        else ""
+    )
+    write_motion(
+        result.motion,
+        args,
+        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz, "
+        f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
+        f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}{sampled}",
+    )
+    if result.controls is not None:
+        _save_controls(result.controls, args.save_controls)
+    write_report(args.report, summary)
+    return 0
+
+
+def _stable_pd(
+    args: argparse.Namespace, character: Character, motion: Motion, model: Any, seconds: float, pushes: list[Push]
+) -> Tracking:
     bar = Progress(int(round(seconds)), "simulating", unit="s")
     done = [0]
 
@@ -227,7 +272,7 @@ def cmd_track(args: argparse.Namespace) -> int:
             done[0] = int(simulated)
 
     try:
-        result = track(
+        return track(
             character,
             motion,
             assist=args.assist,
@@ -240,25 +285,29 @@ def cmd_track(args: argparse.Namespace) -> int:
         )
     finally:
         bar.close()
-    summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
-    fell = f"fell at {summary['fall_time']:.2f} s" if summary["fell"] else "did not fall"
-    assisted = (
-        f"; hand of god mean {summary['assist_force_n']['mean']:.0f} N (peak {summary['assist_force_n']['peak']:.0f}), "
-        f"{summary['assist_torque_nm']['mean']:.0f} N m (peak {summary['assist_torque_nm']['peak']:.0f})"
-        if args.assist == "root"
-        else ""
-    )
-    write_motion(
-        result.motion,
-        args,
-        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz, "
-        f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
-        f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}",
-    )
-    if result.controls is not None:
-        _save_controls(result.controls, args.save_controls)
-    write_report(args.report, summary)
-    return 0
+
+
+def _samcon(args: argparse.Namespace, character: Character, motion: Motion, seconds: float) -> tuple[dict, Tracking]:
+    from ..physics.samcon import SEGMENT_SECONDS, samcon
+
+    bar = Progress(int(np.ceil(seconds / SEGMENT_SECONDS - 1e-9)), "SAMCON", unit="segment")
+
+    def tick(segment: int, segments: int, cost: float) -> None:
+        bar.update(1, note=f"cost {cost:.3f}")
+
+    try:
+        result = samcon(
+            character,
+            motion,
+            seconds=seconds,
+            samples=args.samples,
+            workers=args.workers,
+            seed=args.seed,
+            progress=tick,
+        )
+    finally:
+        bar.close()
+    return result.summary(), result.tracking
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -356,16 +405,37 @@ def register(sub: argparse._SubParsersAction) -> None:
         "simulate the character tracking the clip (stable PD)",
         "Simulate the character with stable PD control (Tan et al. 2011) toward the clip, physics and "
         "control at 600 Hz. --assist root adds the 'hand of god' on the root; --assist none balances a standing "
-        "clip without external force. Writes the simulated motion as BVH on the same skeleton.",
+        "clip without external force. --method samcon (with --assist none) tracks any clip by sampling "
+        "(Liu et al. 2010, 2015). Writes the simulated motion as BVH on the same skeleton.",
         examples=(
             "kinema physics track walk.bvh -o sim.bvh --report r.json",
             "kinema physics track idle.bvh -o sim.bvh --assist none --seconds 10 --push 3:150,0,0",
+            "kinema physics track walk.bvh --assist none --method samcon --seconds 10 --workers 2 -o sim.bvh "
+            "--report r.json --save-controls ctrl.npz",
         ),
     )
     p.add_argument("file", metavar="FILE.bvh")
     add_bvh_output_options(p)
     p.add_argument("--assist", choices=("root", "none"), default="root", help="hand of god on the root, or none")
+    p.add_argument(
+        "--method",
+        choices=("stable-pd", "samcon"),
+        default="stable-pd",
+        help="stable PD with feed-forward (default), or SAMCON's sampling (with --assist none)",
+    )
     p.add_argument("--seconds", type=positive, default=None, metavar="S", help="simulate S seconds (default: the clip)")
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help="start T seconds into the clip")
+    p.add_argument(
+        "--workers",
+        type=count,
+        default=1,
+        metavar="N",
+        help="SAMCON: simulate samples in N threads of this process (MuJoCo releases the GIL; default 1)",
+    )
+    p.add_argument(
+        "--samples", type=count, default=200, metavar="N", help="SAMCON: samples per 0.1 s segment (default 200)"
+    )
+    p.add_argument("--seed", type=whole, default=0, metavar="S", help="SAMCON: random seed (default 0)")
     p.add_argument(
         "--assist-hz",
         type=positive,

@@ -72,6 +72,7 @@ SPREAD = {
     "forearm": 0.1,
     "hand": 0.1,
 }
+STIFF = ("upper_arm", "forearm", "hand", "head")  # servos at the character's own frequency: they follow
 _MARGIN = 1.0  # radians beyond the clip's range a servo's target may go (slides: a tenth of the height)
 
 
@@ -130,13 +131,17 @@ def samcon(
     segment: float = SEGMENT_SECONDS,
     workers: int = 1,
     seed: int = 0,
+    frequency: float = 5.0,
     cutoff: float | None = 8.0,
     progress: Callable[[int, int, float], None] | None = None,
 ) -> Samcon:
     """Track ``motion`` (from its first frame) for ``seconds`` by SAMCON (see the module's description).
 
     ``samples`` per segment in ``iterations`` rounds, ``keep`` candidates kept, corrections of spread
-    ``sigma`` radians at first, ``workers`` threads. ``progress(segment, segments, cost)`` after each
+    ``sigma`` radians at first, ``workers`` threads; the servos' natural ``frequency`` (Hz: the character's
+    gains scaled to it for the legs and trunk, softer than its stable PD's, so that a correction of
+    ``sigma`` is a torque of the limits' scale rather than beyond them; the arms and head, which follow,
+    keep the character's own). ``progress(segment, segments, cost)`` after each
     segment. The result's ``tracking.controls`` is the straight run's control record.
     """
     mujoco = require_mujoco()
@@ -151,11 +156,13 @@ def samcon(
     q_ref, v_ref, _, _ = ref.at(np.arange(steps + 1) * c.timestep)
     # one step ahead, plus kv / kp of the reference's velocity: the servo's force is then
     # kp (q_ref - q) + kv (qdot_ref - qdot), PD toward the reference's position and velocity
-    targets = q_ref[1:, act] + (c.kd / c.kp) * v_ref[1:, c.dof_qvel]
+    ratio = np.array([1.0 if c.segments[d.joint] in STIFF else frequency / c.frequency for d in c.dofs])
+    kp, kv = c.kp * ratio**2, c.kd * ratio
+    targets = q_ref[1:, act] + (kv / kp) * v_ref[1:, c.dof_qvel]
     hinge = np.array([d.kind == "hinge" for d in c.dofs])
     margin = np.where(hinge, _MARGIN, 0.1 * c.height)
     lo, hi = targets.min(axis=0) - margin, targets.max(axis=0) + margin
-    xml = mjcf(c, servos=Servos(c.kp, c.kd, np.stack([lo, hi], axis=1)), integrator="implicitfast")
+    xml = mjcf(c, servos=Servos(kp, kv, np.stack([lo, hi], axis=1)), integrator="implicitfast")
     model = mujoco.MjModel.from_xml_string(xml)
     spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
     size = mujoco.mj_stateSize(model, spec)
