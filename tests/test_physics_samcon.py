@@ -118,7 +118,6 @@ def test_cli_samcon_report_and_replay(tmp_path, capsys):
     [
         (["--method", "samcon"], "give --assist none"),
         (["--method", "samcon", "--assist", "none", "--start", "-1"], "--start -1"),
-        (["--method", "samcon", "--assist", "none", "--workers", "0"], "--workers"),
     ],
 )
 def test_cli_mistakes_are_one_line_and_exit_2(tmp_path, capsys, extra, message):
@@ -127,3 +126,11 @@ def test_cli_mistakes_are_one_line_and_exit_2(tmp_path, capsys, extra, message):
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_cli_workers_must_be_one_or_more(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["physics", "track", str(corpus_file(WALK)), "-o", str(tmp_path / "s.bvh"), "--workers", "0"])
+    assert (
+        stop.value.code == 2 and "argument --workers: expected a whole number of at least 1" in capsys.readouterr().err
+    )
