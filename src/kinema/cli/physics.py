@@ -292,8 +292,12 @@ def _samcon(args: argparse.Namespace, character: Character, motion: Motion, seco
 
     bar = Progress(int(np.ceil(seconds / SEGMENT_SECONDS - 1e-9)), "SAMCON", unit="segment")
 
+    done = [0]
+
     def tick(segment: int, segments: int, cost: float) -> None:
-        bar.update(1, note=f"cost {cost:.3f}")
+        if segment > done[0]:  # SAMCON goes back where it lost the character: the bar shows the furthest
+            bar.update(segment - done[0], note=f"cost {cost:.3f}")
+            done[0] = segment
 
     try:
         result = samcon(

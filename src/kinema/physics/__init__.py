@@ -9,7 +9,9 @@
 * :mod:`.simulate`: :func:`track`, stable-PD tracking, the root's "hand of god", balance,
   :class:`Push` (:class:`Tracking`);
 * :mod:`.controls`: :class:`ControlRecord`, a run as its model, initial state and controls,
-  replayed by MuJoCo alone, and the rules of an unassisted run.
+  replayed by MuJoCo alone, and the rules of an unassisted run;
+* :mod:`.samcon`: :func:`samcon`, sampling-based tracking with joint torques alone (Liu et al.
+  2010, 2015; :class:`Samcon`).
 
 MuJoCo (the ``physics`` extra, ``pip install 'kinema[physics]'``) is imported only by the
 functions that run it; without it they raise :class:`~kinema.errors.PhysicsError`.
@@ -22,6 +24,7 @@ from .dof import Dof
 from .dynamics import Plausibility, plausibility
 from .export import QposClip, build_model, mjcf, read_qpos, urdf, write_mjcf, write_qpos, write_urdf
 from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
+from .samcon import Samcon, samcon
 from .simulate import Push, Tracking, track
 
 __all__ = [
@@ -33,6 +36,7 @@ __all__ = [
     "Plausibility",
     "Push",
     "QposClip",
+    "Samcon",
     "Tracking",
     "build_character",
     "build_model",
@@ -42,6 +46,7 @@ __all__ = [
     "plausibility",
     "qpos_from_motion",
     "read_qpos",
+    "samcon",
     "track",
     "urdf",
     "write_mjcf",

@@ -14,7 +14,10 @@ motion control" (Eurographics 2015) simplified to a CMA-style update per segment
   each simulated from the saved state of one of the ``keep`` best candidates so far (round robin).
   After each round the distribution moves toward its best quarter (their weighted mean and spread,
   as CMA-ES's rank-mu update does for a diagonal covariance). The ``keep`` best ends of the segment
-  are kept; a candidate whose pelvis has dropped below 60% of the reference's height is dropped.
+  are kept; a candidate whose pelvis has dropped below 60% of the reference's height is dropped. A
+  segment whose best cost is over twice the median of the last ten gets ``samples`` more; when every
+  sample of a segment has fallen, SAMCON goes back two segments and samples them twice as densely
+  (up to 8 times the samples, ``MAX_RETRIES`` times in all).
 * **Cost** at the segment's end: pose (each body's orientation relative to the root, squared
   angle), root orientation and position, end effectors (feet, hands, head; relative to the root),
   centre of mass (position and velocity) and balance (the centre of mass relative to the feet,
@@ -40,11 +43,12 @@ from typing import Any
 
 import numpy as np
 
+from ..body.roles import find_roles
 from ..errors import PhysicsError
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from .character import Character
-from .controls import ControlRecord, skeleton_text
+from .controls import ControlRecord, output_steps, skeleton_text
 from .export import Servos, build_model, mjcf, require_mujoco
 from .qpos import local_from_qpos, motion_from_qpos
 from .simulate import Tracking, _errors, _lowest_geom, _Reference
@@ -73,6 +77,7 @@ SPREAD = {
     "hand": 0.1,
 }
 STIFF = ("upper_arm", "forearm", "hand", "head")  # servos at the character's own frequency: they follow
+MAX_RETRIES = 8  # times SAMCON goes back after losing the character, before it gives up
 _MARGIN = 1.0  # radians beyond the clip's range a servo's target may go (slides: a tenth of the height)
 
 
@@ -89,6 +94,7 @@ class Samcon:
     exact: bool  # the straight run reproduced the sampled path's final state bit for bit
     fitted_error: np.ndarray  # (frames, J) metres after one rigid fit of the whole run onto the clip
     pelvis_ratio: np.ndarray  # (frames,) the root's height over the reference's
+    retries: int = 0  # times it went back after losing the character
 
     def summary(self) -> dict:
         t = self.tracking
@@ -101,6 +107,7 @@ class Samcon:
             segment_cost=[float(x) for x in self.segment_cost],
             samples=int(self.samples.sum()),
             samples_per_segment=[int(x) for x in self.samples],
+            retries=self.retries,
             workers=self.workers,
             wall_seconds=self.wall,
             straight_run_exact=self.exact,
@@ -190,45 +197,61 @@ def samcon(
             out.append((end, features.measure(data)))
         return out
 
-    kept = [_Candidate(state0, 0.0, -1, np.zeros(len(c.dofs)))]
+    def sample(k: int, kept: list[_Candidate], n: int) -> list[_Candidate]:
+        """``n`` samples of segment ``k`` from the ``kept`` candidates, in ``iterations`` rounds, by cost."""
+        s0, s1 = bounds[k], bounds[k + 1]
+        mean = np.mean([cand.correction for cand in kept], axis=0)
+        spread = spread0.copy()
+        out: list[_Candidate] = []
+        per_round = max(n // iterations, 1)
+        for _ in range(iterations):
+            corrections = mean + spread * rng.standard_normal((per_round, len(c.dofs)))
+            parents = np.arange(per_round) % len(kept)
+            jobs = [(kept[p].state, corrections[i]) for i, p in enumerate(parents)]
+            chunks = [jobs[w::workers] for w in range(workers)]
+            done = list(pool.map(run, chunks, datas, [s0] * workers, [s1] * workers))
+            results: list[tuple[np.ndarray, dict]] = [None] * per_round  # type: ignore[list-item]
+            for w, part in enumerate(done):
+                for j, r in enumerate(part):
+                    results[w + j * workers] = r
+            cost = features.cost([r[1] for r in results], want, k)
+            counts[k] += per_round
+            out += [_Candidate(r[0], float(cost[i]), int(parents[i]), corrections[i]) for i, r in enumerate(results)]
+            mean, spread = _update(corrections, cost, mean, spread0)
+        return sorted(out, key=lambda cand: cand.cost)
+
+    start_candidate = _Candidate(state0, 0.0, -1, np.zeros(len(c.dofs)))
+    segments = len(bounds) - 1
     history: list[list[_Candidate]] = []
-    counts = np.zeros(len(bounds) - 1, np.int64)
+    counts = np.zeros(segments, np.int64)
+    level = np.zeros(segments, np.int64)  # samples * 2**level: raised where the character was lost
+    retries = 0
     began = time.perf_counter()
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        for k, (s0, s1) in enumerate(zip(bounds[:-1], bounds[1:])):
-            mean = np.mean([cand.correction for cand in kept], axis=0)
-            spread = spread0.copy()
-            pool_costs: list[float] = []
-            pool_cands: list[_Candidate] = []
-            per_round = max(samples // iterations, 1)
-            for _ in range(iterations):
-                corrections = mean + spread * rng.standard_normal((per_round, len(c.dofs)))
-                parents = np.arange(per_round) % len(kept)
-                jobs = [(kept[p].state, corrections[i]) for i, p in enumerate(parents)]
-                chunks = [jobs[w::workers] for w in range(workers)]
-                done = list(pool.map(run, chunks, datas, [s0] * workers, [s1] * workers))
-                results: list[tuple[np.ndarray, dict] | None] = [None] * per_round
-                for w, part in enumerate(done):
-                    for j, r in enumerate(part):
-                        results[w + j * workers] = r
-                measured = [r[1] for r in results if r is not None]
-                cost = features.cost(measured, want, k)
-                counts[k] += per_round
-                for i, r in enumerate(results):
-                    assert r is not None
-                    pool_costs.append(float(cost[i]))
-                    pool_cands.append(_Candidate(r[0], float(cost[i]), int(parents[i]), corrections[i]))
-                mean, spread = _update(corrections, cost, mean, spread0)
-            order = np.argsort(pool_costs, kind="stable")
-            alive = [pool_cands[i] for i in order if np.isfinite(pool_costs[i])][:keep]
-            if not alive:
-                raise PhysicsError(
-                    f"SAMCON lost the character at {s1 * c.timestep:.2f} s: every sample fell (try more samples)"
-                )
+        k = 0
+        while k < segments:  # sequential by nature: each segment starts from the last one's candidates
+            kept = history[k - 1] if k else [start_candidate]
+            ranked = sample(k, kept, samples * 2 ** int(level[k]))
+            recent = [h[0].cost for h in history[-10:]]
+            if len(recent) >= 3 and ranked[0].cost > 2 * float(np.median(recent)):  # a hard segment: sample more
+                ranked = sorted(ranked + sample(k, kept, samples), key=lambda cand: cand.cost)
+            alive = [cand for cand in ranked if np.isfinite(cand.cost)][:keep]
+            if not alive:  # every sample fell: go back two segments and sample them twice as densely
+                if retries >= MAX_RETRIES:
+                    raise PhysicsError(
+                        f"SAMCON lost the character at {bounds[k + 1] * c.timestep:.2f} s: every sample fell "
+                        f"after {retries} retries (try more samples)"
+                    )
+                retries += 1
+                back = max(k - 2, 0)
+                level[back : k + 1] = np.minimum(level[back : k + 1] + 1, 3)
+                del history[back:]
+                k = back
+                continue
             history.append(alive)
-            kept = alive
+            k += 1
             if progress is not None:
-                progress(k + 1, len(bounds) - 1, alive[0].cost)
+                progress(k, segments, alive[0].cost)
     # follow the best path back (segment by segment, each kept candidate names its parent)
     path: list[_Candidate] = []
     i = 0
@@ -258,7 +281,7 @@ def samcon(
         method="samcon",
         assist="none",
     )
-    frames = qpos[_output_steps(steps, c.timestep, motion.fps)]
+    frames = qpos[output_steps(steps, c.timestep, motion.fps)]
     errors = _errors(c, ref, frames, motion.fps)
     tracking = Tracking(
         c,
@@ -277,12 +300,6 @@ def samcon(
     )
     fitted, ratio = _judged(c, ref, frames, motion.fps)
     return Samcon(tracking, np.array([cand.cost for cand in path]), counts, workers, wall, exact, fitted, ratio)
-
-
-def _output_steps(steps: int, timestep: float, fps: float) -> np.ndarray:
-    from .controls import output_steps
-
-    return output_steps(steps, timestep, fps)
 
 
 def _checked(
@@ -374,8 +391,6 @@ class _Features:
         ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in skel.names]
         self.bodies = np.array(ids, np.int64)
         self.root = int(self.bodies[skel.roots[0]])
-        from ..body.roles import find_roles
-
         roles = find_roles(skel)
         ends = [j for j in (roles.joints.get(r) for r in ("head", "left_hand", "right_hand")) if j is not None]
         feet = [a for a, _ in c.feet] + [t for _, t in c.feet if t is not None]

@@ -66,7 +66,7 @@ from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import matrix_from_quat, quat_inv, quat_mul, slerp
 from .character import Character
-from .controls import ControlRecord, skeleton_text
+from .controls import ControlRecord, output_steps, skeleton_text
 from .dof import ancestry
 from .dynamics import centre_of_mass, copy_model, finite_differences, plausibility
 from .export import build_model, mjcf, require_mujoco
@@ -262,8 +262,7 @@ def track(
     ref = _Reference(c, motion, cutoff, base)
     data = _start(c, sim, ref)
     steps = int(round(duration / c.timestep))
-    frames = int(np.floor(duration * motion.fps + 1e-9))
-    out_steps = np.round(np.arange(frames) / motion.fps / c.timestep).astype(np.int64)
+    out_steps = output_steps(steps, c.timestep, motion.fps)
     balance = _Balance(c, sim, data, balance_frequency) if assist == "none" else None
     log = _Log.empty(c, steps, data) if save_controls else None
     start = time.perf_counter()
