@@ -16,8 +16,10 @@ motion control" (Eurographics 2015) simplified to a CMA-style update per segment
   as CMA-ES's rank-mu update does for a diagonal covariance). The ``keep`` best ends of the segment
   are kept; a candidate whose pelvis has dropped below 60% of the reference's height is dropped. A
   segment whose best cost is over twice the median of the last ten gets ``samples`` more; when every
-  sample of a segment has fallen, SAMCON goes back two segments and samples them twice as densely
-  (up to 8 times the samples, ``MAX_RETRIES`` times in all).
+  sample of a segment has fallen, or the best cost is above ``lost_cost`` (the character is going
+  astray), SAMCON goes back two segments and samples them twice as densely (up to 8 times the
+  samples; at most ``MAX_RETRIES`` times or a quarter of the segments, after which a costly segment is
+  kept and a fallen one is an error).
 * **Cost** at the segment's end: pose (each body's orientation relative to the root, squared
   angle), root orientation and position, end effectors (feet, hands, head; relative to the root),
   centre of mass (position and velocity) and balance (the centre of mass relative to the feet,
@@ -77,7 +79,8 @@ SPREAD = {
     "hand": 0.1,
 }
 STIFF = ("upper_arm", "forearm", "hand", "head")  # servos at the character's own frequency: they follow
-MAX_RETRIES = 8  # times SAMCON goes back after losing the character, before it gives up
+MAX_RETRIES = 8  # times SAMCON may go back (at least; a quarter of the segments for a longer clip)
+LOST_COST = 0.3  # a best cost above this is a character going astray: SAMCON goes back
 _MARGIN = 1.0  # radians beyond the clip's range a servo's target may go (slides: a tenth of the height)
 
 
@@ -132,9 +135,10 @@ def samcon(
     *,
     seconds: float | None = None,
     samples: int = 200,
-    keep: int = 10,
+    keep: int = 20,
     iterations: int = 2,
-    sigma: float = 0.1,
+    sigma: float = 0.05,
+    lost_cost: float = LOST_COST,
     segment: float = SEGMENT_SECONDS,
     workers: int = 1,
     seed: int = 0,
@@ -226,6 +230,7 @@ def samcon(
     counts = np.zeros(segments, np.int64)
     level = np.zeros(segments, np.int64)  # samples * 2**level: raised where the character was lost
     retries = 0
+    budget = max(MAX_RETRIES, segments // 4)
     began = time.perf_counter()
     with ThreadPoolExecutor(max_workers=workers) as pool:
         k = 0
@@ -236,8 +241,9 @@ def samcon(
             if len(recent) >= 3 and ranked[0].cost > 2 * float(np.median(recent)):  # a hard segment: sample more
                 ranked = sorted(ranked + sample(k, kept, samples), key=lambda cand: cand.cost)
             alive = [cand for cand in ranked if np.isfinite(cand.cost)][:keep]
-            if not alive:  # every sample fell: go back two segments and sample them twice as densely
-                if retries >= MAX_RETRIES:
+            lost = not alive or (alive[0].cost > lost_cost and retries < budget)
+            if lost:  # every sample fell, or the best is far off: go back two segments, sample them more densely
+                if retries >= budget:
                     raise PhysicsError(
                         f"SAMCON lost the character at {bounds[k + 1] * c.timestep:.2f} s: every sample fell "
                         f"after {retries} retries (try more samples)"
