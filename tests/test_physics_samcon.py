@@ -59,7 +59,10 @@ def test_a_second_of_walking_without_assistance(walk, tmp_path):
     result = samcon(character, motion, seconds=1.0, samples=60, keep=8, workers=2)
     summary = result.summary()
     assert result.exact and summary["straight_run_exact"]
-    assert summary["samples"] == 600 and summary["segments"] == 10 and len(summary["segment_cost"]) == 10
+    assert summary["segments"] == 10 and len(summary["segment_cost"]) == 10
+    # 60 a segment, more where a segment is hard or SAMCON went back
+    assert summary["samples"] == sum(summary["samples_per_segment"]) >= 600
+    assert min(summary["samples_per_segment"]) >= 60
     assert not result.tracking.fell and summary["min_pelvis_height_ratio"] >= 0.6
     path = tmp_path / "walk.npz"
     result.tracking.controls.save(path)
@@ -97,6 +100,10 @@ def test_bad_arguments_are_physics_errors(walk):
             samcon(character, motion, **kwargs)
 
 
+def summary_samples(report) -> int:
+    return json.loads(report.read_text())["samples"]
+
+
 def test_cli_samcon_report_and_replay(tmp_path, capsys):
     clip = str(corpus_file(WALK))
     out, report, ctrl = tmp_path / "sim.bvh", tmp_path / "r.json", tmp_path / "ctrl.npz"
@@ -104,9 +111,9 @@ def test_cli_samcon_report_and_replay(tmp_path, capsys):
     args += ["--samples", "16", "--workers", "2", "-o", str(out), "--report", str(report), "--save-controls", str(ctrl)]
     assert main(args) == 0
     err = capsys.readouterr().err
-    assert "SAMCON 48 samples in 3 segments" in err
+    assert f"SAMCON {summary_samples(report)} samples in 3 segments" in err
     summary = json.loads(report.read_text())
-    assert summary["method"] == "samcon" and summary["start"] == 2.0 and summary["samples_per_segment"] == [16] * 3
+    assert summary["method"] == "samcon" and summary["start"] == 2.0 and min(summary["samples_per_segment"]) >= 16
     assert set(summary["peak_torque_nm"]) == set(summary["torque_limit_nm"])
     assert_honest(mujoco, ctrl)
     assert main(["physics", "replay", str(ctrl), "-o", str(tmp_path / "again.bvh")]) == 0
