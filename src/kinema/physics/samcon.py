@@ -17,8 +17,8 @@ motion control" (Eurographics 2015) simplified to a CMA-style update per segment
   are kept; a candidate whose pelvis has dropped below 60% of the reference's height is dropped. A
   segment whose best cost is over twice the median of the last ten gets ``samples`` more; when every
   sample of a segment has fallen, or the best cost is above ``lost_cost`` (the character is going
-  astray), SAMCON goes back two segments and samples them twice as densely (up to 8 times the
-  samples; at most ``MAX_RETRIES`` times or a quarter of the segments, after which a costly segment is
+  astray), SAMCON goes back two segments and samples them twice as densely (up to 4 times the
+  samples; at most ``MAX_RETRIES`` times or a tenth of the segments, after which a costly segment is
   kept and a fallen one is an error).
 * **Cost** at the segment's end: pose (each body's orientation relative to the root, squared
   angle), root orientation and position, end effectors (feet, hands, head; relative to the root),
@@ -79,7 +79,7 @@ SPREAD = {
     "hand": 0.1,
 }
 STIFF = ("upper_arm", "forearm", "hand", "head")  # servos at the character's own frequency: they follow
-MAX_RETRIES = 8  # times SAMCON may go back (at least; a quarter of the segments for a longer clip)
+MAX_RETRIES = 8  # times SAMCON may go back (at least; a tenth of the segments for a longer clip)
 LOST_COST = 0.3  # a best cost above this is a character going astray: SAMCON goes back
 _MARGIN = 1.0  # radians beyond the clip's range a servo's target may go (slides: a tenth of the height)
 
@@ -230,7 +230,7 @@ def samcon(
     counts = np.zeros(segments, np.int64)
     level = np.zeros(segments, np.int64)  # samples * 2**level: raised where the character was lost
     retries = 0
-    budget = max(MAX_RETRIES, segments // 4)
+    budget = max(MAX_RETRIES, segments // 10)
     began = time.perf_counter()
     with ThreadPoolExecutor(max_workers=workers) as pool:
         k = 0
@@ -250,7 +250,7 @@ def samcon(
                     )
                 retries += 1
                 back = max(k - 2, 0)
-                level[back : k + 1] = np.minimum(level[back : k + 1] + 1, 3)
+                level[back : k + 1] = np.minimum(level[back : k + 1] + 1, 2)
                 del history[back:]
                 k = back
                 continue
@@ -305,7 +305,9 @@ def samcon(
         peak_passive=passive[c.dof_qvel],
     )
     fitted, ratio = _judged(c, ref, frames, motion.fps)
-    return Samcon(tracking, np.array([cand.cost for cand in path]), counts, workers, wall, exact, fitted, ratio)
+    return Samcon(
+        tracking, np.array([cand.cost for cand in path]), counts, workers, wall, exact, fitted, ratio, retries
+    )
 
 
 def _checked(
