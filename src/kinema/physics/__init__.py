@@ -10,6 +10,8 @@
   :class:`Push` (:class:`Tracking`);
 * :mod:`.controls`: :class:`ControlRecord`, a run as its model, initial state and controls,
   replayed by MuJoCo alone, and the rules of an unassisted run;
+* :mod:`.samcon`: :func:`samcon`, sampling-based tracking with joint torques alone (Liu et al.
+  2010, 2015; :class:`Samcon`);
 * :mod:`.imitation`: :class:`ImitationEnv`, DeepMimic's imitation task as a Gymnasium environment
   (imported on first use; :mod:`.gym` registers it as ``kinema/Imitation-v0``).
 
@@ -24,6 +26,7 @@ from .dof import Dof
 from .dynamics import Plausibility, plausibility
 from .export import QposClip, build_model, mjcf, read_qpos, urdf, write_mjcf, write_qpos, write_urdf
 from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
+from .samcon import Samcon, samcon
 from .simulate import Push, Tracking, track
 
 
@@ -45,6 +48,7 @@ __all__ = [
     "Plausibility",
     "Push",
     "QposClip",
+    "Samcon",
     "Tracking",
     "build_character",
     "build_model",
@@ -54,6 +58,7 @@ __all__ = [
     "plausibility",
     "qpos_from_motion",
     "read_qpos",
+    "samcon",
     "track",
     "urdf",
     "write_mjcf",
