@@ -8,9 +8,10 @@ actuators through ``data.ctrl`` (so a run can be saved and replayed), the root i
   action): one PD target per hinge and slide, held through the control step (as the paper's).
   The action is a correction in ``[-1, 1]`` times ``action_scale`` (radians for hinges; a tenth
   of it in metres for slides) on the reference's angles in the middle of the step: the zero
-  action is PD toward the reference, the baseline. The PD is MuJoCo's position actuators (``kp`` and ``kv`` the
-  character's stable-PD gains at ``gain_hz``; MuJoCo's ``implicitfast`` integrator takes the
-  damping implicitly), their force bounded by the character's ``torque_limit``.
+  action is PD toward the reference, the baseline. The PD is MuJoCo's position actuators
+  (:class:`~kinema.physics.export.Servos`: ``kp`` and ``kv`` the character's stable-PD gains at
+  ``gain_hz``, 5 Hz; MuJoCo's ``implicitfast`` integrator takes the damping implicitly), their
+  force bounded by the character's human-scale ``torque_limit``.
 * **Observations** (Peng et al. section 5): the root's height; each body's position relative to
   the root, its orientation (6D: two columns of its matrix), its linear and angular velocity,
   all in the character's heading frame (the root's yaw taken out); and the phase, the time
