@@ -390,6 +390,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     check_output(args.output)
     motion = _segment(load(args.file, args), args.file, args.start, args.end)
     make_env = functools.partial(ImitationEnv, motion, gain_hz=args.gain_hz, character_options=_character_options(args))
+    if args.envs > 1:
+        make_env().close()  # a clip the environment cannot take is one line here, not a worker's failure
     seconds = args.minutes * 60
     bar = Progress(int(round(seconds)), "training", unit="s")
     shown = [0]
