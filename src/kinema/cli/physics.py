@@ -1,8 +1,10 @@
-"""``kinema physics export|check|track``: BVH skeletons as simulated characters (the ``physics`` extra).
+"""``kinema physics export|check|track|replay|train|imitate``: BVH skeletons as simulated characters (the
+``physics`` extra).
 
-``export`` writes MJCF or URDF text (and ``--motion`` the clip's qpos) without MuJoCo; ``check``
-and ``track`` run MuJoCo, which :mod:`kinema.physics` imports when they start, so a missing
-extra is one line.
+``export`` writes MJCF or URDF text (and ``--motion`` the clip's qpos) without MuJoCo; ``check``,
+``track`` and ``replay`` run MuJoCo, which :mod:`kinema.physics` imports when they start, so a
+missing extra is one line. ``train`` learns a DeepMimic policy by PPO (:mod:`kinema.learn.ppo`,
+the ``learn`` extra) and ``imitate`` runs one (NumPy only), or none: PD toward the reference.
 """
 
 from __future__ import annotations
@@ -10,14 +12,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from typing import Any
 
 import numpy as np
 
+from ..errors import PhysicsError
 from ..motion import Motion
 from ..physics import (
     Character,
+    ControlRecord,
     Push,
+    Tracking,
     build_character,
     build_model,
     plausibility,
@@ -38,10 +44,13 @@ from .options import (
     add_report_option,
     add_up_option,
     check_output,
+    count,
     floats,
     load,
     number,
     positive,
+    reading,
+    whole,
     write_motion,
     write_report,
     writing,
@@ -49,8 +58,10 @@ from .options import (
 )
 from .progress import Progress
 
+IMITATION_GAIN_HZ = 5.0  # the PD gains' frequency for train and imitate (ImitationEnv's default)
 
-def _add_model_options(p: argparse.ArgumentParser) -> None:
+
+def _add_model_options(p: argparse.ArgumentParser, gain_hz: float = 10.0) -> None:
     add_up_option(p)
     add_metres_per_unit_option(p)
     p.add_argument("--mass", type=positive, default=70.0, metavar="KG", help="total body mass (default 70 kg)")
@@ -62,11 +73,18 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
     )
     add_ground_option(p)
     p.add_argument(
+        "--torque-scale",
+        type=positive,
+        default=1.0,
+        metavar="X",
+        help="motor limits X times human scale (DeepMimic's humanoid scaled by mass: hips 311 N m at 70 kg; default 1)",
+    )
+    p.add_argument(
         "--gain-hz",
         type=positive,
-        default=10.0,
+        default=gain_hz,
         metavar="F",
-        help="natural frequency of the PD gains, kp = I (2 pi F)^2 (default 10)",
+        help=f"natural frequency of the PD gains, kp = I (2 pi F)^2 (default {gain_hz:g})",
     )
     add_read_options(p)
 
@@ -80,6 +98,7 @@ def _character(motion: Motion, args: argparse.Namespace, **extra: Any) -> Charac
         table=args.body,
         ground=args.ground,
         frequency=args.gain_hz,
+        torque_scale=args.torque_scale,
         name=os.path.splitext(os.path.basename(args.file))[0] or "character",
         **extra,
     )
@@ -183,13 +202,73 @@ def _pushes(texts: list[str] | None) -> list[Push]:
     return out
 
 
+def _check_controls_path(path: str | None) -> None:
+    if path is not None and os.path.splitext(path)[1].lower() != ".npz":
+        raise CommandError(f"{path}: expected a control record ending in .npz")
+
+
+def _save_controls(record: ControlRecord, path: str | None) -> None:
+    if path is None:
+        return
+    with writing(path):
+        record.save(path)
+    written(path, f" (controls: {record.steps} steps x {record.ctrl.shape[1]} actuators at {1 / record.timestep:g} Hz)")
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     if os.path.splitext(args.output)[1].lower() != ".bvh":
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    _check_controls_path(args.save_controls)
     pushes = _pushes(args.push)
-    check_output(args.output, args.report)
+    if args.method == "samcon" and (args.assist != "none" or pushes):
+        raise CommandError("--method samcon tracks without assistance or pushes: give --assist none")
+    if args.save_controls and (args.assist != "none" or pushes):
+        raise CommandError(
+            "--save-controls needs --assist none and no --push: a replay applies no force but the controls"
+        )
+    check_output(args.output, args.report, args.save_controls)
     motion, character, model = _prepared(args, 2, "tracking")
+    first = int(round(args.start * motion.fps))
+    if args.start < 0 or first > motion.num_frames - 2:
+        raise CommandError(f"--start {args.start:g}: the clip ends at {motion.duration:.2f} s")
+    motion = motion[first:]
     seconds = args.seconds if args.seconds is not None else motion.duration
+    if args.method == "samcon":
+        summary, result = _samcon(args, character, motion, seconds)
+    else:
+        result = _stable_pd(args, character, motion, model, seconds, pushes)
+        summary = result.summary()
+    summary |= {"file": os.path.basename(args.file), "output": os.path.basename(args.output), "start": args.start}
+    fell = f"fell at {summary['fall_time']:.2f} s" if summary["fell"] else "did not fall"
+    assisted = (
+        f"; hand of god mean {summary['assist_force_n']['mean']:.0f} N (peak {summary['assist_force_n']['peak']:.0f}), "
+        f"{summary['assist_torque_nm']['mean']:.0f} N m (peak {summary['assist_torque_nm']['peak']:.0f})"
+        if args.assist == "root"
+        else ""
+    )
+    sampled = (
+        f"; SAMCON {summary['samples']} samples in {summary['segments']} segments, {summary['wall_seconds']:.0f} s "
+        f"on {summary['workers']} workers, {summary['fitted_mean_joint_error_cm']:.2f} cm after a rigid fit "
+        f"(worst frame {summary['fitted_max_frame_error_cm']:.2f} cm)"
+        if args.method == "samcon"
+        else ""
+    )
+    write_motion(
+        result.motion,
+        args,
+        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz, "
+        f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
+        f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}{sampled}",
+    )
+    if result.controls is not None:
+        _save_controls(result.controls, args.save_controls)
+    write_report(args.report, summary)
+    return 0
+
+
+def _stable_pd(
+    args: argparse.Namespace, character: Character, motion: Motion, model: Any, seconds: float, pushes: list[Push]
+) -> Tracking:
     bar = Progress(int(round(seconds)), "simulating", unit="s")
     done = [0]
 
@@ -199,7 +278,7 @@ def cmd_track(args: argparse.Namespace) -> int:
             done[0] = int(simulated)
 
     try:
-        result = track(
+        return track(
             character,
             motion,
             assist=args.assist,
@@ -208,30 +287,203 @@ def cmd_track(args: argparse.Namespace) -> int:
             assist_frequency=args.assist_hz,
             model=model,
             progress=tick,
+            save_controls=args.save_controls is not None,
         )
     finally:
         bar.close()
-    summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
-    fell = f"fell at {summary['fall_time']:.2f} s" if summary["fell"] else "did not fall"
-    assisted = (
-        f"; hand of god mean {summary['assist_force_n']['mean']:.0f} N (peak {summary['assist_force_n']['peak']:.0f}), "
-        f"{summary['assist_torque_nm']['mean']:.0f} N m (peak {summary['assist_torque_nm']['peak']:.0f})"
-        if args.assist == "root"
-        else ""
+
+
+def _samcon(args: argparse.Namespace, character: Character, motion: Motion, seconds: float) -> tuple[dict, Tracking]:
+    from ..physics.samcon import SEGMENT_SECONDS, samcon
+
+    bar = Progress(int(np.ceil(seconds / SEGMENT_SECONDS - 1e-9)), "SAMCON", unit="segment")
+
+    done = [0]
+
+    def tick(segment: int, segments: int, cost: float) -> None:
+        if segment > done[0]:  # SAMCON goes back where it lost the character: the bar shows the furthest
+            bar.update(segment - done[0], note=f"cost {cost:.3f}")
+            done[0] = segment
+
+    try:
+        result = samcon(
+            character,
+            motion,
+            seconds=seconds,
+            samples=args.samples,
+            workers=args.workers,
+            seed=args.seed,
+            progress=tick,
+        )
+    finally:
+        bar.close()
+    return result.summary(), result.tracking
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    if os.path.splitext(args.output)[1].lower() != ".bvh":
+        raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    check_output(args.output, args.report)
+    record = ControlRecord.load(args.file)
+    replay = record.replay()
+    broken = record.check_rules()
+    difference = float(np.abs(replay.qpos - record.qpos).max()) if record.steps else 0.0
+    motion = record.motion(replay.qpos)
+    exact = "exactly" if difference == 0 else f"within {difference:.3g}"
+    rules = "obeys every rule of an unassisted run" if not broken else f"breaks {len(broken)} rules"
+    write_motion(
+        motion,
+        args,
+        f"; {record.steps} steps replayed ({record.method or 'unknown method'}): reproduces the recorded states "
+        f"{exact}; {rules}",
     )
+    for line in broken:
+        print(f"{args.file}: rule broken: {line}", file=sys.stderr)
+    if difference:
+        print(f"{args.file}: the replay differs from the recorded states by up to {difference:.3g}", file=sys.stderr)
+    c = record.character()
+    write_report(
+        args.report,
+        {
+            "file": os.path.basename(args.file),
+            "steps": record.steps,
+            "timestep": record.timestep,
+            "method": record.method,
+            "assist": record.assist,
+            "max_state_difference": difference,
+            "rules_broken": broken,
+            "peak_actuator_force": {n: float(v) for n, v in zip(c.dof_names(), replay.actuator_peak)},
+            "peak_passive_force": {n: float(v) for n, v in zip(c.dof_names(), replay.passive_peak[c.dof_qvel])},
+        },
+    )
+    return 1 if broken or difference else 0
+
+
+def _character_options(args: argparse.Namespace) -> dict[str, Any]:
+    """:func:`build_character`'s arguments from the model options, for an imitation environment."""
+    return {
+        "up": args.up,
+        "metres_per_unit": args.metres_per_unit,
+        "total_mass": args.mass,
+        "table": args.body,
+        "ground": args.ground,
+        "torque_scale": args.torque_scale,
+    }
+
+
+def _segment(motion: Motion, path: str, start: float, end: float | None) -> Motion:
+    """The clip's frames from ``start`` to ``end`` seconds, or one line naming the file."""
+    from ..physics.imitation import segment
+
+    try:
+        return segment(motion, start, end)
+    except PhysicsError as exc:
+        raise CommandError(f"{path}: {exc}") from None
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import functools
+
+    from ..learn.ppo import write_policy
+    from ..physics.imitation import IMITATION_PPO, ImitationEnv, train_imitation
+
+    check_output(args.output)
+    motion = _segment(load(args.file, args), args.file, args.start, args.end)
+    make_env = functools.partial(ImitationEnv, motion, gain_hz=args.gain_hz, character_options=_character_options(args))
+    if args.envs > 1:
+        make_env().close()  # a clip the environment cannot take is one line here, not a worker's failure
+    seconds = args.minutes * 60
+    bar = Progress(int(round(seconds)), "training", unit="s")
+    shown = [0]
+    last: list = []
+
+    def tick(p: Any) -> None:
+        last[:] = [p]
+        note = (
+            f"reward {p.step_reward:.3f}/step, episode {p.episode_length:.0f} steps, "
+            f"{p.samples_per_second:.0f} samples/s, {p.samples} samples"
+        )
+        done = min(int(p.seconds), int(round(seconds)))
+        bar.update(done - shown[0], note)
+        shown[0] = done
+
+    try:
+        policy = train_imitation(make_env, envs=args.envs, seconds=seconds, seed=args.seed, progress=tick)
+    finally:
+        bar.close()
+    policy.meta.update(
+        {
+            "clip": os.path.basename(args.file),
+            "start": float(args.start),
+            "phase_seconds": float((motion.num_frames - 1) * motion.frame_time),
+            "gain_hz": float(args.gain_hz),
+            "envs": float(args.envs),
+            "seed": float(args.seed),
+            "ppo_steps": float(IMITATION_PPO.steps),
+        }
+    )
+    with writing(args.output):
+        write_policy(policy, args.output)
+    p = last[0]
+    written(
+        args.output,
+        f" ({p.samples} samples in {p.seconds:.0f} s on {args.envs} environment(s); last update: reward "
+        f"{p.step_reward:.3f} per step, episodes of {p.episode_length:.0f} steps)",
+    )
+    return 0
+
+
+def cmd_imitate(args: argparse.Namespace) -> int:
+    from ..physics.imitation import ImitationEnv, imitate
+
+    if os.path.splitext(args.output)[1].lower() != ".bvh":
+        raise CommandError(f"{args.output}: expected an output ending in .bvh")
+    check_output(args.output, args.report, args.save_controls)
+    policy = None
+    options: dict[str, Any] = {}
+    if args.policy != "none":
+        from ..learn.ppo import read_policy
+
+        with reading(args.policy):
+            policy = read_policy(args.policy)
+        options = {
+            "gain_hz": float(policy.meta.get("gain_hz", args.gain_hz)),
+            "phase_seconds": float(policy.meta["phase_seconds"]) if "phase_seconds" in policy.meta else None,
+        }
+    motion = _segment(load(args.file, args), args.file, args.start, args.start + args.seconds)
+    options.setdefault("gain_hz", args.gain_hz)
+    env = ImitationEnv(
+        motion, seconds=args.seconds, random_start=False, character_options=_character_options(args), **options
+    )
+    if policy is not None and policy.obs_mean.shape != env.observation_space.shape:
+        raise CommandError(
+            f"{args.policy}: the policy takes {len(policy.obs_mean)} observations, this clip's character gives "
+            f"{env.observation_space.shape[0]} (trained on another skeleton?)"
+        )
+    if policy is not None and len(policy.low) != env.action_space.shape[0]:
+        raise CommandError(
+            f"{args.policy}: the policy drives {len(policy.low)} joints, this clip's character has "
+            f"{env.action_space.shape[0]}"
+        )
+    result = imitate(env, policy, label=os.path.basename(args.policy))
+    summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
+    if args.save_controls:
+        with writing(args.save_controls):
+            result.record(env).save(args.save_controls)
+        written(args.save_controls, f" ({len(result.ctrl)} physics steps of {env.model.nu} controls)")
+    fell = f"fell at {summary['survived_seconds']:.2f} s" if summary["fell"] else "did not fall"
     write_motion(
         result.motion,
         args,
-        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz, "
-        f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
-        f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}",
+        f"; {summary['seconds']:.2f} s simulated, policy {summary['policy']}; {fell}; mean joint error "
+        f"{summary['mean_joint_error_survived_cm']:.1f} cm while up",
     )
     write_report(args.report, summary)
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``physics`` (export, check, track) to the ``kinema`` command's subparsers."""
+    """Add ``physics`` (export, check, track, replay) to the ``kinema`` command's subparsers."""
     commands = add_group(
         sub,
         "physics",
@@ -286,16 +538,37 @@ def register(sub: argparse._SubParsersAction) -> None:
         "simulate the character tracking the clip (stable PD)",
         "Simulate the character with stable PD control (Tan et al. 2011) toward the clip, physics and "
         "control at 600 Hz. --assist root adds the 'hand of god' on the root; --assist none balances a standing "
-        "clip without external force. Writes the simulated motion as BVH on the same skeleton.",
+        "clip without external force. --method samcon (with --assist none) tracks any clip by sampling "
+        "(Liu et al. 2010, 2015). Writes the simulated motion as BVH on the same skeleton.",
         examples=(
             "kinema physics track walk.bvh -o sim.bvh --report r.json",
             "kinema physics track idle.bvh -o sim.bvh --assist none --seconds 10 --push 3:150,0,0",
+            "kinema physics track walk.bvh --assist none --method samcon --seconds 10 --workers 2 -o sim.bvh "
+            "--report r.json --save-controls ctrl.npz",
         ),
     )
     p.add_argument("file", metavar="FILE.bvh")
     add_bvh_output_options(p)
     p.add_argument("--assist", choices=("root", "none"), default="root", help="hand of god on the root, or none")
+    p.add_argument(
+        "--method",
+        choices=("stable-pd", "samcon"),
+        default="stable-pd",
+        help="stable PD with feed-forward (default), or SAMCON's sampling (with --assist none)",
+    )
     p.add_argument("--seconds", type=positive, default=None, metavar="S", help="simulate S seconds (default: the clip)")
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help="start T seconds into the clip")
+    p.add_argument(
+        "--workers",
+        type=count,
+        default=1,
+        metavar="N",
+        help="SAMCON: simulate samples in N threads of this process (MuJoCo releases the GIL; default 1)",
+    )
+    p.add_argument(
+        "--samples", type=count, default=200, metavar="N", help="SAMCON: samples per 0.1 s segment (default 200)"
+    )
+    p.add_argument("--seed", type=whole, default=0, metavar="S", help="SAMCON: random seed (default 0)")
     p.add_argument(
         "--assist-hz",
         type=positive,
@@ -310,4 +583,73 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="push the root body with FX,FY,FZ newtons (file axes) for 0.1 s from T seconds; repeatable",
     )
     add_report_option(p, "the tracking report")
+    p.add_argument(
+        "--save-controls",
+        metavar="CTRL.npz",
+        help="with --assist none: also write the model, initial state and every step's controls, to replay",
+    )
     _add_model_options(p)
+
+    p = add_command(
+        commands,
+        "replay",
+        cmd_replay,
+        "replay a control record (MuJoCo only) and write its states as BVH",
+        "Load the model of CTRL.npz (kinema physics track --save-controls), set its initial state and step it "
+        "with the recorded controls and no other force; write the states as BVH on the reference's skeleton, "
+        "say whether they reproduce the recorded ones and check the rules of an unassisted run "
+        "(exit 1 if a rule is broken or the states differ).",
+        examples=("kinema physics replay ctrl.npz -o replay.bvh --report replay.json",),
+    )
+    p.add_argument("file", metavar="CTRL.npz")
+    add_bvh_output_options(p)
+    add_report_option(p, "the replay report (rules, peak forces)")
+
+    p = add_command(
+        commands,
+        "train",
+        cmd_train,
+        "learn a policy that imitates the clip (DeepMimic, PPO)",
+        "Learn a control policy by PPO that makes the character imitate the clip with joint torques only "
+        "(DeepMimic, Peng et al. 2018): PD-target corrections at 30 Hz, physics at 1200 Hz, the paper's reward, "
+        "reference state initialisation and early termination. Needs the learn extra (JAX). Writes the policy "
+        "as a plain .npz (weights, observation normalisation, the learning curve).",
+        examples=("kinema physics train walk.bvh -o walk_policy.npz --minutes 10 --start 1 --end 4 --envs 2",),
+    )
+    p.add_argument("file", metavar="CLIP")
+    p.add_argument("-o", "--output", required=True, metavar="POLICY.npz", help="the policy file to write")
+    p.add_argument("--minutes", type=positive, required=True, metavar="M", help="train for M minutes (wall time)")
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help="the segment's start in the clip (s)")
+    p.add_argument("--end", type=positive, default=None, metavar="T", help="the segment's end (default the clip's)")
+    p.add_argument(
+        "--envs",
+        type=count,
+        default=1,
+        metavar="N",
+        help="environments, each in its own worker process (spawned) when N > 1 (default 1: in this process)",
+    )
+    p.add_argument("--seed", type=whole, default=0, metavar="S", help="random seed (default 0)")
+    _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
+
+    p = add_command(
+        commands,
+        "imitate",
+        cmd_imitate,
+        "run a trained policy (or none: PD toward the reference) on the clip",
+        "Simulate the character imitating the clip from --start for --seconds with a policy from kinema physics "
+        "train, or --policy none: PD toward the reference with no learned correction (the baseline). Nothing "
+        "helps the character: every force is its actuators' (--save-controls writes them for replay). Writes "
+        "the simulated motion as BVH; the report gives how long it stayed up and its joint error.",
+        examples=(
+            "kinema physics imitate walk.bvh --policy walk_policy.npz --seconds 5 --start 1 -o sim.bvh "
+            "--report r.json --save-controls ctrl.npz",
+        ),
+    )
+    p.add_argument("file", metavar="CLIP")
+    add_bvh_output_options(p)
+    p.add_argument("--policy", required=True, metavar="POLICY.npz|none", help="a policy file, or none")
+    p.add_argument("--seconds", type=positive, required=True, metavar="S", help="simulate S seconds")
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help="start at T seconds into the clip")
+    p.add_argument("--save-controls", metavar="CTRL.npz", help="write every control and state, for replay")
+    add_report_option(p, "the imitation report")
+    _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
