@@ -258,6 +258,92 @@ def vector_env(make_env: Callable[[], Any], envs: int, seed: int) -> Any:
     return gymnasium.vector.AsyncVectorEnv(fns, context="spawn", autoreset_mode=mode)
 
 
+class _Rollout:
+    """One rollout's buffers ``(steps, envs, ...)`` and the episodes' running sums across rollouts."""
+
+    def __init__(
+        self,
+        steps: int,
+        envs: int,
+        obs_dim: int,
+        act_dim: int,
+        s: PPOSettings,
+        obs_stats: _Running,
+        ret_stats: _Running,
+    ) -> None:
+        self.s, self.obs_stats, self.ret_stats = s, obs_stats, ret_stats
+        self.obs, self.act = np.zeros((steps, envs, obs_dim)), np.zeros((steps, envs, act_dim))
+        self.logp, self.val = np.zeros((steps, envs)), np.zeros((steps, envs))
+        self.rew, self.done = np.zeros((steps, envs)), np.zeros((steps, envs))
+        self.discounted = np.zeros(envs)
+        self.ep_ret, self.ep_len = np.zeros(envs), np.zeros(envs, np.int64)
+        self.finished_ret: list[float] = []
+        self.finished_len: list[int] = []
+
+    def collect(
+        self, venv: Any, obs: np.ndarray, params: dict, low: np.ndarray, high: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Fill the buffers from ``obs`` on, acting with ``params`` (NumPy); the last observation."""
+        s = self.s
+        self.finished_ret, self.finished_len = [], []
+        for t in range(len(self.obs)):  # sequential: each step needs the last observation
+            self.obs_stats.update(obs)
+            norm = _normalize(obs, self.obs_stats)
+            mean = _mlp(params["actor"], norm, np)
+            action = mean + np.exp(params["log_std"]) * rng.standard_normal(mean.shape)
+            value = _mlp(params["critic"], norm, np)[:, 0]
+            logp = _log_prob(action, mean, params["log_std"], np)
+            next_obs, reward, terminated, truncated, info = venv.step(np.clip(action, low, high))
+            reward = np.asarray(reward, np.float64)
+            self.ep_ret += reward
+            self.ep_len += 1
+            if s.normalize_reward:
+                self.discounted = self.discounted * s.gamma + reward
+                self.ret_stats.update(self.discounted)
+                scaled = reward / np.sqrt(self.ret_stats.var + 1e-8)
+            else:
+                scaled = reward.copy()
+            ended = np.logical_or(terminated, truncated)
+            cut = np.flatnonzero(np.asarray(truncated) & ~np.asarray(terminated))
+            if len(cut):  # bootstrap a time limit with the value of the state it cut off
+                final = np.stack([np.asarray(info["final_obs"][i], np.float64) for i in cut])
+                scaled[cut] += s.gamma * _mlp(params["critic"], _normalize(final, self.obs_stats), np)[:, 0]
+            for i in np.flatnonzero(ended):
+                self.finished_ret.append(float(self.ep_ret[i]))
+                self.finished_len.append(int(self.ep_len[i]))
+                self.ep_ret[i], self.ep_len[i], self.discounted[i] = 0.0, 0, 0.0
+            self.obs[t], self.act[t], self.logp[t], self.val[t] = norm, action, logp, value
+            self.rew[t], self.done[t] = scaled, ended
+            obs = np.asarray(next_obs, np.float64)
+        return obs
+
+    def batch(self, params: dict, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """The rollout as one flat batch, with GAE advantages and returns bootstrapped from ``obs``."""
+        last_value = _mlp(params["critic"], _normalize(obs, self.obs_stats), np)[:, 0]
+        adv, ret = _gae(self.rew, self.val, self.done, last_value, self.s.gamma, self.s.gae_lambda)
+        n = self.rew.size
+        return {
+            "obs": self.obs.reshape(n, -1),
+            "act": self.act.reshape(n, -1),
+            "logp": self.logp.reshape(n),
+            "adv": adv.reshape(n),
+            "ret": ret.reshape(n),
+            "val": self.val.reshape(n),
+        }
+
+    def progress(self, samples: int, seconds: float, samples_per_second: float) -> Progress:
+        scale = np.sqrt(self.ret_stats.var + 1e-8) if self.s.normalize_reward else 1.0
+        return Progress(
+            samples,
+            seconds,
+            float(np.mean(self.finished_ret)) if self.finished_ret else float("nan"),
+            float(np.mean(self.finished_len)) if self.finished_len else float("nan"),
+            len(self.finished_ret),
+            samples_per_second,
+            float(self.rew.mean() * scale),
+        )
+
+
 def train(
     make_env: Callable[[], Any],
     *,
@@ -304,65 +390,18 @@ def train(
         update = _update_fn(jax, jnp, optax, tx, s)
         rng = np.random.default_rng(seed)
 
+        rollout = _Rollout(steps, envs, obs_dim, len(low), s, obs_stats, ret_stats)
         obs, _ = venv.reset(seed=seed)
         obs = np.asarray(obs, np.float64)
-        discounted = np.zeros(envs)
-        ep_ret, ep_len = np.zeros(envs), np.zeros(envs, np.int64)
         curve: list[Progress] = []
         start = time.perf_counter()
         done_samples = 0
-        buf_obs = np.zeros((steps, envs, obs_dim))
-        buf_act = np.zeros((steps, envs, len(low)))
-        buf_logp, buf_val = np.zeros((steps, envs)), np.zeros((steps, envs))
-        buf_rew, buf_done = np.zeros((steps, envs)), np.zeros((steps, envs))
         while True:
-            finished_ret: list[float] = []
-            finished_len: list[int] = []
             rollout_start = time.perf_counter()
             np_params = _to_numpy(params)
-            for t in range(steps):  # sequential: each step needs the last observation
-                obs_stats.update(obs)
-                norm = _normalize(obs, obs_stats)
-                mean = _mlp(np_params["actor"], norm, np)
-                std = np.exp(np_params["log_std"])
-                action = mean + std * rng.standard_normal(mean.shape)
-                value = _mlp(np_params["critic"], norm, np)[:, 0]
-                logp = _log_prob(action, mean, np_params["log_std"], np)
-                next_obs, reward, terminated, truncated, info = venv.step(np.clip(action, low, high))
-                next_obs = np.asarray(next_obs, np.float64)
-                reward = np.asarray(reward, np.float64)
-                ep_ret += reward
-                ep_len += 1
-                if s.normalize_reward:
-                    discounted = discounted * s.gamma + reward
-                    ret_stats.update(discounted)
-                    scaled = reward / np.sqrt(ret_stats.var + 1e-8)
-                else:
-                    scaled = reward.copy()
-                ended = np.logical_or(terminated, truncated)
-                cut = np.flatnonzero(np.asarray(truncated) & ~np.asarray(terminated))
-                if len(cut):  # bootstrap a time limit with the value of the state it cut off
-                    final = np.stack([np.asarray(info["final_obs"][i], np.float64) for i in cut])
-                    v_final = _mlp(np_params["critic"], _normalize(final, obs_stats), np)[:, 0]
-                    scaled[cut] += s.gamma * v_final
-                for i in np.flatnonzero(ended):
-                    finished_ret.append(float(ep_ret[i]))
-                    finished_len.append(int(ep_len[i]))
-                    ep_ret[i], ep_len[i], discounted[i] = 0.0, 0, 0.0
-                buf_obs[t], buf_act[t], buf_logp[t], buf_val[t] = norm, action, logp, value
-                buf_rew[t], buf_done[t] = scaled, ended
-                obs = next_obs
-            last_value = _mlp(np_params["critic"], _normalize(obs, obs_stats), np)[:, 0]
-            adv, ret = _gae(buf_rew, buf_val, buf_done, last_value, s.gamma, s.gae_lambda)
+            obs = rollout.collect(venv, obs, np_params, low, high, rng)
+            data = rollout.batch(np_params, obs)
             rollout_seconds = time.perf_counter() - rollout_start
-            data = {
-                "obs": buf_obs.reshape(batch, obs_dim),
-                "act": buf_act.reshape(batch, -1),
-                "logp": buf_logp.reshape(batch),
-                "adv": adv.reshape(batch),
-                "ret": ret.reshape(batch),
-                "val": buf_val.reshape(batch),
-            }
             for _ in range(s.epochs):
                 order = rng.permutation(batch)
                 for a in range(0, batch - minibatch + 1, minibatch):
@@ -370,15 +409,7 @@ def train(
                     params, opt_state = update(params, opt_state, {k: v[idx] for k, v in data.items()})
             done_samples += batch
             elapsed = time.perf_counter() - start
-            point = Progress(
-                done_samples,
-                elapsed,
-                float(np.mean(finished_ret)) if finished_ret else float("nan"),
-                float(np.mean(finished_len)) if finished_len else float("nan"),
-                len(finished_ret),
-                batch / rollout_seconds if rollout_seconds > 0 else float("inf"),
-                float(buf_rew.mean() * (np.sqrt(ret_stats.var + 1e-8) if s.normalize_reward else 1.0)),
-            )
+            point = rollout.progress(done_samples, elapsed, batch / rollout_seconds if rollout_seconds > 0 else np.inf)
             curve.append(point)
             if progress is not None:
                 progress(point)
