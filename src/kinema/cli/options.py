@@ -18,8 +18,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +31,9 @@ from ..io._output import check_writable, output_path
 from ..io.bvh import write_bvh
 from ..io.formats import read_motion
 from ..motion import Motion
+
+if TYPE_CHECKING:
+    from ..retargeting import RetargetMap
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -212,9 +217,10 @@ def add_read_options(parser: argparse.ArgumentParser, *, acclaim: bool = True) -
     parser.add_argument(
         "--amc-fps",
         type=positive,
-        default=120.0,
+        default=None,
         metavar="FPS",
-        help="frame rate of .amc inputs, which do not store one (default 120, the CMU database's)",
+        help="frame rate of .amc inputs, which do not store one (default: the rate kinema wrote in the "
+        "file's first line, else 120, the CMU database's)",
     )
 
 
@@ -253,7 +259,7 @@ def add_retarget_options(parser: argparse.ArgumentParser, target: str = "TARGET"
     )
 
 
-def retarget_map(args: argparse.Namespace):  # noqa: ANN201 - a RetargetMap, imported only when asked for
+def retarget_map(args: argparse.Namespace) -> RetargetMap | None:
     """The ``--map`` file's :class:`~kinema.retargeting.RetargetMap`, or ``None``; a bad file is one line."""
     if args.map is None:
         return None
@@ -364,7 +370,7 @@ def load(path: str, args: argparse.Namespace) -> Motion:
             offsets=args.offsets,
             strict=args.strict,
             asf=getattr(args, "asf", None),
-            amc_fps=getattr(args, "amc_fps", 120.0),
+            amc_fps=getattr(args, "amc_fps", None),
         )
 
 
@@ -429,6 +435,17 @@ def written(path: str, details: str = "") -> None:
 def report_written(path: str, motion: Motion, details: str = "") -> None:
     """``wrote PATH (N frames at F fps...)``: the line every command that writes a motion ends with."""
     written(path, f" ({motion.num_frames} frames at {motion.fps:g} fps{details})")
+
+
+def own_hierarchy(path: str) -> str | None:
+    """A BVH file's own HIERARCHY lines (numbers as it writes them), to write a motion on its skeleton with;
+    ``None`` for a file of another format (kinema then writes the skeleton's)."""
+    if os.path.splitext(path)[1].lower() != ".bvh":
+        return None
+    from ..io import hierarchy_text
+
+    with reading(path):
+        return hierarchy_text(path)
 
 
 def write_motion(motion: Motion, args: argparse.Namespace, details: str = "", hierarchy: str | None = None) -> None:
