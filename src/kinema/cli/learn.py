@@ -33,6 +33,8 @@ def cmd_learn_pfnn(args: argparse.Namespace) -> int:
         seed=args.seed,
         validation=args.validation,
         input_noise=args.input_noise,
+        rollout=args.rollout,
+        l1=args.l1,
     )
     with Progress(settings.epochs, "training", unit="epoch") as bar:
 
@@ -95,3 +97,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="Gaussian noise (normalised units) on the previous pose's inputs in training (default 0: none)",
     )
+    p.add_argument(
+        "--rollout",
+        type=count,
+        default=1,
+        metavar="R",
+        help="train on R consecutive frames, feeding the network's own poses back (default 1: frame by frame)",
+    )
+    p.add_argument("--l1", type=float, default=0.0, metavar="G", help="L1 weight regularisation (default 0: none)")

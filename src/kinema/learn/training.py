@@ -59,6 +59,8 @@ class TrainSettings:
     validation: float = 0.1
     weights: dict[str, float] = field(default_factory=dict)
     input_noise: float = 0.0
+    rollout: int = 1
+    l1: float = 0.0
 
     def check(self) -> None:
         if self.hidden < 1 or self.batch < 1 or self.epochs < 1:
@@ -67,8 +69,10 @@ class TrainSettings:
             )
         if not 0 <= self.dropout < 1 or not 0 <= self.validation < 1:
             raise LearnError(f"dropout and validation are shares in [0, 1), got {self.dropout}, {self.validation}")
-        if not self.input_noise >= 0:
-            raise LearnError(f"input noise must be 0 or more, got {self.input_noise}")
+        if not self.input_noise >= 0 or not self.l1 >= 0:
+            raise LearnError(f"input noise and L1 must be 0 or more, got {self.input_noise}, {self.l1}")
+        if self.rollout < 1:
+            raise LearnError(f"rollout must be 1 frame or more, got {self.rollout}")
         if not self.learning_rate > 0 or (self.minutes is not None and not self.minutes > 0):
             raise LearnError(f"learning rate and minutes must be positive, got {self.learning_rate}, {self.minutes}")
 
@@ -83,43 +87,80 @@ def _jax() -> tuple[Any, Any, Any]:
     return jax, jnp, optax
 
 
-def _compiled(settings: TrainSettings, rows: int, noisy: np.ndarray) -> tuple[Any, Callable, Callable, Any]:
-    """The optimiser, the jitted epoch ``(params, state, key, x, y, p) -> (params, state, key, loss)`` and
-    the jitted loss without dropout ``(params, x, y, p) -> loss``; ``noisy (Din,)`` marks the inputs that get noise."""
+def windows(data: TrainingData, rows: np.ndarray, length: int) -> np.ndarray:
+    """The first rows ``(W,)`` of every run of ``length`` consecutive rows of one clip, all of them in ``rows``
+    (a mask): the short rollouts training feeds the network's own poses back along."""
+    n = data.num_rows
+    if n < length:
+        return np.zeros(0, np.int64)
+    first = np.arange(n - length + 1)
+    last = first + length - 1
+    same = (data.clip[last] == data.clip[first]) & (data.frame[last] - data.frame[first] == length - 1)
+    out = np.concatenate([[0], np.cumsum(~rows)])
+    return first[same & (out[last + 1] == out[first])]
+
+
+def _compiled(settings: TrainSettings, starts: int, feed: Mapping[str, np.ndarray]) -> tuple[Any, Callable, Callable, Any]:
+    """The optimiser, the jitted epoch ``(params, state, key, x, y, p, starts) -> (params, state, key, loss)`` and
+    the jitted loss without dropout, noise or rollout ``(params, x, y, p) -> loss`` on rows ``(N, 1, D)``. ``feed``:
+    ``noisy (Din,)`` marks the inputs that get noise; ``into``, ``from_`` the previous pose's input columns and the
+    output columns that are that pose, whose normalised values map as ``x = y * scale + shift``."""
     jax, jnp, optax = _jax()
     keep = 1.0 - settings.dropout
-    batch = min(settings.batch, rows)
+    length = settings.rollout
+    batch = min(settings.batch, starts)
     opt = optax.adam(settings.learning_rate)
+    noisy = jnp.asarray(feed["noisy"], jnp.float32)
+    into, from_ = jnp.asarray(feed["into"]), jnp.asarray(feed["from_"])
+    scale, shift = jnp.asarray(feed["scale"], jnp.float32), jnp.asarray(feed["shift"], jnp.float32)
 
-    def loss(params: Any, x: Any, y: Any, p: Any, key: Any = None) -> Any:
-        drop = None
-        if key is not None and settings.input_noise > 0:
-            key, sub = jax.random.split(key)
-            x = x + settings.input_noise * jnp.asarray(noisy, x.dtype) * jax.random.normal(sub, x.shape, x.dtype)
-        if key is not None and settings.dropout > 0:
-            keys = jax.random.split(key, network.LAYERS)
+    def mse(params: Any, x: Any, y: Any, p: Any, key: Any = None) -> Any:
+        """The mean squared error over rollouts ``x (B, R, Din)``: after the first frame, the previous pose
+        is the one the network gave (sequential over the R frames)."""
+        total, given = 0.0, None
+        keys = jax.random.split(key, x.shape[1]) if key is not None else [None] * x.shape[1]
+        for k in range(x.shape[1]):
+            xk = x[:, k]
+            if given is not None:
+                xk = xk.at[:, into].set(given[:, from_] * scale + shift)
+            drop = None
+            if keys[k] is not None:
+                noise_key, drop_key = jax.random.split(keys[k])
+                if settings.input_noise > 0:
+                    xk = xk + settings.input_noise * noisy * jax.random.normal(noise_key, xk.shape, xk.dtype)
+                if settings.dropout > 0:
+                    layer_keys = jax.random.split(drop_key, network.LAYERS)
 
-            def drop(i: int, h: Any) -> Any:
-                return jnp.where(jax.random.bernoulli(keys[i], keep, h.shape), h / keep, 0.0)
+                    def drop(i: int, h: Any, layer_keys: Any = layer_keys) -> Any:
+                        return jnp.where(jax.random.bernoulli(layer_keys[i], keep, h.shape), h / keep, 0.0)
 
-        return jnp.mean((network.forward(params, x, p, jnp, drop) - y) ** 2)
+            given = network.forward(params, xk, p[:, k], jnp, drop)
+            total = total + jnp.mean((given - y[:, k]) ** 2)
+        return total / x.shape[1]
+
+    def objective(params: Any, x: Any, y: Any, p: Any, key: Any) -> Any:
+        value = mse(params, x, y, p, key)
+        if settings.l1 > 0:  # the paper's L1 regularisation: the mean absolute weight of each layer
+            value = value + settings.l1 * sum(jnp.mean(jnp.abs(params[f"w{i}"])) for i in range(network.LAYERS))
+        return value
 
     @jax.jit
-    def epoch(params: Any, state: Any, key: Any, x: Any, y: Any, p: Any) -> Any:
+    def epoch(params: Any, state: Any, key: Any, x: Any, y: Any, p: Any, first: Any) -> Any:
         def step(carry: Any, idx: Any) -> Any:
             params, state, key = carry
             key, sub = jax.random.split(key)
-            value, grads = jax.value_and_grad(loss)(params, x[idx], y[idx], p[idx], sub)
+            rows = idx[:, None] + jnp.arange(length)[None]
+            value, grads = jax.value_and_grad(objective)(params, x[rows], y[rows], p[rows], sub)
             updates, state = opt.update(grads, state, params)
             return (optax.apply_updates(params, updates), state, key), value
 
         key, sub = jax.random.split(key)
-        n = x.shape[0] // batch
-        order = jax.random.permutation(sub, x.shape[0])[: n * batch].reshape(n, batch)
+        n = max(first.shape[0] // (batch * length), 1)
+        order = first[jax.random.permutation(sub, first.shape[0])[: n * batch]].reshape(n, batch)
         (params, state, key), losses = jax.lax.scan(step, (params, state, key), order)
         return params, state, key, losses.mean()
 
-    return opt, epoch, jax.jit(loss), jax
+    return opt, epoch, jax.jit(mse), jax
 
 
 def train(
@@ -138,17 +179,16 @@ def train(
         raise LearnError(f"{data.num_rows} rows is too little data to train on")
     norm = normalization(data.x, data.y, rows, data.input_layout, s.weights)
 
-    def arrays(mask: np.ndarray) -> tuple[np.ndarray, ...]:
-        x = ((data.x[mask] - norm.x_mean) / norm.x_std).astype(np.float32)
-        y = ((data.y[mask] - norm.y_mean) / norm.y_std).astype(np.float32)
-        return x, y, data.phase[mask].astype(np.float32)
-
-    train_set, valid_set = arrays(rows), arrays(held)
+    x = ((data.x - norm.x_mean) / norm.x_std).astype(np.float32)
+    y = ((data.y - norm.y_mean) / norm.y_std).astype(np.float32)
+    p = data.phase.astype(np.float32)
+    first = windows(data, rows, s.rollout)
+    if len(first) < 1:
+        raise LearnError(f"no {s.rollout} consecutive training rows of one clip to roll out (try a shorter --rollout)")
+    train_set = (x, y, p, first)
+    valid_set = (x[held][:, None], y[held][:, None], p[held][:, None])
     began = time.perf_counter()
-    cols = groups(data.input_layout)
-    noisy = np.zeros(data.x.shape[1], np.float32)
-    noisy[cols["joint_position"]] = noisy[cols["joint_velocity"]] = 1.0
-    opt, epoch, evaluate, jax = _compiled(s, int(rows.sum()), noisy)
+    opt, epoch, evaluate, jax = _compiled(s, len(first), _feed(data, norm))
     params = network.initial_parameters(data.x.shape[1], s.hidden, data.y.shape[1], s.seed)
     jparams = jax.tree_util.tree_map(jax.numpy.asarray, params)
     state = opt.init(jparams)
@@ -211,6 +251,18 @@ def train(
         settings=settings_out,
         stats=_stats(db),
     )
+
+
+def _feed(data: TrainingData, norm: Any) -> dict[str, np.ndarray]:
+    """What :func:`_compiled` needs to add noise to and feed back the previous pose (normalised columns)."""
+    cols_in, cols_out = groups(data.input_layout), groups(data.output_layout)
+    noisy = np.zeros(data.x.shape[1], np.float32)
+    into = np.concatenate([np.arange(data.x.shape[1])[cols_in[g]] for g in ("joint_position", "joint_velocity")])
+    from_ = np.concatenate([np.arange(data.y.shape[1])[cols_out[g]] for g in ("joint_position", "joint_velocity")])
+    noisy[into] = 1.0
+    scale = norm.y_std[from_] / norm.x_std[into]
+    shift = (norm.y_mean[from_] - norm.x_mean[into]) / norm.x_std[into]
+    return {"noisy": noisy, "into": into, "from_": from_, "scale": scale, "shift": shift}
 
 
 def _stats(db: Any) -> Mapping[str, Any]:
