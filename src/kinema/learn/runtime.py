@@ -14,7 +14,11 @@ Each frame (:meth:`PFNNController.step`), as in the paper's runtime:
    :meth:`.model.Model.predict`) gives this frame's pose, its root motion, phase rate, contacts
    and its future.
 4. The pose is shown (local rotations from 6D, the roots at their predicted positions, other
-   joints at their offsets), and the ground frame and phase are integrated to the next frame.
+   joints at their offsets), and the ground frame and phase are integrated to the next frame,
+   scaled by how much the user asks to stand (the paper's runtime: a stand amount ``s`` that
+   follows whether the desired speed is under :data:`.phase.STANDING_SPEED`, the root moving by
+   ``(1 - s) ** 0.25`` of the network's motion and the phase by ``0.1 + 0.9`` times that), so a
+   character asked to stand stops and its phase nearly halts.
 
 Sequential by nature (each frame continues the last): a loop over frames, each whole-array over joints.
 Positions are file units in the world, metres in the network's data (:mod:`.data`).
@@ -34,6 +38,7 @@ from ..rotations import matrix_from_sixd, quat_from_matrix, quat_rotate
 from ..synthesis.controller import TrajectorySpring
 from ..synthesis.features import trajectory_columns
 from .data import FUTURE, SAMPLE_TIME, TRAJECTORY, groups
+from .phase import STANDING_SPEED
 from .model import Model
 
 BIAS = 2.0  # the trajectory blend's exponent: larger follows the user sooner
@@ -44,6 +49,7 @@ BIAS = 2.0  # the trajectory blend's exponent: larger follows the user sooner
 # speed 2.4 against 3.2x the clips'; at 256 units 0.61 against 0.85 m/s, but peaks of 18x. Not a clear
 # gain on data this small: off by default.
 SMOOTH = 1.0
+STAND_HALFLIFE = 0.2  # seconds: the stand amount's half-life toward whether the user asks to stand
 
 
 class PFNNController:
@@ -79,6 +85,7 @@ class PFNNController:
             self.positions = model.norm.x_mean[xi["joint_position"]].reshape(j, 3).copy()
             self.velocities = np.zeros((j, 3))
         self.contacts = np.zeros(2)
+        self.stand = 1.0  # how much the user asks to stand, 0 to 1 (it starts standing)
         self._last_heading, self._last_shift = self.heading, np.zeros(3)
         self.shown_place, self.shown_heading = self.place.copy(), self.heading  # the frame made last
         self.stride = int(round(SAMPLE_TIME * model.fps))
@@ -143,16 +150,20 @@ class PFNNController:
         self.future_place = self.place + quat_rotate(turn, fut[:, :1] * forward + fut[:, 1:] * left) / mpu
         self.future_heading = self.heading + np.arctan2(fut_dir[:, 1], fut_dir[:, 0])
         # move on: the ground frame by its predicted velocity and turn, the phase by its rate
-        v = y[o["root_velocity"]]
+        asked = float(np.linalg.norm(vd) * mpu < STANDING_SPEED)
+        self.stand += (asked - self.stand) * (1.0 - 0.5 ** (dt / STAND_HALFLIFE))
+        moving = (1.0 - self.stand) ** 0.25
+        v = y[o["root_velocity"]] * moving
         self.past_place = np.concatenate([self.past_place[1:], self.place[None]])
         self.past_heading = np.concatenate([self.past_heading[1:], [self.heading]])
         self._last_heading = self.heading
         self.place = self.place + quat_rotate(turn, v[0] * forward + v[1] * left) * (dt / mpu)
-        self.heading += float(y[o["root_turn"]][0]) * dt
+        self.heading += float(y[o["root_turn"]][0]) * moving * dt
         self._last_shift = (
             to_heading_frame((self.shown_place - self.place)[None], np.array([self.heading]), up)[0] * mpu
         )  # the last ground frame's origin seen from the new one (metres)
-        self.phase = float((self.phase + max(float(y[o["phase_rate"]][0]), 0.0) * dt) % (2 * math.pi))
+        rate = max(float(y[o["phase_rate"]][0]), 0.0) * (0.1 + 0.9 * moving)
+        self.phase = float((self.phase + rate * dt) % (2 * math.pi))
         self.spring.update(vd, desired_heading, dt)
 
     def world_pose(self) -> tuple[np.ndarray, np.ndarray]:
