@@ -140,6 +140,19 @@ def test_scripted_control_stops_and_turns(scripted):
     assert np.median(np.abs((out.facing[late] - 150 + 180) % 360 - 180)) < 20, name
 
 
+def test_scripted_control_stands_still(scripted):
+    """From a second after each stop of the script, the joints' 95th-percentile speed (from the written BVH)
+    is within twice the database's slowest frames' (Settings.hold_still: LaFAN1's walk pauses briefly and
+    fidgets; without it, 0.45 m/s against 0.21)."""
+    name, db, result, out = scripted
+    t = out.motion.times
+    velocity, _ = result.control.at(t)
+    standing = ~np.any(velocity, axis=1) & (_since_key(result.control, t) >= 1.0)
+    jitter = np.percentile(out.speeds[standing], 95)
+    assert standing.sum() > 5 * db.fps
+    assert jitter <= 2 * clip_reference(name)["slowest"], (name, jitter, clip_reference(name)["slowest"])
+
+
 def _stand_walk_stand() -> Control:
     """Stand 2 s, walk 3 s, turn right and walk 3 s, stand 2 s: the issue's reproduction."""
     return Control(10.0, (key(0, 0, 0), key(2, 1.2, 0), key(5, 1.2, 90), key(8, 0, 90)))
@@ -172,7 +185,9 @@ def test_standing_still_does_not_stutter(mocap_db, tmp_path):
     assert s["goal"] == pytest.approx(2 * s["database_slowest"])
     # and no jump lands near where it left in the same clip (a stutter): 1/3 s is the window left out
     rows = result.rows
-    jumped = np.flatnonzero(rows[1:] != rows[:-1] + 1)
+    held = rows[1:] == rows[:-1]  # Settings.hold_still: the last still frame stays while the control stands
+    assert not np.any(velocity[1:][held])
+    jumped = np.flatnonzero((rows[1:] != rows[:-1] + 1) & ~held)
     src, dst = rows[jumped], rows[jumped + 1] - 1  # the row a search left and the one it found
     same = db.clip_of[src] == db.clip_of[dst]
     assert len(jumped) > 0 and np.all(np.abs(dst - src)[same] > db.fps / 3)
@@ -181,7 +196,8 @@ def test_standing_still_does_not_stutter(mocap_db, tmp_path):
 def test_playing_on_wins_over_an_equally_good_jump(mocap_db):
     """The idle clip and its mirror image, once and twice over: in the second database every frame has an
     exact copy, as good a match as playing on. With the transition cost the matcher stands as it does in
-    the first (it leaves a clip mid-way no more often); without it, it hops between the copies."""
+    the first (it leaves a clip mid-way no more often); without it, it hops between the copies (searching
+    while it stands: not held on a still frame)."""
     idle = kinema.read_bvh(mocap_paths()[0])
     once = build_database([idle], ["a.bvh"], mirror=True)
     twice = build_database([idle, idle], ["a.bvh", "b.bvh"], mirror=True)
@@ -192,9 +208,10 @@ def test_playing_on_wins_over_an_equally_good_jump(mocap_db):
         left = rows[np.flatnonzero(rows[1:] != rows[:-1] + 1)]
         return int(np.count_nonzero(db.next_row[left] >= 0))  # jumps from a row that could play on
 
-    alone = mid_clip(once, Settings())
-    assert mid_clip(twice, Settings()) <= alone + 1
-    assert mid_clip(twice, Settings(transition_cost=0.0)) > alone + 5
+    searching = Settings(hold_still=False)  # held on a still frame, standing would search no more
+    alone = mid_clip(once, searching)
+    assert mid_clip(twice, searching) <= alone + 1
+    assert mid_clip(twice, Settings(transition_cost=0.0, hold_still=False)) > alone + 5
 
 
 def _matcher_motion(db, jump_every: float, settings: Settings, seconds: float = 20.0) -> kinema.Motion:  # noqa: ANN001

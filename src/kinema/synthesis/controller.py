@@ -36,6 +36,7 @@ from .features import trajectory_columns
 from .inertialization import Inertializer, damping, spring_to
 from .report import Synthesis
 
+STAND_SPEED = 0.05  # m/s: a desired ground speed under this asks to stand
 SHARES = np.linspace(1.0, 0.0, 9)  # shares of a frame the inertialization may decay by, fastest first
 
 
@@ -132,6 +133,7 @@ class Settings:
     sync_halflife: float | None = 0.2
     speed_limit: float | None = 1.1
     foot_slide: float | None = 0.25
+    hold_still: bool = True
 
 
 class MotionMatcher:
@@ -177,6 +179,7 @@ class MotionMatcher:
         self._timer = s.search_interval  # the first search found this row: the next is an interval on
         self._last_input: tuple[np.ndarray, float] | None = None
         self.searched = False
+        self.standing = False  # whether the input asks to stand (Settings.hold_still)
         self.search_seconds = 0.0
         self.last_query = query
 
@@ -222,21 +225,26 @@ class MotionMatcher:
             df = abs(float(wrap_angle(desired_heading - self._last_input[1])))
             sharp = dv > s.velocity_change or df > math.radians(s.facing_change)
         self._last_input = (vd, float(desired_heading))
-        end = db.next_row[self.row] < 0
-        self.searched = sharp or end or self._timer <= 0
+        self.standing = s.hold_still and float(np.linalg.norm(vd)) * db.metres_per_unit < STAND_SPEED
+        nxt = int(db.next_row[self.row])
+        held = self.standing and bool(db.still[self.row]) and (nxt < 0 or not db.still[nxt])
+        settled = self.standing and bool(db.still[self.row])  # standing on a still row: no search until the input moves
+        self.searched = sharp or (nxt < 0 and not held) or (self._timer <= 0 and not settled)
         if self.searched:
             self._search(vd, desired_heading)
+            nxt = int(db.next_row[self.row])
+            held = self.standing and bool(db.still[self.row]) and (nxt < 0 or not db.still[nxt])
         self._timer -= dt
         row = self.row
-        self.row = int(db.next_row[row])
+        self.row = row if held else nxt  # held: stays on the last still frame (see Settings.hold_still)
         before = (self.quats, self.trans, self.place, self.heading)
         # the ground frame moves as the clip does, with the inertialized offset of its velocity
         offset, rate = spring_to(self.step_offset, self.step_offset_rate, 0.0, s.halflife, dt)
         self.step_offset, self.step_offset_rate = offset, rate
         turn_offset, turn_rate = spring_to(self.turn_offset, self.turn_offset_rate, 0.0, s.halflife, dt)
         self.turn_offset, self.turn_offset_rate = float(turn_offset), float(turn_rate)
-        velocity = db.step[row] / dt + self.step_offset
-        turn = float(db.turn[row]) / dt + self.turn_offset
+        velocity = (0.0 if held else db.step[row] / dt) + self.step_offset
+        turn = (0.0 if held else float(db.turn[row]) / dt) + self.turn_offset
         q = yaw_quat(self.heading, self.up.vector)
         self.place = self.place + quat_rotate(q, velocity) * dt
         self.heading += turn * dt
@@ -260,15 +268,17 @@ class MotionMatcher:
         db, s = self.db, self.settings
         began = time.perf_counter()
         query = self._trajectory_query(desired_velocity, desired_heading, db.features[self.row])
-        best, cost = db.index.nearest(query, self.surrounding())
+        index = db.still_index if self.standing and db.still_index is not None else db.index
+        best, cost = index.nearest(query, self.surrounding())
         if best < 0:  # every row a search may find is around this one (one short clip)
-            best, cost = db.index.nearest(query)
+            best, cost = index.nearest(query)
         self.search_seconds = time.perf_counter() - began
         self.last_query = query
         self._timer = s.search_interval
         # playing on competes while the row has a future or stands still to its clip's end (the features
         # of another row see its clip's end coming, and would stop a walk)
         going = (db.valid[self.row] or db.at_rest[self.row]) and db.next_row[self.row] >= 0
+        going = going or (self.standing and bool(db.still[self.row]))  # a still row held on competes
         here = float(np.linalg.norm(query - db.features[self.row])) if going else math.inf
         if best != self.row and cost + s.transition_cost < here:
             self.transition_to(best)

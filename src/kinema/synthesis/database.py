@@ -53,6 +53,7 @@ FORMAT = "kinema-matching-database"
 VERSION = 2  # 2: the body roles' names (left_thigh, right_thigh for left_hip, right_hip)
 REST_DISTANCE = 0.1  # metres: a ground frame that stays this near from a row on stands still (standing sways)
 REST_TURN = np.radians(5.0)
+STILL_RATIO = 1.5  # a row whose joints move at most this many times the slowest frames' speed is still
 
 
 def skeleton_arrays(skeleton: Skeleton, prefix: str = "skeleton_") -> dict[str, np.ndarray]:
@@ -201,6 +202,20 @@ class Database:
         """The clip name and the frame in it (0-based, at the database's rate) of a row."""
         k = int(self.clip_of[row])
         return self.clips[k].label, int(row - self.starts[k])
+
+    @cached_property
+    def still(self) -> np.ndarray:
+        """The rows ``(N,)`` whose 95th-percentile joint speed is at most :data:`STILL_RATIO` times the
+        slowest frames' (:attr:`slowest_speed`): where a character asked to stand can stay."""
+        return np.percentile(self.joint_speeds, metrics.JITTER_PERCENTILE, axis=1) <= STILL_RATIO * self.slowest_speed
+
+    @cached_property
+    def still_index(self):  # noqa: ANN201 - .search.FeatureIndex or None
+        """The nearest-neighbour index over the valid rows that are :attr:`still` (None if there are none)."""
+        from .search import FeatureIndex
+
+        rows = np.flatnonzero(self.valid & self.still)
+        return FeatureIndex(self.features, rows) if len(rows) else None
 
     @cached_property
     def template(self) -> Motion:
