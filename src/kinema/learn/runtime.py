@@ -38,8 +38,8 @@ from ..rotations import matrix_from_sixd, quat_from_matrix, quat_rotate
 from ..synthesis.controller import TrajectorySpring
 from ..synthesis.features import trajectory_columns
 from .data import FUTURE, SAMPLE_TIME, TRAJECTORY, groups
-from .phase import STANDING_SPEED
 from .model import Model
+from .phase import STANDING_SPEED
 
 BIAS = 2.0  # the trajectory blend's exponent: larger follows the user sooner
 # The share of the network's joint positions in those fed back; the rest is the last ones moved on by the

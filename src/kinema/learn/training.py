@@ -100,7 +100,9 @@ def windows(data: TrainingData, rows: np.ndarray, length: int) -> np.ndarray:
     return first[same & (out[last + 1] == out[first])]
 
 
-def _compiled(settings: TrainSettings, starts: int, feed: Mapping[str, np.ndarray]) -> tuple[Any, Callable, Callable, Any]:
+def _compiled(
+    settings: TrainSettings, starts: int, feed: Mapping[str, np.ndarray]
+) -> tuple[Any, Callable, Callable, Any]:
     """The optimiser, the jitted epoch ``(params, state, key, x, y, p, starts) -> (params, state, key, loss)`` and
     the jitted loss without dropout, noise or rollout ``(params, x, y, p) -> loss`` on rows ``(N, 1, D)``. ``feed``:
     ``noisy (Din,)`` marks the inputs that get noise; ``into``, ``from_`` the previous pose's input columns and the
