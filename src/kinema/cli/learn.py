@@ -93,15 +93,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--input-noise",
         type=float,
-        default=0.0,
+        default=0.1,
         metavar="S",
-        help="Gaussian noise (normalised units) on the previous pose's inputs in training (default 0: none)",
+        help="Gaussian noise (normalised units) on the previous pose's inputs in training (default 0.1)",
     )
     p.add_argument(
         "--rollout",
         type=count,
-        default=1,
+        default=8,
         metavar="R",
-        help="train on R consecutive frames, feeding the network's own poses back (default 1: frame by frame)",
+        help="train on R consecutive frames, feeding the network's own poses back (default 8; 1: frame by frame)",
     )
     p.add_argument("--l1", type=float, default=0.0, metavar="G", help="L1 weight regularisation (default 0: none)")

@@ -44,10 +44,18 @@ class TrainSettings:
     ``epochs`` at most, ``minutes`` of budget (None: no limit), ``seed``, ``validation`` share of rows
     held out (in blocks, :meth:`.data.TrainingData.validation_rows`), input group ``weights``, and
     ``input_noise``: the standard deviation (in normalised units) of Gaussian noise added to the previous
-    pose's inputs in training, so that the network learns to recover from its own errors at runtime (LaFAN1's
-    walk, 256 units, 1.5 minutes, the 60 s test script: 0.2 brought the peak joint speed from 2.0 to 1.2
-    times the clips' and the velocity error from 0.30 to 0.26 m/s, but idle jitter from 1.0 to 1.3 m/s and
-    skating from 0.30 to 0.32; one seed each, so it is off by default)."""
+    pose's inputs, ``rollout``: frames trained in a row, the network's own pose fed back after the first
+    (short rollouts), and ``l1``: the weight of the paper's L1 regularisation (the mean absolute weight).
+    The network runs on its own outputs, and trained frame by frame it does not stop: measured on LaFAN1's
+    walk (256 units, the 60 s test script of starts, stops and turns; one seed each, load 2.4-8.7):
+
+    * frame by frame, 1.5 min: velocity error 0.30 m/s, peak joint speed 2.0x the clips', idle jitter
+      1.0 m/s (goal 0.21), skating 0.30; with noise 0.2: 0.26 m/s, 1.2x, 1.3 m/s, 0.32;
+    * rollouts of 8 and noise 0.1, 1.5 min: 0.15 m/s, 1.16x, 0.85 m/s, 0.19; with the runtime's stand
+      amount (:mod:`.runtime`) 0.12 m/s, 1.29x, 0.30 m/s, 0.13; 4 min: 0.09 m/s, 1.21x, 0.31 m/s, 0.19;
+    * and L1 0.01, 4 min (34 epochs against 48 at a higher load): 0.22 m/s, 1.11x, 0.24 m/s, 0.24.
+
+    Rollouts of 8 with noise 0.1 are the default; L1 is off (no clear gain at equal time)."""
 
     hidden: int = HIDDEN
     dropout: float = 0.3
@@ -58,8 +66,8 @@ class TrainSettings:
     seed: int = 0
     validation: float = 0.1
     weights: dict[str, float] = field(default_factory=dict)
-    input_noise: float = 0.0
-    rollout: int = 1
+    input_noise: float = 0.1
+    rollout: int = 8
     l1: float = 0.0
 
     def check(self) -> None:
