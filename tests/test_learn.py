@@ -229,7 +229,7 @@ def _untrained(hidden: int = 16) -> model_file.Model:
         params=network.initial_parameters(d.x.shape[1], hidden, d.y.shape[1], seed=4),
         norm=norm,
         skeleton=db.skeleton,
-        joints=db.joints.names(db.skeleton),
+        roles=db.joints.names(db.skeleton),
         up=db.up,
         metres_per_unit=db.metres_per_unit,
         frame_time=db.frame_time,
@@ -252,7 +252,7 @@ def test_model_file_round_trip(tmp_path) -> None:
     assert back.skeleton.names == model.skeleton.names and np.array_equal(back.skeleton.parents, model.skeleton.parents)
     assert np.allclose(back.skeleton.offsets, model.skeleton.offsets)
     assert back.skeleton.channels == model.skeleton.channels
-    assert back.joints == model.joints and back.joints["left_foot"] == "lAnkle"
+    assert back.roles == model.roles and back.roles["left_foot"] == "lAnkle"
     assert back.settings == model.settings and back.stats == model.stats
     assert np.array_equal(back.history, model.history) and back.up == model.up
     one = back.predict(d.x[7], d.phase[7])
@@ -339,7 +339,9 @@ def test_training_loss_falls_on_the_games105_clips() -> None:
     from kinema.learn.training import train
 
     seen = []
-    model = train(games105(), hidden=128, epochs=10, minutes=None, seed=1, progress=lambda *a: seen.append(a))
+    model = train(
+        games105(), hidden=128, epochs=10, minutes=None, seed=1, rollout=1, progress=lambda *a: seen.append(a)
+    )
     h = model.history
     assert len(h) == 10 and [s[0] for s in seen] == list(range(1, 11))
     assert h[-1, 1] < 0.5 * h[0, 1]  # training loss (normalised MSE) at least halves
@@ -368,9 +370,33 @@ def test_training_is_deterministic_given_the_seed_and_stops_at_the_budget() -> N
         train(d, hidden=0)
     with pytest.raises(kinema.LearnError, match="noise"):
         train(d, input_noise=-1.0)
+    with pytest.raises(kinema.LearnError, match="rollout"):
+        train(d, rollout=0)
     noisy = train(d, hidden=16, epochs=2, minutes=None, seed=5, input_noise=0.5)
     assert not np.array_equal(noisy.params["w0"], a.params["w0"])  # the noise is there in training
     assert noisy.settings["input_noise"] == 0.5
+    single = train(d, hidden=16, epochs=2, minutes=None, seed=5, rollout=1)
+    assert not np.array_equal(single.params["w0"], a.params["w0"]) and a.settings["rollout"] == 8
+
+
+def test_rollouts_are_runs_of_one_clips_training_rows() -> None:
+    """Each rollout starts where 8 rows follow one another in one clip (frames t .. t + 7), all held in training."""
+    from kinema.learn.training import windows
+
+    d = games105()
+    rows = ~d.validation_rows(0.1, seed=0)
+    first = windows(d, rows, 8)
+    run = first[:, None] + np.arange(8)
+    assert len(first) > 0.5 * rows.sum()
+    assert (d.clip[run] == d.clip[first][:, None]).all() and (np.diff(d.frame[run], axis=1) == 1).all()
+    assert rows[run].all()
+    # and every such run is there: brute force over all rows
+    every = [
+        i
+        for i in range(d.num_rows - 7)
+        if len(set(d.clip[i : i + 8])) == 1 and (np.diff(d.frame[i : i + 8]) == 1).all() and rows[i : i + 8].all()
+    ]
+    assert first.tolist() == every
 
 
 # -- the runtime (NumPy) --------------------------------------------------------------------------------

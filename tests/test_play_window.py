@@ -66,8 +66,13 @@ def play_with(env: dict, tmp_path, clips: list[str], keys: list[tuple[str, float
     """Run ``kinema play`` on ``clips``, hold each key for its time, screenshot after each, then quit with Q (the
     first frame may be seconds late on a loaded machine: a fixed --seconds ended some runs before the last
     screenshot); the screenshots and the command's stderr."""
+    return play_argv(env, tmp_path, ["--db", *clips, "--mirror"], keys)
+
+
+def play_argv(env: dict, tmp_path, argv: list[str], keys: list[tuple[str, float]]) -> tuple[list[np.ndarray], str]:
+    """:func:`play_with` of ``kinema play ARGV``."""
     cap = sum(hold for _, hold in keys) + 90.0  # --seconds only ends a run that Q did not
-    proc = launch(env, tmp_path, ["play", "--db", *clips, "--mirror", "--size", "640x400", "--seconds", str(cap)])
+    proc = launch(env, tmp_path, ["play", *argv, "--size", "640x400", "--seconds", str(cap)])
     shots = []
     try:
         window = find_window(env, "kinema play")
@@ -133,3 +138,24 @@ def test_shift_runs(display, mocap_db, tmp_path):  # noqa: F811
     away = np.array([-math.sin(math.radians(30)), -math.cos(math.radians(30))])
     assert np.array([x, z]) @ away > 4.0, (x, z)  # faster than walking's 1.2 m/s could take it
     assert figure_box(shots[-1]) is not None
+
+
+def test_a_trained_network_walks_where_the_keys_point(display, mocap_db, tmp_path):  # noqa: F811
+    """``kinema play --model``: a phase-functioned network trained briefly on the mocap-db's idle and walks
+    (64 units, 150 epochs) walks away from the camera while W is held, on screen, and says it is the network."""
+    pytest.importorskip("jax", reason="training needs JAX (the learn extra)")
+    pytest.importorskip("optax", reason="training needs optax (the learn extra)")
+    from kinema.cli import main
+
+    model = tmp_path / "pfnn.npz"
+    learn = ["learn", "pfnn", "--db", *mocap_paths(), "--mirror", "-o", str(model), "--hidden", "64"]
+    assert main([*learn, "--epochs", "150", "--minutes", "2"]) == 0
+    env = x_env(display)
+    shots, err = play_argv(env, tmp_path, ["--model", str(model)], [("w", 3.0)])
+    for shot in shots:
+        assert figure_box(shot) is not None, "the character is not on screen"
+    x, z = (float(v) for v in WHERE.search(err).groups())
+    away = np.array([-math.sin(math.radians(30)), -math.cos(math.radians(30))])
+    travelled = np.array([x, z]) @ away
+    assert travelled > 1.5, (x, z, err)  # about 3 s at the clips' 1.2 m/s, less the start
+    assert abs(np.array([x, z]) @ np.array([away[1], -away[0]])) < 0.5 * travelled

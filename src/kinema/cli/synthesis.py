@@ -301,11 +301,20 @@ def cmd_play(args: argparse.Namespace) -> int:
     from .view import _need_extra
 
     _need_extra()
-    db = _database(args.db, args)
+    if (args.db is None) == (args.model is None):
+        raise CommandError("play steers motion matching over --db CLIPS, or a trained network: --model MODEL.npz")
+    if args.model is not None:
+        from ..learn.model import read_model
+        from ..learn.runtime import PFNNController
+
+        with reading(args.model):
+            source = PFNNController(read_model(args.model))
+    else:
+        source = _database(args.db, args)
     from ..viewer.play import PlayState
     from ..viewer.play_app import PlayApp
 
-    state = PlayState(db, run_speed=args.run_speed, walk_speed=args.walk_speed, size=args.size, mode=args.mode)
+    state = PlayState(source, run_speed=args.run_speed, walk_speed=args.walk_speed, size=args.size, mode=args.mode)
     app = PlayApp(state, size=args.size)
     began = time.perf_counter()
     app.run(max_seconds=args.seconds)
@@ -389,13 +398,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         sub,
         "play",
         cmd_play,
-        "steer a character in a window: motion matching live",
+        "steer a character in a window: motion matching or a trained network live",
         "A window in which the character walks where you steer: W A S D or the arrows "
         "(relative to the camera), Shift to run, a gamepad's left stick; the camera follows. "
-        "F shows the feature vectors; ? lists the keys.",
-        examples=("kinema play --db idle.bvh walk.bvh turn_left.bvh turn_right.bvh --mirror",),
+        "Motion matching over --db, or a phase-functioned network (--model, kinema learn pfnn). "
+        "I shows matching's feature vectors; ? lists the keys.",
+        examples=(
+            "kinema play --db idle.bvh walk.bvh turn_left.bvh turn_right.bvh --mirror",
+            "kinema play --model pfnn.npz",
+        ),
     )
-    _add_db_options(p)
+    _add_db_options(p, required=False)
+    p.add_argument("--model", default=None, metavar="MODEL.npz", help="a trained network (kinema learn pfnn)")
     p.add_argument("--walk-speed", type=positive, default=None, metavar="M/S", help="default: the clips' median speed")
     p.add_argument("--run-speed", type=positive, default=None, metavar="M/S", help="default: the clips' top speed")
     add_size_option(p, "window size")

@@ -23,7 +23,8 @@ from ..errors import LearnError, SynthesisError
 from ..figure import UpAxis
 from ..motion import Motion
 from ..skeleton import Skeleton
-from ..synthesis.database import read_archive, skeleton_arrays, skeleton_from_arrays, write_archive
+from ..synthesis.database import Clip, read_archive, skeleton_arrays, skeleton_from_arrays, write_archive
+from ..synthesis.features import ROLES, SMOOTHING, Joints
 from . import network
 from .data import FUTURE, SAMPLE_TIME, TRAJECTORY, Normalization, input_layout, output_layout
 
@@ -37,19 +38,21 @@ class Model:
     """A phase-functioned network and what it was trained on (see the module's description).
 
     ``params``: control points ``w{i} (4, out, in)``, ``b{i} (4, out)``; ``norm``: the inputs' and
-    outputs' statistics; ``joints``: role -> joint name; ``history (E, 3)``: seconds since training
+    outputs' statistics; ``roles``: role -> joint name; ``history (E, 3)``: seconds since training
     began, training loss and validation loss after each epoch (normalised mean squared error);
     ``start_pose (6J,)``: the joint positions and velocities (the input's pose columns) of the training
     row whose ground frame moves slowest, and ``start_phase`` its phase: where a runtime starts (None:
     the inputs' mean pose, standing still); ``settings``: how it was trained; ``stats``: the database's
-    measures (``floor``, ``skating``, ``slowest_speed``, ``clips``, ``rows``, ``fps``, ``smoothing``) and
-    ``peak_speed (J,)`` (m/s).
+    measures (``floor``, ``skating``, ``slowest_speed``, ``clips``, ``rows``, ``fps``, ``smoothing``, and the
+    clips' ``walk_speed`` and ``run_speed``, m/s) and ``peak_speed (J,)`` (m/s). A model is what a synthesis
+    report measures against (:class:`kinema.synthesis.report.Reference`), as a database is: every frame's
+    "row" is the network's (:meth:`where`: ``pfnn``, -1).
     """
 
     params: dict[str, np.ndarray]
     norm: Normalization
     skeleton: Skeleton
-    joints: dict[str, str]
+    roles: dict[str, str]
     up: UpAxis
     metres_per_unit: float
     frame_time: float
@@ -65,6 +68,45 @@ class Model:
     @property
     def fps(self) -> float:
         return 1.0 / self.frame_time
+
+    # -- what a synthesis report measures against (kinema.synthesis.report.Reference) ----------------
+    @property
+    def joints(self) -> Joints:
+        """The feature joints (indices) of :attr:`roles`."""
+        names = self.skeleton.names
+        return Joints(**{r: names.index(self.roles[r]) if r in self.roles else -1 for r in ROLES})
+
+    @property
+    def floor(self) -> float:
+        return float(self.stats["floor"])
+
+    @property
+    def skating(self) -> float:
+        return float(self.stats["skating"])
+
+    @property
+    def slowest_speed(self) -> float:
+        return float(self.stats["slowest_speed"])
+
+    @property
+    def smoothing(self) -> float:
+        return float(self.stats.get("smoothing", SMOOTHING))
+
+    @property
+    def clips(self) -> tuple[Clip, ...]:
+        return tuple(Clip(str(c)) for c in self.stats.get("clips", []))
+
+    @property
+    def num_rows(self) -> int:
+        return int(self.stats.get("rows", 0))
+
+    def where(self, row: int) -> tuple[str, int]:
+        return "pfnn", -1
+
+    def typical_speeds(self) -> tuple[float, float]:
+        """The clips' walk and run (m/s, :meth:`kinema.synthesis.Database.typical_speeds`)."""
+        walk = float(self.stats.get("walk_speed", 1.0))
+        return walk, float(self.stats.get("run_speed", walk))
 
     @property
     def hidden(self) -> int:
@@ -103,7 +145,7 @@ def write_model(model: Model, path: str | os.PathLike) -> None:
     meta = {
         "format": FORMAT,
         "version": VERSION,
-        "joints": model.joints,
+        "joints": model.roles,
         "up": model.up.name,
         "metres_per_unit": model.metres_per_unit,
         "frame_time": model.frame_time,
@@ -138,7 +180,7 @@ def read_model(path: str | os.PathLike) -> Model:
             params=params,
             norm=norm,
             skeleton=skeleton,
-            joints={str(k): str(v) for k, v in dict(meta["joints"]).items()},
+            roles={str(k): str(v) for k, v in dict(meta["joints"]).items()},
             up=UpAxis.parse(meta["up"]),
             metres_per_unit=float(meta["metres_per_unit"]),
             frame_time=float(meta["frame_time"]),

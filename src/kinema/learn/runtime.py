@@ -88,6 +88,7 @@ class PFNNController:
         self.stand = 1.0  # how much the user asks to stand, 0 to 1 (it starts standing)
         self._last_heading, self._last_shift = self.heading, np.zeros(3)
         self.shown_place, self.shown_heading = self.place.copy(), self.heading  # the frame made last
+        self.ground_velocity = np.zeros(3)  # file units per second, the world
         self.stride = int(round(SAMPLE_TIME * model.fps))
         back = int(-TRAJECTORY[0]) * self.stride
         self.past_place = np.repeat(self.place[None], back, axis=0)  # the last second's ground frames, oldest first
@@ -157,7 +158,8 @@ class PFNNController:
         self.past_place = np.concatenate([self.past_place[1:], self.place[None]])
         self.past_heading = np.concatenate([self.past_heading[1:], [self.heading]])
         self._last_heading = self.heading
-        self.place = self.place + quat_rotate(turn, v[0] * forward + v[1] * left) * (dt / mpu)
+        self.ground_velocity = quat_rotate(turn, v[0] * forward + v[1] * left) / mpu
+        self.place = self.place + self.ground_velocity * dt
         self.heading += float(y[o["root_turn"]][0]) * moving * dt
         self._last_shift = (
             to_heading_frame((self.shown_place - self.place)[None], np.array([self.heading]), up)[0] * mpu
@@ -165,6 +167,28 @@ class PFNNController:
         rate = max(float(y[o["phase_rate"]][0]), 0.0) * (0.1 + 0.9 * moving)
         self.phase = float((self.phase + rate * dt) % (2 * math.pi))
         self.spring.update(vd, desired_heading, dt)
+
+    # -- what kinema play shows (kinema.synthesis.controller.Character) ------------------------------
+    @property
+    def reference(self) -> Model:
+        return self.model
+
+    def desired_trajectory(self, desired_velocity: np.ndarray, desired_heading: float) -> tuple[np.ndarray, np.ndarray]:
+        """The spring's predicted positions ``(K + 1, 3)`` and headings from the character, now to the last sample."""
+        self.spring.position = self.place.copy()
+        times = np.concatenate([[0.0], self.future_times])
+        return self.spring.predict(np.asarray(desired_velocity, dtype=np.float64), desired_heading, times)
+
+    def predicted_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """The future the network gave last frame, from the character: positions ``(K + 1, 3)`` and headings."""
+        return (
+            np.concatenate([self.place[None], self.future_place]),
+            np.concatenate([[self.heading], self.future_heading]),
+        )
+
+    def status(self) -> str:
+        left, right = self.contacts
+        return f"pfnn   phase {self.phase:.2f}   standing {self.stand:.2f}   contacts {left:.0f} {right:.0f}"
 
     def world_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The local transforms ``(J, 4)``, ``(J, 3)`` of the frame made last, its roots in the world."""
@@ -183,37 +207,6 @@ class PFNNController:
 def motion_of(model: Model, quats: np.ndarray, trans: np.ndarray) -> Motion:
     """A motion of the model's skeleton and rate from local transforms ``(F, J, ...)`` in the world."""
     return encode(model.template, quats, trans, model.frame_time)
-
-
-class Measures:
-    """What a synthesis report compares a motion against, from a model (the database it was trained on
-    is not in the model file): the skeleton, feature joints, up axis, unit, smoothing, floor, foot
-    skating, peak joint speeds and slowest frames. It stands for the database in
-    :class:`kinema.synthesis.Synthesis`; every frame's "row" is the network's (``where``: ``pfnn``, -1)."""
-
-    def __init__(self, model: Model) -> None:
-        from ..synthesis.database import Clip
-        from ..synthesis.features import ROLES, SMOOTHING, Joints
-
-        s = model.stats
-        names = model.skeleton.names
-        self.skeleton = model.skeleton
-        self.joints = Joints(**{r: names.index(model.joints[r]) if r in model.joints else -1 for r in ROLES})
-        self.up, self.metres_per_unit = model.up, model.metres_per_unit
-        self.frame_time = model.frame_time
-        self.smoothing = float(s.get("smoothing", SMOOTHING))
-        self.floor, self.skating = float(s["floor"]), float(s["skating"])
-        self.slowest_speed = float(s["slowest_speed"])
-        self.peak_speed = model.peak_speed
-        self.clips = tuple(Clip(str(c)) for c in s.get("clips", []))
-        self.num_rows = int(s.get("rows", 0))
-
-    @property
-    def fps(self) -> float:
-        return 1.0 / self.frame_time
-
-    def where(self, row: int) -> tuple[str, int]:
-        return "pfnn", -1
 
 
 def synthesize(model: Model, control, *, bias: float = BIAS, foot_lock: bool = False):  # noqa: ANN001, ANN201
@@ -244,7 +237,7 @@ def synthesize(model: Model, control, *, bias: float = BIAS, foot_lock: bool = F
     motion = motion_of(model, quats, trans)
     if foot_lock:
         motion = _locked(model, motion, contacts > 0.5)
-    return Synthesis(Measures(model), control, motion, np.full(frames, -1), method="pfnn")  # type: ignore[arg-type]
+    return Synthesis(model, control, motion, np.full(frames, -1), method="pfnn")
 
 
 def _locked(model: Model, motion: Motion, contact: np.ndarray) -> Motion:
@@ -253,7 +246,7 @@ def _locked(model: Model, motion: Motion, contact: np.ndarray) -> Motion:
     from ..ik.contacts import Contacts, planted_levels
 
     names = model.skeleton.names
-    joints = model.joints
+    joints = model.roles
     touching = tuple(joints.get(f"{side}_toe", joints[f"{side}_foot"]) for side in ("left", "right"))
     index = [names.index(n) for n in touching]
     up = model.up

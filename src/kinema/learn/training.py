@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -108,65 +109,67 @@ def windows(data: TrainingData, rows: np.ndarray, length: int) -> np.ndarray:
     return first[same & (out[last + 1] == out[first])]
 
 
+@lru_cache(maxsize=8)
 def _compiled(
-    settings: TrainSettings, starts: int, feed: Mapping[str, np.ndarray]
+    dropout: float, batch: int, learning_rate: float, rollout: int, input_noise: float, l1: float
 ) -> tuple[Any, Callable, Callable, Any]:
-    """The optimiser, the jitted epoch ``(params, state, key, x, y, p, starts) -> (params, state, key, loss)`` and
-    the jitted loss without dropout, noise or rollout ``(params, x, y, p) -> loss`` on rows ``(N, 1, D)``. ``feed``:
-    ``noisy (Din,)`` marks the inputs that get noise; ``into``, ``from_`` the previous pose's input columns and the
-    output columns that are that pose, whose normalised values map as ``x = y * scale + shift``."""
+    """The optimiser, the jitted epoch ``(params, state, key, x, y, p, first, feed) -> (params, state, key,
+    loss)`` and the jitted loss without dropout, noise or rollout ``(params, x, y, p) -> loss`` on rows
+    ``(N, 1, D)``; kept for the same settings (trainings of the same shapes compile once). ``first``: the
+    rollouts' first rows; ``feed``: ``noisy (Din,)`` marks the inputs that get noise, ``into`` and ``from_``
+    the previous pose's input columns and the output columns that are that pose, whose normalised values
+    map as ``x = y * scale + shift``. ``batch`` rollouts make a minibatch (at most as many as there are)."""
     jax, jnp, optax = _jax()
-    keep = 1.0 - settings.dropout
-    length = settings.rollout
-    batch = min(settings.batch, starts)
-    opt = optax.adam(settings.learning_rate)
-    noisy = jnp.asarray(feed["noisy"], jnp.float32)
-    into, from_ = jnp.asarray(feed["into"]), jnp.asarray(feed["from_"])
-    scale, shift = jnp.asarray(feed["scale"], jnp.float32), jnp.asarray(feed["shift"], jnp.float32)
+    keep = 1.0 - dropout
+    opt = optax.adam(learning_rate)
 
-    def mse(params: Any, x: Any, y: Any, p: Any, key: Any = None) -> Any:
+    def mse(params: Any, x: Any, y: Any, p: Any, key: Any = None, feed: Any = None) -> Any:
         """The mean squared error over rollouts ``x (B, R, Din)``: after the first frame, the previous pose
-        is the one the network gave (sequential over the R frames)."""
-        total, given = 0.0, None
-        keys = jax.random.split(key, x.shape[1]) if key is not None else [None] * x.shape[1]
-        for k in range(x.shape[1]):
-            xk = x[:, k]
-            if given is not None:
-                xk = xk.at[:, into].set(given[:, from_] * scale + shift)
+        is the one the network gave (sequential over the R frames: one compiled scan)."""
+        if key is None:  # evaluation: each row on its own, no dropout or noise
+            return jnp.mean((network.forward(params, x[:, 0], p[:, 0], jnp) - y[:, 0]) ** 2)
+
+        def frame(given: Any, step: Any) -> Any:
+            k, xk, yk, pk, sub = step
+            fed = xk.at[:, feed["into"]].set(given[:, feed["from_"]] * feed["scale"] + feed["shift"])
+            xk = jnp.where(k > 0, fed, xk)
+            noise_key, drop_key = jax.random.split(sub)
+            if input_noise > 0:
+                xk = xk + input_noise * feed["noisy"] * jax.random.normal(noise_key, xk.shape, xk.dtype)
             drop = None
-            if keys[k] is not None:
-                noise_key, drop_key = jax.random.split(keys[k])
-                if settings.input_noise > 0:
-                    xk = xk + settings.input_noise * noisy * jax.random.normal(noise_key, xk.shape, xk.dtype)
-                if settings.dropout > 0:
-                    layer_keys = jax.random.split(drop_key, network.LAYERS)
+            if dropout > 0:
+                layer_keys = jax.random.split(drop_key, network.LAYERS)
 
-                    def drop(i: int, h: Any, layer_keys: Any = layer_keys) -> Any:
-                        return jnp.where(jax.random.bernoulli(layer_keys[i], keep, h.shape), h / keep, 0.0)
+                def drop(i: int, h: Any) -> Any:
+                    return jnp.where(jax.random.bernoulli(layer_keys[i], keep, h.shape), h / keep, 0.0)
 
-            given = network.forward(params, xk, p[:, k], jnp, drop)
-            total = total + jnp.mean((given - y[:, k]) ** 2)
-        return total / x.shape[1]
+            out = network.forward(params, xk, pk, jnp, drop)
+            return out, jnp.mean((out - yk) ** 2)
 
-    def objective(params: Any, x: Any, y: Any, p: Any, key: Any) -> Any:
-        value = mse(params, x, y, p, key)
-        if settings.l1 > 0:  # the paper's L1 regularisation: the mean absolute weight of each layer
-            value = value + settings.l1 * sum(jnp.mean(jnp.abs(params[f"w{i}"])) for i in range(network.LAYERS))
+        steps = (jnp.arange(x.shape[1]), x.swapaxes(0, 1), y.swapaxes(0, 1), p.swapaxes(0, 1))
+        _, errors = jax.lax.scan(frame, jnp.zeros_like(y[:, 0]), (*steps, jax.random.split(key, x.shape[1])))
+        return errors.mean()
+
+    def objective(params: Any, x: Any, y: Any, p: Any, key: Any, feed: Any) -> Any:
+        value = mse(params, x, y, p, key, feed)
+        if l1 > 0:  # the paper's L1 regularisation: the mean absolute weight of each layer
+            value = value + l1 * sum(jnp.mean(jnp.abs(params[f"w{i}"])) for i in range(network.LAYERS))
         return value
 
     @jax.jit
-    def epoch(params: Any, state: Any, key: Any, x: Any, y: Any, p: Any, first: Any) -> Any:
+    def epoch(params: Any, state: Any, key: Any, x: Any, y: Any, p: Any, first: Any, feed: Any) -> Any:
         def step(carry: Any, idx: Any) -> Any:
             params, state, key = carry
             key, sub = jax.random.split(key)
-            rows = idx[:, None] + jnp.arange(length)[None]
-            value, grads = jax.value_and_grad(objective)(params, x[rows], y[rows], p[rows], sub)
+            rows = idx[:, None] + jnp.arange(rollout)[None]
+            value, grads = jax.value_and_grad(objective)(params, x[rows], y[rows], p[rows], sub, feed)
             updates, state = opt.update(grads, state, params)
             return (optax.apply_updates(params, updates), state, key), value
 
         key, sub = jax.random.split(key)
-        n = max(first.shape[0] // (batch * length), 1)
-        order = first[jax.random.permutation(sub, first.shape[0])[: n * batch]].reshape(n, batch)
+        size = min(batch, first.shape[0])
+        n = max(first.shape[0] // (size * rollout), 1)
+        order = first[jax.random.permutation(sub, first.shape[0])[: n * size]].reshape(n, size)
         (params, state, key), losses = jax.lax.scan(step, (params, state, key), order)
         return params, state, key, losses.mean()
 
@@ -189,16 +192,17 @@ def train(
         raise LearnError(f"{data.num_rows} rows is too little data to train on")
     norm = normalization(data.x, data.y, rows, data.input_layout, s.weights)
 
+    jax, jnp, _ = _jax()
     x = ((data.x - norm.x_mean) / norm.x_std).astype(np.float32)
     y = ((data.y - norm.y_mean) / norm.y_std).astype(np.float32)
     p = data.phase.astype(np.float32)
     first = windows(data, rows, s.rollout)
     if len(first) < 1:
         raise LearnError(f"no {s.rollout} consecutive training rows of one clip to roll out (try a shorter --rollout)")
-    train_set = (x, y, p, first)
+    train_set = (x, y, p, first, {k: jnp.asarray(v) for k, v in _feed(data, norm).items()})
     valid_set = (x[held][:, None], y[held][:, None], p[held][:, None])
     began = time.perf_counter()
-    opt, epoch, evaluate, jax = _compiled(s, len(first), _feed(data, norm))
+    opt, epoch, evaluate, jax = _compiled(s.dropout, s.batch, s.learning_rate, s.rollout, s.input_noise, s.l1)
     params = network.initial_parameters(data.x.shape[1], s.hidden, data.y.shape[1], s.seed)
     jparams = jax.tree_util.tree_map(jax.numpy.asarray, params)
     state = opt.init(jparams)
@@ -248,7 +252,7 @@ def train(
         params=best,
         norm=norm,
         skeleton=db.skeleton,
-        joints=db.joints.names(db.skeleton),
+        roles=db.joints.names(db.skeleton),
         up=db.up,
         metres_per_unit=db.metres_per_unit,
         frame_time=db.frame_time,
@@ -285,4 +289,5 @@ def _stats(db: Any) -> Mapping[str, Any]:
         "rows": int(db.num_rows),
         "fps": float(db.fps),
         "smoothing": float(db.smoothing),
+        **dict(zip(("walk_speed", "run_speed"), db.typical_speeds())),
     }

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -34,10 +35,46 @@ from .database import Database
 from .errors import SynthesisError
 from .features import trajectory_columns
 from .inertialization import Inertializer, damping, spring_to
-from .report import Synthesis
+from .report import Reference, Synthesis
 
 STAND_SPEED = 0.05  # m/s: a desired ground speed under this asks to stand
 SHARES = np.linspace(1.0, 0.0, 9)  # shares of a frame the inertialization may decay by, fastest first
+
+
+# -- what steers a character, frame by frame ----------------------------------------------------------
+class Character(Protocol):
+    """A character steered one frame at a time: :class:`MotionMatcher`, or a learned controller
+    (:class:`kinema.learn.PFNNController`); what ``kinema play`` drives. ``reference`` is what its
+    motion is made like and measured against (its skeleton, rate, unit, up axis, floor, speeds: a
+    :class:`.report.Reference` with ``template`` and ``typical_speeds()``); ``place (3,)`` and
+    ``heading`` its ground frame now (file units in the world, radians), ``ground_velocity (3,)``
+    its ground frame's velocity in it (file units per second)."""
+
+    @property
+    def reference(self) -> Reference: ...
+
+    place: np.ndarray
+    heading: float
+    ground_velocity: np.ndarray
+
+    def step(self, desired_velocity: np.ndarray, desired_heading: float) -> None:
+        """One frame toward a desired ground velocity (file units per second, the world) and heading."""
+
+    def world_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The local transforms ``(J, 4)``, ``(J, 3)`` of the frame shown, its roots in the world."""
+        ...
+
+    def desired_trajectory(self, desired_velocity: np.ndarray, desired_heading: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where the input steers: positions ``(K + 1, 3)`` and headings ``(K + 1,)`` from now on."""
+        ...
+
+    def predicted_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the character itself is going: positions ``(K + 1, 3)`` and headings from now on."""
+        ...
+
+    def status(self) -> str:
+        """One line on what it does (the clip and frame matched, the phase...)."""
+        ...
 
 
 # -- the trajectory spring -------------------------------------------------------------------------
@@ -200,6 +237,23 @@ class MotionMatcher:
         """The spring's predicted positions ``(K + 1, 3)`` and headings, from now to the last horizon."""
         times = np.concatenate([[0.0], self.times])
         return self.spring.predict(desired_velocity, desired_heading, times)
+
+    @property
+    def reference(self) -> Database:
+        return self.db
+
+    def world_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The local transforms ``(J, 4)``, ``(J, 3)`` of the pose shown, its roots in the world."""
+        q, t = self.db.world_transforms(self.quats[None], self.trans[None], self.place[None], np.array([self.heading]))
+        return q[0], t[0]
+
+    def status(self) -> str:
+        clip, frame = self.db.where(self.row)
+        return f"matched {clip}   frame {frame}   search {1e3 * self.search_seconds:.2f} ms"
+
+    def predicted_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`matched_trajectory` (:class:`Character`'s name)."""
+        return self.matched_trajectory()
 
     def matched_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """Where the playing clip goes: its future positions ``(K + 1, 3)`` and headings from the character."""

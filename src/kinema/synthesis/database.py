@@ -203,6 +203,15 @@ class Database:
         k = int(self.clip_of[row])
         return self.clips[k].label, int(row - self.starts[k])
 
+    def typical_speeds(self) -> tuple[float, float]:
+        """A walk and a run (m/s): the median and the 95th percentile of the ground speeds of the rows that
+        move faster than 0.3 m/s (1 m/s for both when none does)."""
+        speed = np.linalg.norm(self.step, axis=1) * self.fps * self.metres_per_unit
+        moving = speed[self.valid & (speed > 0.3)]
+        if not len(moving):
+            return 1.0, 1.0
+        return float(np.median(moving)), float(np.percentile(moving, 95))
+
     @cached_property
     def still(self) -> np.ndarray:
         """The rows ``(N,)`` whose 95th-percentile joint speed is at most :data:`STILL_RATIO` times the

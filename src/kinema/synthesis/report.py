@@ -14,22 +14,59 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from ..body.ground import ground_coordinates, velocities, wrap_angle
+from ..figure import UpAxis
 from ..ik import metrics as ik_metrics
 from ..ik.contacts import joint_speeds
 from ..motion import Motion
+from ..skeleton import Skeleton
 from . import metrics
 from .control import RESPONSE_TIME, STILL_TIME, Control
-from .database import Database
-from .features import ground_frames
+from .database import Clip
+from .features import Joints, ground_frames
 
 JITTER_GOAL = 2.0  # idle jitter within this many times the database's slowest frames
 
 
-def measure(db: Database, motion: Motion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+class Reference(Protocol):
+    """What a report measures a motion against: a matching :class:`~.database.Database`, or a learned
+    controller's :class:`kinema.learn.Model` (which keeps its database's measures). The skeleton, feature
+    joints, up axis, unit (metres per file unit), rate and ground-frame smoothing the motion is measured
+    with; the floor, foot skating, peak joint speeds ``(J,)`` (m/s) and slowest frames it is compared
+    with; the clips and rows, and which clip and frame a row is."""
+
+    @property
+    def skeleton(self) -> Skeleton: ...
+    @property
+    def joints(self) -> Joints: ...
+    @property
+    def up(self) -> UpAxis: ...
+    @property
+    def metres_per_unit(self) -> float: ...
+    @property
+    def fps(self) -> float: ...
+    @property
+    def smoothing(self) -> float: ...
+    @property
+    def floor(self) -> float: ...
+    @property
+    def skating(self) -> float: ...
+    @property
+    def peak_speed(self) -> np.ndarray: ...
+    @property
+    def slowest_speed(self) -> float: ...
+    @property
+    def clips(self) -> Sequence[Clip]: ...
+    @property
+    def num_rows(self) -> int: ...
+    def where(self, row: int) -> tuple[str, int]: ...
+
+
+def measure(db: Reference, motion: Motion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The actual ground velocity ``(F, 2)`` (m/s, ground axes in X, Y, Z order), facing ``(F,)`` (degrees)
     and world joint positions ``(F, J, 3)`` of a motion on the database's skeleton."""
     pos = motion.world().positions
@@ -48,7 +85,7 @@ def _stats(values: np.ndarray) -> dict[str, float]:
     }
 
 
-def _quality(db: Database, motion: Motion, pos: np.ndarray, standing: np.ndarray) -> dict:
+def _quality(db: Reference, motion: Motion, pos: np.ndarray, standing: np.ndarray) -> dict:
     """Foot skating, root jumps, the fastest joint and idle jitter of a motion, with their definitions."""
     feet = [db.skeleton.names[j] for j in db.joints.contacts]
     skating = ik_metrics.skating_ratio(motion, feet, up=db.up, metres_per_unit=db.metres_per_unit, ground=db.floor)
@@ -136,7 +173,8 @@ def summary(result: Synthesis, *, frames: bool = False) -> dict:
 
 @dataclass(eq=False)
 class Synthesis:
-    """A synthesized motion, the database and control that made it, and what happened per frame.
+    """A synthesized motion, the database (or model: a :class:`Reference`) and control that made it, and
+    what happened per frame.
 
     ``rows (F,)`` is the database row shown at each frame; ``searched (F,)`` marks the frames that
     searched and ``search_ms (F,)`` how long each took (None where nothing searched per frame: a
@@ -144,7 +182,7 @@ class Synthesis:
     facings are filled in (:func:`resolve_facing`). :meth:`summary` measures it.
     """
 
-    db: Database
+    db: Reference
     control: Control
     motion: Motion
     rows: np.ndarray

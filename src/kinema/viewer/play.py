@@ -1,14 +1,18 @@
-"""``kinema play``: a character you steer, animated live by motion matching (:mod:`kinema.synthesis`).
+"""``kinema play``: a character you steer, animated live by motion matching (:mod:`kinema.synthesis`) or
+a learned controller (:mod:`kinema.learn`).
 
 :class:`PlayState` is a :class:`~.state.ViewerState` whose one figure is driven by a
-:class:`~kinema.synthesis.MotionMatcher` instead of a clip: W A S D or the arrows (relative to the
-camera) set the desired velocity, Shift runs, a gamepad's left stick does the same; the camera
-follows the character. The ground shows the desired trajectory (the trajectory spring's point,
-yellow) and the one the matched clip takes (blue) as arrows; the HUD the matched clip and frame
-and the search time; ``i`` shows the feature vectors. :class:`.play_app.PlayApp` is the window.
+:class:`~kinema.synthesis.controller.Character` instead of a clip (a
+:class:`~kinema.synthesis.MotionMatcher` over a database, or a :class:`~kinema.learn.PFNNController`
+of a trained model): W A S D or the arrows (relative to the camera) set the desired velocity, Shift
+runs, a gamepad's left stick does the same; the camera follows the character. The ground shows the
+desired trajectory (the trajectory spring's point, yellow) and the one the character takes (the
+matched clip's or the network's, blue) as arrows; the HUD what it does (the matched clip and frame
+and the search time, or the phase); ``i`` shows motion matching's feature vectors.
+:class:`.play_app.PlayApp` is the window.
 
-The matcher steps at the database's frame rate (sequential by nature); the window draws as fast as
-it can and shows the character between its last two frames.
+The character steps at its frame rate (sequential by nature); the window draws as fast as it can
+and shows the character between its last two frames.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 from ..body.ground import ground_axes, heading_vectors
 from ..kinematics import forward_kinematics
 from ..synthesis import MotionMatcher
+from ..synthesis.controller import Character
 from ..synthesis.database import Database
 from ..synthesis.features import group_sizes
 from .controls import PLAY_CONTROLS
@@ -37,20 +42,20 @@ class PlayState(ViewerState):
 
     def __init__(
         self,
-        db: Database,
+        source: Database | Character,
         *,
         walk_speed: float | None = None,
         run_speed: float | None = None,
         size: tuple[int, int] = (1280, 720),
         mode: str = "boxes",
     ) -> None:
+        """``source``: a database (steered by motion matching) or any :class:`Character`."""
+        self.matcher: Character = MotionMatcher(source) if isinstance(source, Database) else source
+        self.db = db = self.matcher.reference  # type: ignore[assignment]
         super().__init__(up=db.up, scale=db.metres_per_unit, mode=mode, size=size, out=lambda text: None)
-        self.db = db
-        self.matcher = MotionMatcher(db)
-        speed = np.linalg.norm(db.step, axis=1) * db.fps * db.metres_per_unit
-        moving = speed[db.valid & (speed > 0.3)]
-        self.walk_speed = walk_speed or (float(np.median(moving)) if len(moving) else 1.0)
-        self.run_speed = run_speed or (float(np.percentile(moving, 95)) if len(moving) else self.walk_speed)
+        walk, run = db.typical_speeds()
+        self.walk_speed = walk_speed or walk
+        self.run_speed = run_speed or run
         self.held: set[str] = set()
         self.shift = False
         self.stick = np.zeros(2)  # a gamepad's left stick (x right, y down), set by the window
@@ -72,10 +77,9 @@ class PlayState(ViewerState):
     # -- the character -----------------------------------------------------------------------------
     def _points(self) -> np.ndarray:
         """The character's joints and End Sites ``(N, 3)`` now, in display space."""
-        db, m = self.db, self.matcher
-        q, t = db.world_transforms(m.quats[None], m.trans[None], m.place[None], np.array([m.heading]))
-        skel = db.skeleton
-        pose = forward_kinematics(skel.parents, q[0], t[0], end_parents=skel.end_parents, end_offsets=skel.end_offsets)
+        q, t = self.matcher.world_pose()
+        skel = self.db.skeleton
+        pose = forward_kinematics(skel.parents, q, t, end_parents=skel.end_parents, end_offsets=skel.end_offsets)
         return self._display(pose.points())
 
     def _display(self, points: np.ndarray) -> np.ndarray:
@@ -122,12 +126,16 @@ class PlayState(ViewerState):
 
     @cached_property
     def _reach(self) -> float:
-        """How far (display metres) any pose of the database reaches from the middle of its body (1 m at least),
-        End Sites and what is drawn around the joints included."""
+        """How far (display metres) any pose of the database (or the first pose shown) reaches from the middle of
+        its body (1 m at least), End Sites and what is drawn around the joints included."""
         db, skel = self.db, self.db.skeleton
-        pose = forward_kinematics(
-            skel.parents, db.quats, db.trans, end_parents=skel.end_parents, end_offsets=skel.end_offsets
-        )
+        if isinstance(db, Database):
+            quats, trans = db.quats, db.trans
+        else:
+            q, t = self.matcher.world_pose()
+            quats, trans = q[None], t[None] - self.matcher.place
+        ends = {"end_parents": skel.end_parents, "end_offsets": skel.end_offsets}
+        pose = forward_kinematics(skel.parents, quats, trans, **ends)
         rows = pose.points() @ self._matrix.T
         middle = np.median(pose.positions @ self._matrix.T, axis=1, keepdims=True)
         return max(1.0, float(np.linalg.norm(rows - middle, axis=-1).max()) + self.figures[0].reach)
@@ -199,7 +207,7 @@ class PlayState(ViewerState):
         lines = []
         for (positions, headings), colour in (
             (m.desired_trajectory(self.desired_velocity, self.desired_heading), DESIRED),
-            (m.matched_trajectory(), MATCHED),
+            (m.predicted_trajectory(), MATCHED),
         ):
             pts = self._display(positions)
             pts[:, 1] = 0.01
@@ -219,22 +227,21 @@ class PlayState(ViewerState):
 
     def status_lines(self, fps: float | None = None, *, interactive: bool = True) -> list[str]:
         db, m = self.db, self.matcher
-        clip, frame = db.where(m.row)
         speed = float(np.linalg.norm(m.ground_velocity)) * db.metres_per_unit
         lines = [
-            f"matched {clip}   frame {frame}   search {1e3 * m.search_seconds:.2f} ms",
+            m.status(),
             f"speed {speed:.2f} m/s   asked {np.linalg.norm(self.desired_velocity) * db.metres_per_unit:.2f} m/s"
             + ("   running" if self.shift else "")
             + (f"   {fps:.0f} fps" if fps else ""),
             "W A S D / arrows to walk, Shift to run, i features, ? help",
         ]
-        if self.show_features:
-            lines += self.feature_lines()
+        if self.show_features and isinstance(self.matcher, MotionMatcher):
+            lines += self.feature_lines(self.matcher)
         return lines
 
-    def feature_lines(self) -> list[str]:
+    def feature_lines(self, m: MotionMatcher) -> list[str]:
         """The last query and the matched row's features, group by group (normalised)."""
-        db, m = self.db, self.matcher
+        db = m.db
         out, start = [], 0
         for group, size in group_sizes(db.horizons).items():
             q = m.last_query[start : start + size]
