@@ -42,13 +42,14 @@ from .model import Model
 from .phase import STANDING_SPEED
 
 BIAS = 2.0  # the trajectory blend's exponent: larger follows the user sooner
-# The share of the network's joint positions in those fed back; the rest is the last ones moved on by the
-# predicted velocities (the paper's runtime mixes half and half). Measured on the 60 s test script of
-# starts, stops and turns with networks trained 1.5 min on the six GAMES-105 clips, mirrored, 0.5
-# against 1: at 64 units velocity error 0.33 against 0.43 m/s, skating 0.42 against 0.31, peak joint
-# speed 2.4 against 3.2x the clips'; at 256 units 0.61 against 0.85 m/s, but peaks of 18x. Not a clear
-# gain on data this small: off by default.
-SMOOTH = 1.0
+# The share of the network's joint positions in those fed back (and the roots shown); the rest is the last ones
+# moved on by the predicted velocities (the paper's runtime mixes half and half). Trained frame by frame (six
+# GAMES-105 clips, 1.5 min) it was no clear gain; with rollouts (LaFAN1's walk, 12 min, the 60 s test script)
+# 0.4 against 1: velocity error 0.123 against 0.142 m/s, the largest root step 0.013 against 0.031 m (the
+# network's hips jump when the input turns sharply), peak joint speed 1.05 against 1.44x the clips', idle
+# jitter 0.148 against 0.159 m/s, skating 0.153 against 0.172; 0.3 steps less (0.007 m, on the benchmark's
+# control) but stands less still (0.141 against 0.105 m/s), 0.5 steps more (0.017 m).
+SMOOTH = 0.4
 STAND_HALFLIFE = 0.2  # seconds: the stand amount's half-life toward whether the user asks to stand
 
 
@@ -209,7 +210,7 @@ def motion_of(model: Model, quats: np.ndarray, trans: np.ndarray) -> Motion:
     return encode(model.template, quats, trans, model.frame_time)
 
 
-def synthesize(model: Model, control, *, bias: float = BIAS, foot_lock: bool = False):  # noqa: ANN001, ANN201
+def synthesize(model: Model, control, *, bias: float = BIAS, smooth: float = SMOOTH, foot_lock: bool = False):  # noqa: ANN001, ANN201
     """The model driven by a scripted control (:class:`kinema.synthesis.Control`), from the ground's origin
     facing the first key's facing, as :func:`kinema.synthesis.synthesize` drives motion matching: the
     same frames (``round(duration * fps)``), the same report (:meth:`kinema.synthesis.Synthesis.summary`,
@@ -226,7 +227,7 @@ def synthesize(model: Model, control, *, bias: float = BIAS, foot_lock: bool = F
     velocity, facing = control.at(times)
     world_velocity = from_ground_coordinates(velocity, model.up) / model.metres_per_unit
     heading = np.radians(facing)
-    ctrl = PFNNController(model, heading=float(heading[0]), bias=bias)
+    ctrl = PFNNController(model, heading=float(heading[0]), bias=bias, smooth=smooth)
     j = model.skeleton.num_joints
     quats, trans = np.empty((frames, j, 4)), np.empty((frames, j, 3))
     contacts = np.empty((frames, 2))
