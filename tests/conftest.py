@@ -172,3 +172,12 @@ def offscreen_fixture(size: tuple[int, int]):  # noqa: ANN201 - a pytest fixture
         off.release()
 
     return offscreen
+
+
+def need_jax() -> None:
+    """JAX and optax (the ``learn`` extra, also in ``test``): skips without them, fails under ``CI=true``."""
+    import importlib.util
+
+    for name in ("jax", "optax"):
+        if importlib.util.find_spec(name) is None:
+            _missing(f"training needs {name} (the learn extra: pip install '.[learn]', or '.[test]')")

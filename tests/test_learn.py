@@ -20,7 +20,7 @@ from kinema.learn import model as model_file
 from kinema.learn import network, phase
 from kinema.learn.phase import TAU, foot_downs
 
-from .conftest import mocap_file
+from .conftest import mocap_file, need_jax
 
 CLIPS = (
     "games105_idle.bvh",
@@ -193,7 +193,9 @@ def test_phase_function_is_the_papers_catmull_rom_in_numpy() -> None:
 
 
 def test_phase_function_is_the_papers_catmull_rom_in_jax() -> None:
-    jnp = pytest.importorskip("jax.numpy", reason="JAX (the learn extra) is not installed")
+    need_jax()
+    import jax.numpy as jnp
+
     alpha = np.random.default_rng(1).normal(size=(4, 7))
     shares = np.asarray(phase.catmull_rom(jnp.asarray(PHASES, dtype=jnp.float32), jnp))
     want = np.array([_paper(alpha, p) for p in PHASES])
@@ -330,8 +332,7 @@ def test_the_library_and_a_model_need_no_jax(tmp_path) -> None:
 
 # -- training (JAX) ------------------------------------------------------------------------------------------
 def _need_jax() -> None:
-    pytest.importorskip("jax", reason="training needs JAX (the learn extra: pip install 'kinema[learn]')")
-    pytest.importorskip("optax", reason="training needs optax (the learn extra: pip install 'kinema[learn]')")
+    need_jax()
 
 
 def test_training_loss_falls_on_the_games105_clips() -> None:

@@ -143,10 +143,11 @@ def test_shift_runs(display, mocap_db, tmp_path):  # noqa: F811
 def test_a_trained_network_walks_where_the_keys_point(display, mocap_db, tmp_path):  # noqa: F811
     """``kinema play --model``: a phase-functioned network trained briefly on the mocap-db's idle and walks
     (64 units, 150 epochs) walks away from the camera while W is held, and stays on screen."""
-    pytest.importorskip("jax", reason="training needs JAX (the learn extra)")
-    pytest.importorskip("optax", reason="training needs optax (the learn extra)")
     from kinema.cli import main
 
+    from .conftest import need_jax
+
+    need_jax()
     model = tmp_path / "pfnn.npz"
     learn = ["learn", "pfnn", "--db", *mocap_paths(), "--mirror", "-o", str(model), "--hidden", "64"]
     assert main([*learn, "--epochs", "150", "--minutes", "2"]) == 0
