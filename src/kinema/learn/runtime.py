@@ -50,6 +50,9 @@ BIAS = 2.0  # the trajectory blend's exponent: larger follows the user sooner
 # jitter 0.148 against 0.159 m/s, skating 0.153 against 0.172; 0.3 steps less (0.007 m, on the benchmark's
 # control) but stands less still (0.141 against 0.105 m/s), 0.5 steps more (0.017 m).
 SMOOTH = 0.4
+# Seconds foot locking fades in and out around a contact. On bench_pfnn.py's control (the 12 min LaFAN1 model)
+# kinema.ik.foot_lock's 0.2 left skating 3.3% but moved a leg 1.22x faster than the clips; 0.3: 1.9%, 1.16x.
+LOCK_BLEND = 0.3
 STAND_HALFLIFE = 0.2  # seconds: the stand amount's half-life toward whether the user asks to stand
 
 
@@ -241,7 +244,7 @@ def synthesize(model: Model, control, *, bias: float = BIAS, smooth: float = SMO
     return Synthesis(model, control, motion, np.full(frames, -1), method="pfnn")
 
 
-def _locked(model: Model, motion: Motion, contact: np.ndarray) -> Motion:
+def _locked(model: Model, motion: Motion, contact: np.ndarray, blend: float = LOCK_BLEND) -> Motion:
     """``motion`` with the feet held during the network's contacts ``(F, 2)`` (kinema.ik.foot_lock)."""
     from ..ik import foot_lock
     from ..ik.contacts import Contacts, planted_levels
@@ -255,4 +258,5 @@ def _locked(model: Model, motion: Motion, contact: np.ndarray) -> Motion:
     levels = planted_levels(heights, contact)
     found = Contacts(touching, contact, levels, up, model.metres_per_unit, 0.05, 0.4, 0.1, 0.03, tuple(index))
     feet = [joints["left_foot"], joints["right_foot"]]
-    return foot_lock(motion, feet=feet, contacts=found, up=up, metres_per_unit=model.metres_per_unit).motion
+    mpu = model.metres_per_unit
+    return foot_lock(motion, feet=feet, contacts=found, blend=blend, up=up, metres_per_unit=mpu).motion
