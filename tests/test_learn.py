@@ -299,6 +299,26 @@ def test_damaged_and_foreign_model_files_are_one_line(tmp_path) -> None:
     assert "format 'kinema-matching-database'" in _one_line_error(db_file)
 
 
+def test_play_and_synth_refuse_a_damaged_model_in_one_line(tmp_path, capsys) -> None:
+    """``kinema play --model`` and ``synth --method pfnn`` on a file that is not a model: exit 2, one line."""
+    pytest.importorskip("glfw", reason="kinema play needs the view extra")
+    from kinema.cli import main
+
+    bad = tmp_path / "bad.npz"
+    bad.write_text("hello")
+    control = tmp_path / "c.json"
+    control.write_text('{"duration": 1, "keys": [{"time": 0, "velocity": [0, 0]}]}')
+    for argv in (
+        ["play", "--model", str(bad), "--seconds", "1"],
+        ["synth", "--method", "pfnn", "--model", str(bad), "--control", str(control), "-o", str(tmp_path / "o.bvh")],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith(f"{bad}:"), err
+    assert main(["play", "--seconds", "1"]) == 2  # neither --db nor --model
+    assert "--model" in capsys.readouterr().err
+
+
 def test_model_with_wrong_shapes_is_one_line(tmp_path) -> None:
     model = _untrained()
     model.params["w1"] = model.params["w1"][:, :3]
