@@ -8,7 +8,9 @@
   (:class:`~.controller.TrajectorySpring`), and :class:`MotionMatcher` (search every few frames,
   inertialized transitions: :mod:`.inertialization`); :func:`synthesize` drives it with a control
   file's keys and returns a :class:`Synthesis`, whose :meth:`~Synthesis.summary` (:mod:`.report`)
-  says how well it followed them.
+  says how well it followed them, against a :class:`~.report.Reference` (a database, or a learned
+  model's measures). :class:`Character` is what steers a character frame by frame (the matcher, or
+  :class:`kinema.learn.PFNNController`): what ``kinema play`` drives.
 * :mod:`.graph`: motion graphs (Kovar, Gleicher and Pighin 2002): transitions, random walks, path
   following; :func:`build_graph`, :func:`write_graph`, :func:`read_graph`.
 * :mod:`.metrics`: foot skating, root jumps, speeds, idle jitter.
@@ -18,18 +20,20 @@ whole-array. Mistakes are :class:`SynthesisError`; a clip left out of a database
 """
 
 from .control import Control, ControlKey, read_control
-from .controller import MotionMatcher, Settings, synthesize
+from .controller import Character, MotionMatcher, Settings, synthesize
 from .database import Database, build_database, read_database, write_database
 from .errors import SynthesisError, SynthesisWarning
 from .graph import MotionGraph, build_graph, read_graph, write_graph
-from .report import Synthesis
+from .report import Reference, Synthesis
 
 __all__ = [
+    "Character",
     "Control",
     "ControlKey",
     "Database",
     "MotionGraph",
     "MotionMatcher",
+    "Reference",
     "Settings",
     "Synthesis",
     "SynthesisError",
