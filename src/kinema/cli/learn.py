@@ -8,6 +8,7 @@ terminal and the model is written whole or not at all.
 from __future__ import annotations
 
 import argparse
+import time
 
 from .options import add_command, add_group, check_output, count, positive, writing, written
 from .progress import Progress
@@ -19,17 +20,19 @@ def cmd_learn_pfnn(args: argparse.Namespace) -> int:
     from ..learn.model import write_model
     from ..learn.training import HIDDEN, TrainSettings, _jax, train
 
+    began = time.perf_counter()
     check_output(args.output)
     _jax()  # say at once that JAX is missing, before reading the clips
     db = _database(args.db, args, require_future=False)
     data = prepare(db)
+    spent = (time.perf_counter() - began) / 60.0  # the budget counts from the command's start: reading included
     settings = TrainSettings(
         hidden=HIDDEN if args.hidden is None else args.hidden,
         dropout=args.dropout,
         batch=args.batch,
         learning_rate=args.learning_rate,
         epochs=args.epochs,
-        minutes=args.minutes,
+        minutes=max(args.minutes - spent, 0.01),
         seed=args.seed,
         validation=args.validation,
         input_noise=args.input_noise,
@@ -80,7 +83,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     _add_db_options(p)
     p.add_argument("-o", "--output", required=True, metavar="MODEL.npz")
-    p.add_argument("--minutes", type=positive, default=5.0, metavar="M", help="time budget (default 5)")
+    p.add_argument(
+        "--minutes", type=positive, default=5.0, metavar="M", help="time budget from the start, clips read (default 5)"
+    )
     p.add_argument("--epochs", type=count, default=1000, metavar="N", help="at most this many epochs (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="weights, shuffling, dropout and validation blocks")
     p.add_argument(  # the default is kinema.learn.training.HIDDEN's, not imported here: the parser stays light
