@@ -2,9 +2,12 @@
 
 JAX is imported here only, when training starts (the ``learn`` extra); the same code runs on a
 GPU where JAX has one. The loss is the mean squared error of the normalised outputs
-(:mod:`.data`). An epoch shuffles the training rows (from the seed) into minibatches and runs them
-as one compiled loop (``jax.lax.scan``), so Python is called once per epoch; dropout drops each
-layer's input (the paper's). Training stops after ``epochs``, or before an epoch that would end past
+(:mod:`.data`), over short rollouts: runs of ``rollout`` consecutive training rows of one clip in
+which, after the first, the previous pose in is the one the network gave (:func:`windows`). An
+epoch shuffles the rollouts (from the seed) into minibatches, as many as cover the training rows
+once, and runs them as one compiled loop (``jax.lax.scan``), so Python is called once per epoch;
+dropout drops each layer's input (the paper's). The compiled functions are kept per settings, so
+trainings of the same settings and shapes compile once. Training stops after ``epochs``, or before an epoch that would end past
 the time budget (``minutes``, counted from the start, compilation included), and keeps the
 parameters of the epoch with the lowest validation loss (the last one without validation rows).
 Given the seed, it is deterministic on one machine.
@@ -41,7 +44,7 @@ ProgressCallback = Callable[[int, int, float, "float | None", float], None]
 @dataclass
 class TrainSettings:
     """How to train (see the module's description): ``hidden`` units per hidden layer, ``dropout`` (the
-    share of each layer's inputs dropped), ``batch`` rows per minibatch, Adam's ``learning_rate``,
+    share of each layer's inputs dropped), ``batch`` rollouts per minibatch, Adam's ``learning_rate``,
     ``epochs`` at most, ``minutes`` of budget (None: no limit), ``seed``, ``validation`` share of rows
     held out (in blocks, :meth:`.data.TrainingData.validation_rows`), input group ``weights``, and
     ``input_noise``: the standard deviation (in normalised units) of Gaussian noise added to the previous
@@ -54,6 +57,8 @@ class TrainSettings:
       1.0 m/s (goal 0.21), skating 0.30; with noise 0.2: 0.26 m/s, 1.2x, 1.3 m/s, 0.32;
     * rollouts of 8 and noise 0.1, 1.5 min: 0.15 m/s, 1.16x, 0.85 m/s, 0.19; with the runtime's stand
       amount (:mod:`.runtime`) 0.12 m/s, 1.29x, 0.30 m/s, 0.13; 4 min: 0.09 m/s, 1.21x, 0.31 m/s, 0.19;
+      12 min (unmirrored, ``kinema learn pfnn --minutes 12``): 0.14 m/s, 1.44x, 0.16 m/s, 0.17, and with
+      the runtime's feedback of 0.4 (:data:`.runtime.SMOOTH`) 0.12 m/s, 1.05x, 0.15 m/s, 0.15;
     * and L1 0.01, 4 min (34 epochs against 48 at a higher load): 0.22 m/s, 1.11x, 0.24 m/s, 0.24.
 
     Rollouts of 8 with noise 0.1 are the default; L1 is off (no clear gain at equal time)."""
