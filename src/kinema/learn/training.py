@@ -7,8 +7,8 @@ which, after the first, the previous pose in is the one the network gave (:func:
 epoch shuffles the rollouts (from the seed) into minibatches, as many as cover the training rows
 once, and runs them as one compiled loop (``jax.lax.scan``), so Python is called once per epoch;
 dropout drops each layer's input (the paper's). The compiled functions are kept per settings, so
-trainings of the same settings and shapes compile once. Training stops after ``epochs``, or before an epoch that would end past
-the time budget (``minutes``, counted from the start, compilation included), and keeps the
+trainings of the same settings and shapes compile once. Training stops after ``epochs``, or before
+an epoch that would end past the time budget (``minutes``, counted from the start, compilation included), and keeps the
 parameters of the epoch with the lowest validation loss (the last one without validation rows).
 Given the seed, it is deterministic on one machine.
 """
