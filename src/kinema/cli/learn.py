@@ -91,7 +91,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(  # the default is kinema.learn.training.HIDDEN's, not imported here: the parser stays light
         "--hidden", type=count, default=None, metavar="H", help="units per hidden layer (default 256)"
     )
-    p.add_argument("--batch", type=count, default=32, metavar="B", help="rows per minibatch (default 32)")
+    p.add_argument("--batch", type=count, default=32, metavar="B", help="rollouts per minibatch (default 32)")
     p.add_argument("--learning-rate", type=positive, default=1e-3, metavar="R", help="Adam's (default 0.001)")
     p.add_argument("--dropout", type=float, default=0.3, metavar="P", help="share of each layer's inputs dropped")
     p.add_argument("--validation", type=float, default=0.1, metavar="P", help="share of rows held out, in 1 s blocks")
