@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -34,9 +35,46 @@ from .database import Database
 from .errors import SynthesisError
 from .features import trajectory_columns
 from .inertialization import Inertializer, damping, spring_to
-from .report import Synthesis
+from .report import Reference, Synthesis
 
+STAND_SPEED = 0.05  # m/s: a desired ground speed under this asks to stand
 SHARES = np.linspace(1.0, 0.0, 9)  # shares of a frame the inertialization may decay by, fastest first
+
+
+# -- what steers a character, frame by frame ----------------------------------------------------------
+class Character(Protocol):
+    """A character steered one frame at a time: :class:`MotionMatcher`, or a learned controller
+    (:class:`kinema.learn.PFNNController`); what ``kinema play`` drives. ``reference`` is what its
+    motion is made like and measured against (its skeleton, rate, unit, up axis, floor, speeds: a
+    :class:`.report.Reference` with ``template`` and ``typical_speeds()``); ``place (3,)`` and
+    ``heading`` its ground frame now (file units in the world, radians), ``ground_velocity (3,)``
+    its ground frame's velocity in it (file units per second)."""
+
+    @property
+    def reference(self) -> Reference: ...
+
+    place: np.ndarray
+    heading: float
+    ground_velocity: np.ndarray
+
+    def step(self, desired_velocity: np.ndarray, desired_heading: float) -> None:
+        """One frame toward a desired ground velocity (file units per second, the world) and heading."""
+
+    def world_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The local transforms ``(J, 4)``, ``(J, 3)`` of the frame shown, its roots in the world."""
+        ...
+
+    def desired_trajectory(self, desired_velocity: np.ndarray, desired_heading: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where the input steers: positions ``(K + 1, 3)`` and headings ``(K + 1,)`` from now on."""
+        ...
+
+    def predicted_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the character itself is going: positions ``(K + 1, 3)`` and headings from now on."""
+        ...
+
+    def status(self) -> str:
+        """One line on what it does (the clip and frame matched, the phase...)."""
+        ...
 
 
 # -- the trajectory spring -------------------------------------------------------------------------
@@ -132,6 +170,7 @@ class Settings:
     sync_halflife: float | None = 0.2
     speed_limit: float | None = 1.1
     foot_slide: float | None = 0.25
+    hold_still: bool = True
 
 
 class MotionMatcher:
@@ -177,6 +216,7 @@ class MotionMatcher:
         self._timer = s.search_interval  # the first search found this row: the next is an interval on
         self._last_input: tuple[np.ndarray, float] | None = None
         self.searched = False
+        self.standing = False  # whether the input asks to stand (Settings.hold_still)
         self.search_seconds = 0.0
         self.last_query = query
 
@@ -197,6 +237,23 @@ class MotionMatcher:
         """The spring's predicted positions ``(K + 1, 3)`` and headings, from now to the last horizon."""
         times = np.concatenate([[0.0], self.times])
         return self.spring.predict(desired_velocity, desired_heading, times)
+
+    @property
+    def reference(self) -> Database:
+        return self.db
+
+    def world_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The local transforms ``(J, 4)``, ``(J, 3)`` of the pose shown, its roots in the world."""
+        q, t = self.db.world_transforms(self.quats[None], self.trans[None], self.place[None], np.array([self.heading]))
+        return q[0], t[0]
+
+    def status(self) -> str:
+        clip, frame = self.db.where(self.row)
+        return f"matched {clip}   frame {frame}   search {1e3 * self.search_seconds:.2f} ms"
+
+    def predicted_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`matched_trajectory` (:class:`Character`'s name)."""
+        return self.matched_trajectory()
 
     def matched_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """Where the playing clip goes: its future positions ``(K + 1, 3)`` and headings from the character."""
@@ -222,21 +279,26 @@ class MotionMatcher:
             df = abs(float(wrap_angle(desired_heading - self._last_input[1])))
             sharp = dv > s.velocity_change or df > math.radians(s.facing_change)
         self._last_input = (vd, float(desired_heading))
-        end = db.next_row[self.row] < 0
-        self.searched = sharp or end or self._timer <= 0
+        self.standing = s.hold_still and float(np.linalg.norm(vd)) * db.metres_per_unit < STAND_SPEED
+        nxt = int(db.next_row[self.row])
+        held = self.standing and bool(db.still[self.row]) and (nxt < 0 or not db.still[nxt])
+        settled = self.standing and bool(db.still[self.row])  # standing on a still row: no search until the input moves
+        self.searched = sharp or (nxt < 0 and not held) or (self._timer <= 0 and not settled)
         if self.searched:
             self._search(vd, desired_heading)
+            nxt = int(db.next_row[self.row])
+            held = self.standing and bool(db.still[self.row]) and (nxt < 0 or not db.still[nxt])
         self._timer -= dt
         row = self.row
-        self.row = int(db.next_row[row])
+        self.row = row if held else nxt  # held: stays on the last still frame (see Settings.hold_still)
         before = (self.quats, self.trans, self.place, self.heading)
         # the ground frame moves as the clip does, with the inertialized offset of its velocity
         offset, rate = spring_to(self.step_offset, self.step_offset_rate, 0.0, s.halflife, dt)
         self.step_offset, self.step_offset_rate = offset, rate
         turn_offset, turn_rate = spring_to(self.turn_offset, self.turn_offset_rate, 0.0, s.halflife, dt)
         self.turn_offset, self.turn_offset_rate = float(turn_offset), float(turn_rate)
-        velocity = db.step[row] / dt + self.step_offset
-        turn = float(db.turn[row]) / dt + self.turn_offset
+        velocity = (0.0 if held else db.step[row] / dt) + self.step_offset
+        turn = (0.0 if held else float(db.turn[row]) / dt) + self.turn_offset
         q = yaw_quat(self.heading, self.up.vector)
         self.place = self.place + quat_rotate(q, velocity) * dt
         self.heading += turn * dt
@@ -260,15 +322,17 @@ class MotionMatcher:
         db, s = self.db, self.settings
         began = time.perf_counter()
         query = self._trajectory_query(desired_velocity, desired_heading, db.features[self.row])
-        best, cost = db.index.nearest(query, self.surrounding())
+        index = db.still_index if self.standing and db.still_index is not None else db.index
+        best, cost = index.nearest(query, self.surrounding())
         if best < 0:  # every row a search may find is around this one (one short clip)
-            best, cost = db.index.nearest(query)
+            best, cost = index.nearest(query)
         self.search_seconds = time.perf_counter() - began
         self.last_query = query
         self._timer = s.search_interval
         # playing on competes while the row has a future or stands still to its clip's end (the features
         # of another row see its clip's end coming, and would stop a walk)
         going = (db.valid[self.row] or db.at_rest[self.row]) and db.next_row[self.row] >= 0
+        going = going or (self.standing and bool(db.still[self.row]))  # a still row held on competes
         here = float(np.linalg.norm(query - db.features[self.row])) if going else math.inf
         if best != self.row and cost + s.transition_cost < here:
             self.transition_to(best)
