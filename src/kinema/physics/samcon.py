@@ -6,9 +6,11 @@ motion control" (Eurographics 2015) simplified to a CMA-style update per segment
 
 * The clip is cut into segments of ``segment`` seconds (0.1). The character is driven by PD servos
   (MuJoCo ``position`` actuators: force ``kp (u - q) - kv qdot`` clipped at the human-scale torque
-  limits, ``kp`` and ``kv`` the character's stable-PD gains, the ``implicitfast`` integrator, 600 Hz);
-  the target ``u`` of each step is the reference's pose one step ahead plus the segment's
-  **correction**, one offset per hinge held over the segment.
+  limits, the ``implicitfast`` integrator, 600 Hz; ``kp`` and ``kv`` the character's stable-PD gains
+  brought to ``frequency`` for the legs and trunk); the target ``u`` of each step is the reference's
+  pose one step ahead, plus ``kv / kp`` times its velocity (so the force is PD toward the reference's
+  position and velocity), plus the segment's **correction**, one offset per hinge held over the
+  segment (the arms and head corrected a tenth as much, the trunk half: ``SPREAD``).
 * For each segment, ``samples`` corrections are drawn, in ``iterations`` rounds, from a normal
   distribution (mean: the corrections the kept candidates used last; spread ``sigma`` radians),
   each simulated from the saved state of one of the ``keep`` best candidates so far (round robin).
@@ -31,8 +33,10 @@ motion control" (Eurographics 2015) simplified to a CMA-style update per segment
 
 **Parallel**: the samples of a round run in ``workers`` threads of this process, one ``MjData`` per
 thread: MuJoCo releases the GIL inside ``mj_step``, and the Python between steps is one array copy.
-No process is forked or spawned. Deterministic: the same call gives the same result whatever
-``workers`` is (the random draws come from ``seed``, the order of the results from the samples').
+No process is forked or spawned. How much a second thread gains depends on the machine being free:
+``benchmarks/bench_samcon.py`` measures threads against spawned processes. Deterministic: the same
+call gives the same result whatever ``workers`` is (the random draws come from ``seed``, the order of
+the results from the samples').
 """
 
 from __future__ import annotations
