@@ -250,8 +250,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     write_motion(
         result.motion,
         args,
-        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz, "
-        f"{summary['real_time_ratio']:.1f}x real time; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
+        f"; {summary['seconds']:.2f} s simulated at {summary['physics_hz']:g} Hz"
+        + ("" if args.method == "samcon" else f", {summary['real_time_ratio']:.1f}x real time")
+        + f"; mean joint error {summary['mean_joint_error_cm']:.2f} cm, "
         f"root {summary['root_error_cm']['mean']:.2f} cm; {fell}{assisted}{sampled}",
     )
     if result.controls is not None:
