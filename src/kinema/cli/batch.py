@@ -27,11 +27,12 @@ from .options import (
     add_precision_option,
     add_read_options,
     add_retarget_options,
-    count,
+    add_seed_option,
     load,
     positive,
     retarget_map,
     up_axis,
+    workers,
 )
 from .progress import Progress
 
@@ -168,17 +169,12 @@ def _listed(folder: str, names: list[str]) -> str:
     return ", ".join(shown)
 
 
-def _workers(text: str) -> int | str:
-    """``--workers``: a whole number of processes, or ``auto`` (the CPUs this process may use)."""
-    return "auto" if text.strip().lower() == "auto" else count(text)
-
-
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", metavar="IN_DIR", help="folder of clips (read recursively: *.bvh in any case)")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR", help="folder for manifest.csv and outputs")
     p.add_argument(
         "--workers",
-        type=_workers,
+        type=workers,
         nargs="?",
         const="auto",
         default=1,
@@ -228,7 +224,7 @@ def _shaping(p: argparse.ArgumentParser) -> None:
         metavar="RECIPE",
         help=f"also write augmented copies, e.g. mirror,rotate:4 (of {', '.join(augment.AUGMENTATIONS)})",
     )
-    p.add_argument("--seed", type=int, default=0, help="the seed augmented copies are drawn from (default 0)")
+    add_seed_option(p, "augmented copies are drawn from")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

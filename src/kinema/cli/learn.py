@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from .options import add_command, add_group, check_output, count, positive, writing, written
+from .options import add_command, add_group, add_seed_option, check_output, count, positive, writing, written
 from .progress import Progress
 from .synthesis import _add_db_options, _database
 
@@ -87,7 +87,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--minutes", type=positive, default=5.0, metavar="M", help="time budget from the start, clips read (default 5)"
     )
     p.add_argument("--epochs", type=count, default=1000, metavar="N", help="at most this many epochs (default 1000)")
-    p.add_argument("--seed", type=int, default=0, help="weights, shuffling, dropout and validation blocks")
+    add_seed_option(p, "of the weights, shuffling, dropout and validation blocks")
     p.add_argument(  # the default is kinema.learn.training.HIDDEN's, not imported here: the parser stays light
         "--hidden", type=count, default=None, metavar="H", help="units per hidden layer (default 256)"
     )

@@ -193,6 +193,16 @@ def role_pair(text: str) -> tuple[str, str | None]:
 # -- flags that several commands take ------------------------------------------------------------------------------
 
 
+def workers(text: str) -> int | str:
+    """``--workers``: a whole number of at least 1, or ``auto`` (the CPUs this process may use)."""
+    return "auto" if text.strip().lower() == "auto" else count(text)
+
+
+def add_seed_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--seed S``: a whole number, the seed ``what`` is drawn from (default 0)."""
+    parser.add_argument("--seed", type=whole, default=0, metavar="S", help=f"the seed {what} (default 0)")
+
+
 def add_read_options(parser: argparse.ArgumentParser, *, acclaim: bool = True) -> None:
     """``--offsets`` and ``--strict``, for every command that reads BVH; ``--asf`` and ``--amc-fps`` for Acclaim
     ``.amc`` inputs (``--amc-fps``, not ``--fps``: several commands' ``--fps`` is the rate they resample to),

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .._blocks import available_cpus
 from ..errors import PhysicsError
 from ..motion import Motion
 from ..physics import (
@@ -42,6 +43,7 @@ from .options import (
     add_metres_per_unit_option,
     add_read_options,
     add_report_option,
+    add_seed_option,
     add_up_option,
     check_output,
     count,
@@ -50,7 +52,7 @@ from .options import (
     number,
     positive,
     reading,
-    whole,
+    workers,
     write_motion,
     write_report,
     writing,
@@ -312,7 +314,7 @@ def _samcon(args: argparse.Namespace, character: Character, motion: Motion, seco
             motion,
             seconds=seconds,
             samples=args.samples,
-            workers=args.workers,
+            workers=available_cpus() if args.workers == "auto" else args.workers,
             seed=args.seed,
             progress=tick,
         )
@@ -561,15 +563,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", type=number, default=0.0, metavar="T", help="start T seconds into the clip")
     p.add_argument(
         "--workers",
-        type=count,
+        type=workers,
         default=1,
         metavar="N",
-        help="SAMCON: simulate samples in N threads of this process (MuJoCo releases the GIL; default 1)",
+        help="SAMCON: simulate samples in N threads of this process (MuJoCo releases the GIL; N=auto: the "
+        "CPUs this process may use; default 1)",
     )
     p.add_argument(
         "--samples", type=count, default=200, metavar="N", help="SAMCON: samples per 0.1 s segment (default 200)"
     )
-    p.add_argument("--seed", type=whole, default=0, metavar="S", help="SAMCON: random seed (default 0)")
+    add_seed_option(p, "SAMCON's samples are drawn from")
     p.add_argument(
         "--assist-hz",
         type=positive,
@@ -629,7 +632,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="environments, each in its own worker process (spawned) when N > 1 (default 1: in this process)",
     )
-    p.add_argument("--seed", type=whole, default=0, metavar="S", help="random seed (default 0)")
+    add_seed_option(p, "of the policy's weights and the environments")
     _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
 
     p = add_command(

@@ -27,6 +27,7 @@ from .options import (
     add_report_option,
     add_retarget_options,
     add_roles_option,
+    add_seed_option,
     add_size_option,
     add_up_option,
     add_window_seconds_option,
@@ -381,7 +382,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     w = add_command(ops, "walk", cmd_graph_walk, "a random walk through a graph")
     w.add_argument("graph", metavar="GRAPH.npz")
     w.add_argument("--seconds", type=positive, required=True, metavar="S", help="length of the walk")
-    w.add_argument("--seed", type=int, default=0)
+    add_seed_option(w, "the walk's random choices are drawn from")
     add_bvh_output_options(w)
     add_report_option(w, walked)
     f = add_command(ops, "path", cmd_graph_path, "the walk whose root stays closest to a path on the ground")
