@@ -485,16 +485,16 @@ def cmd_imitate(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``physics`` (export, check, track, replay) to the ``kinema`` command's subparsers."""
-    commands = add_group(
-        sub,
-        "physics",
-        "simulated characters: MJCF/URDF export, plausibility check, tracking (MuJoCo)",
-        "BVH skeletons as physics-based characters in MuJoCo (pip install 'kinema[physics]'): "
-        "one body per joint, hinges in channel order, de Leva (1996) masses, Z up, metres.",
+def _add_save_controls_option(p: argparse.ArgumentParser, when: str = "") -> None:
+    p.add_argument(
+        "--save-controls",
+        metavar="CTRL.npz",
+        help=f"{when}also write the model, initial state and every step's controls and states, to replay "
+        "(kinema physics replay)",
     )
 
+
+def _add_export(commands: argparse._SubParsersAction) -> None:
     p = add_command(
         commands,
         "export",
@@ -512,6 +512,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--limits", action="store_true", help="joint ranges: the clip's range plus 10 degrees")
     _add_model_options(p)
 
+
+def _add_check(commands: argparse._SubParsersAction) -> None:
     p = add_command(
         commands,
         "check",
@@ -534,6 +536,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     _add_model_options(p)
 
+
+def _add_track(commands: argparse._SubParsersAction) -> None:
     p = add_command(
         commands,
         "track",
@@ -587,13 +591,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="push the root body with FX,FY,FZ newtons (file axes) for 0.1 s from T seconds; repeatable",
     )
     add_report_option(p, "the tracking report")
-    p.add_argument(
-        "--save-controls",
-        metavar="CTRL.npz",
-        help="with --assist none: also write the model, initial state and every step's controls, to replay",
-    )
+    _add_save_controls_option(p, "with --assist none: ")
     _add_model_options(p)
 
+
+def _add_replay(commands: argparse._SubParsersAction) -> None:
     p = add_command(
         commands,
         "replay",
@@ -609,6 +611,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_bvh_output_options(p)
     add_report_option(p, "the replay report (rules, peak forces)")
 
+
+def _add_train(commands: argparse._SubParsersAction) -> None:
     p = add_command(
         commands,
         "train",
@@ -635,6 +639,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_seed_option(p, "of the policy's weights and the environments")
     _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
 
+
+def _add_imitate(commands: argparse._SubParsersAction) -> None:
     p = add_command(
         commands,
         "imitate",
@@ -654,6 +660,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", required=True, metavar="POLICY.npz|none", help="a policy file, or none")
     p.add_argument("--seconds", type=positive, required=True, metavar="S", help="simulate S seconds")
     p.add_argument("--start", type=number, default=0.0, metavar="T", help="start at T seconds into the clip")
-    p.add_argument("--save-controls", metavar="CTRL.npz", help="write every control and state, for replay")
+    _add_save_controls_option(p)
     add_report_option(p, "the imitation report")
     _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``physics`` (export, check, track, replay, train, imitate) to the ``kinema`` command's subparsers."""
+    commands = add_group(
+        sub,
+        "physics",
+        "simulated characters: MJCF/URDF export, plausibility check, tracking, SAMCON, imitation (MuJoCo)",
+        "BVH skeletons as physics-based characters in MuJoCo (pip install 'kinema[physics]'): "
+        "one body per joint, hinges in channel order, de Leva (1996) masses, Z up, metres.",
+    )
+    for add in (_add_export, _add_check, _add_track, _add_replay, _add_train, _add_imitate):
+        add(commands)

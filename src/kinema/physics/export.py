@@ -91,7 +91,16 @@ def mjcf(
     stable PD's implicit half), ``servos`` replaces the motors by position servos, ``integrator``
     is MuJoCo's.
     """
-    c, skel = character, character.skeleton
+    c = character
+    root, world = _mjcf_world(c, integrator)
+    _mjcf_bodies(world, c, joint_damping)
+    _mjcf_actuators(root, c, servos)
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _mjcf_world(c: Character, integrator: str) -> tuple[ET.Element, ET.Element]:
+    """The document's options, defaults and assets, and its world body with the light and the floor."""
     root = ET.Element("mujoco", model=c.name)
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
     ET.SubElement(
@@ -138,6 +147,12 @@ def mjcf(
         condim="3",
     )
 
+    return root, world
+
+
+def _mjcf_bodies(world: ET.Element, c: Character, joint_damping: np.ndarray | None) -> None:
+    """One body per joint (parents first), with its joints, inertia, geoms and End Site sites."""
+    skel = c.skeleton
     dofs_of, geoms_of = c.dofs_of, c.geoms_of
     elements: dict[int, ET.Element] = {}
     for j in c.body_order:
@@ -165,6 +180,10 @@ def mjcf(
             _mjcf_geom(body, g, rgba)
         for e in np.flatnonzero(skel.end_parents == j):
             ET.SubElement(body, "site", name=c.site_names[e], pos=_vec(skel.end_offsets[e] * c.metres_per_unit))
+
+
+def _mjcf_actuators(root: ET.Element, c: Character, servos: Servos | None) -> None:
+    """One motor per dof (or a position servo with ``servos``), its force bounded by the torque limit."""
     actuators = ET.SubElement(root, "actuator")
     for k, d in enumerate(c.dofs):
         limit = _vec([-c.torque_limit[k], c.torque_limit[k]])
@@ -182,8 +201,6 @@ def mjcf(
             user=_vec([c.kp[k], c.kd[k]]),
             **attrs,
         )
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode") + "\n"
 
 
 def _rpy(rotation: np.ndarray) -> str:
