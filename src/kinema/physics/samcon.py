@@ -159,97 +159,131 @@ def samcon(
     keep the character's own). ``progress(segment, segments, cost)`` after each
     segment. The result's ``tracking.controls`` is the straight run's control record.
     """
-    mujoco = require_mujoco()
-    c = character
-    duration = _checked(c, motion, seconds, samples, keep, iterations, sigma, segment, workers)
-    base = build_model(c)
-    ref = _Reference(c, motion, cutoff, base)
-    steps = int(round(duration / c.timestep))
-    seg_steps = max(int(round(segment / c.timestep)), 1)
-    bounds = np.arange(0, steps, seg_steps).tolist() + [steps]
-    act = c.dof_qpos
-    q_ref, v_ref, _, _ = ref.at(np.arange(steps + 1) * c.timestep)
-    # one step ahead, plus kv / kp of the reference's velocity: the servo's force is then
-    # kp (q_ref - q) + kv (qdot_ref - qdot), PD toward the reference's position and velocity
-    ratio = np.array([1.0 if c.segments[d.joint] in STIFF else frequency / c.frequency for d in c.dofs])
-    kp, kv = c.kp * ratio**2, c.kd * ratio
-    targets = q_ref[1:, act] + (kv / kp) * v_ref[1:, c.dof_qvel]
-    hinge = np.array([d.kind == "hinge" for d in c.dofs])
-    margin = np.where(hinge, _MARGIN, 0.1 * c.height)
-    lo, hi = targets.min(axis=0) - margin, targets.max(axis=0) + margin
-    xml = mjcf(c, servos=Servos(kp, kv, np.stack([lo, hi], axis=1)), integrator="implicitfast")
-    model = mujoco.MjModel.from_xml_string(xml)
-    spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-    size = mujoco.mj_stateSize(model, spec)
+    duration = _checked(character, motion, seconds, samples, keep, iterations, sigma, segment, workers)
+    sampler = _Sampler(character, motion, duration, segment, frequency, cutoff, sigma, iterations, workers, seed)
+    began = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        history, retries = sampler.search(pool, samples, keep, lost_cost, progress)
+    return sampler.result(motion, _best_path(history), retries, began)
 
-    start = mujoco.MjData(model)
-    qpos0, qvel0 = _initial_state(c, model, start, q_ref[0], v_ref[0])
-    state0 = np.empty(size)
-    mujoco.mj_getState(model, start, state0, spec)
-    features = _Features(c, model)
-    want = features.reference(q_ref[bounds[1:]], v_ref[bounds[1:]])
-    datas = [mujoco.MjData(model) for _ in range(workers)]
-    rng = np.random.default_rng(seed)
-    spread0 = np.where(hinge, sigma, 0.0) * np.array([SPREAD.get(c.segments[d.joint], 1.0) for d in c.dofs])
 
-    def run(chunk: list[tuple[np.ndarray, np.ndarray]], data: Any, s0: int, s1: int) -> list[tuple[np.ndarray, dict]]:
+class _Sampler:
+    """One SAMCON problem: the servo model, the reference's targets and features, the segments, the
+    sampling state (random draws, samples per segment) and a ``MjData`` per worker."""
+
+    def __init__(
+        self,
+        c: Character,
+        motion: Motion,
+        duration: float,
+        segment: float,
+        frequency: float,
+        cutoff: float | None,
+        sigma: float,
+        iterations: int,
+        workers: int,
+        seed: int,
+    ) -> None:
+        mujoco = require_mujoco()
+        self.mujoco, self.c, self.iterations, self.workers = mujoco, c, iterations, workers
+        self.ref = _Reference(c, motion, cutoff, build_model(c))
+        self.steps = steps = int(round(duration / c.timestep))
+        seg_steps = max(int(round(segment / c.timestep)), 1)
+        self.bounds = bounds = np.arange(0, steps, seg_steps).tolist() + [steps]
+        q_ref, v_ref, _, _ = self.ref.at(np.arange(steps + 1) * c.timestep)
+        # one step ahead, plus kv / kp of the reference's velocity: the servo's force is then
+        # kp (q_ref - q) + kv (qdot_ref - qdot), PD toward the reference's position and velocity
+        ratio = np.array([1.0 if c.segments[d.joint] in STIFF else frequency / c.frequency for d in c.dofs])
+        kp, kv = c.kp * ratio**2, c.kd * ratio
+        self.targets = targets = q_ref[1:, c.dof_qpos] + (kv / kp) * v_ref[1:, c.dof_qvel]
+        hinge = np.array([d.kind == "hinge" for d in c.dofs])
+        margin = np.where(hinge, _MARGIN, 0.1 * c.height)
+        self.lo, self.hi = targets.min(axis=0) - margin, targets.max(axis=0) + margin
+        self.xml = mjcf(c, servos=Servos(kp, kv, np.stack([self.lo, self.hi], axis=1)), integrator="implicitfast")
+        self.model = model = mujoco.MjModel.from_xml_string(self.xml)
+        self.spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.size = mujoco.mj_stateSize(model, self.spec)
+        start = mujoco.MjData(model)
+        self.qpos0, self.qvel0 = _initial_state(c, model, start, q_ref[0], v_ref[0])
+        self.state0 = np.empty(self.size)
+        mujoco.mj_getState(model, start, self.state0, self.spec)
+        self.features = _Features(c, model)
+        self.want = self.features.reference(q_ref[bounds[1:]], v_ref[bounds[1:]])
+        self.datas = [mujoco.MjData(model) for _ in range(workers)]
+        self.rng = np.random.default_rng(seed)
+        spread = np.array([SPREAD.get(c.segments[d.joint], 1.0) for d in c.dofs])
+        self.spread0 = np.where(hinge, sigma, 0.0) * spread
+        self.counts = np.zeros(len(bounds) - 1, np.int64)  # samples simulated per segment
+
+    def run(
+        self, chunk: list[tuple[np.ndarray, np.ndarray]], data: Any, s0: int, s1: int
+    ) -> list[tuple[np.ndarray, dict]]:
+        """Simulate steps ``s0:s1`` from each ``(state, correction)`` in ``data``: the end states and features."""
+        mujoco, model, spec = self.mujoco, self.model, self.spec
         out = []
         for state, correction in chunk:
             mujoco.mj_setState(model, data, state, spec)
-            u = np.clip(targets[s0:s1] + correction, lo, hi)
+            u = np.clip(self.targets[s0:s1] + correction, self.lo, self.hi)
             for row in u:  # sequential by nature: each step needs the last
                 data.ctrl[:] = row
                 mujoco.mj_step(model, data)
-            end = np.empty(size)
+            end = np.empty(self.size)
             mujoco.mj_getState(model, data, end, spec)
-            out.append((end, features.measure(data)))
+            out.append((end, self.features.measure(data)))
         return out
 
-    def sample(k: int, kept: list[_Candidate], n: int) -> list[_Candidate]:
+    def sample(self, pool: ThreadPoolExecutor, k: int, kept: list[_Candidate], n: int) -> list[_Candidate]:
         """``n`` samples of segment ``k`` from the ``kept`` candidates, in ``iterations`` rounds, by cost."""
-        s0, s1 = bounds[k], bounds[k + 1]
+        s0, s1, workers = self.bounds[k], self.bounds[k + 1], self.workers
         mean = np.mean([cand.correction for cand in kept], axis=0)
-        spread = spread0.copy()
+        spread = self.spread0.copy()
         out: list[_Candidate] = []
-        per_round = max(n // iterations, 1)
-        for _ in range(iterations):
-            corrections = mean + spread * rng.standard_normal((per_round, len(c.dofs)))
+        per_round = max(n // self.iterations, 1)
+        for _ in range(self.iterations):
+            corrections = mean + spread * self.rng.standard_normal((per_round, len(self.c.dofs)))
             parents = np.arange(per_round) % len(kept)
             jobs = [(kept[p].state, corrections[i]) for i, p in enumerate(parents)]
             chunks = [jobs[w::workers] for w in range(workers)]
-            done = list(pool.map(run, chunks, datas, [s0] * workers, [s1] * workers))
+            done = list(pool.map(self.run, chunks, self.datas, [s0] * workers, [s1] * workers))
             results: list[tuple[np.ndarray, dict]] = [None] * per_round  # type: ignore[list-item]
             for w, part in enumerate(done):
                 for j, r in enumerate(part):
                     results[w + j * workers] = r
-            cost = features.cost([r[1] for r in results], want, k)
-            counts[k] += per_round
+            cost = self.features.cost([r[1] for r in results], self.want, k)
+            self.counts[k] += per_round
             out += [_Candidate(r[0], float(cost[i]), int(parents[i]), corrections[i]) for i, r in enumerate(results)]
-            mean, spread = _update(corrections, cost, mean, spread0)
+            mean, spread = _update(corrections, cost, mean, self.spread0)
         return sorted(out, key=lambda cand: cand.cost)
 
-    start_candidate = _Candidate(state0, 0.0, -1, np.zeros(len(c.dofs)))
-    segments = len(bounds) - 1
-    history: list[list[_Candidate]] = []
-    counts = np.zeros(segments, np.int64)
-    level = np.zeros(segments, np.int64)  # samples * 2**level: raised where the character was lost
-    retries = 0
-    budget = max(MAX_RETRIES, segments // 10)
-    began = time.perf_counter()
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    def search(
+        self,
+        pool: ThreadPoolExecutor,
+        samples: int,
+        keep: int,
+        lost_cost: float,
+        progress: Callable[[int, int, float], None] | None,
+    ) -> tuple[list[list[_Candidate]], int]:
+        """Every segment's kept candidates, going back where the character was lost; and the retries."""
+        bounds, timestep = self.bounds, self.c.timestep
+        start_candidate = _Candidate(self.state0, 0.0, -1, np.zeros(len(self.c.dofs)))
+        segments = len(bounds) - 1
+        history: list[list[_Candidate]] = []
+        level = np.zeros(segments, np.int64)  # samples * 2**level: raised where the character was lost
+        retries = 0
+        budget = max(MAX_RETRIES, segments // 10)
         k = 0
         while k < segments:  # sequential by nature: each segment starts from the last one's candidates
             kept = history[k - 1] if k else [start_candidate]
-            ranked = sample(k, kept, samples * 2 ** int(level[k]))
+            ranked = self.sample(pool, k, kept, samples * 2 ** int(level[k]))
             recent = [h[0].cost for h in history[-10:]]
             if len(recent) >= 3 and ranked[0].cost > 2 * float(np.median(recent)):  # a hard segment: sample more
-                ranked = sorted(ranked + sample(k, kept, samples), key=lambda cand: cand.cost)
+                ranked = sorted(ranked + self.sample(pool, k, kept, samples), key=lambda cand: cand.cost)
             alive = [cand for cand in ranked if np.isfinite(cand.cost)][:keep]
             lost = not alive or (alive[0].cost > lost_cost and retries < budget)
             if lost:  # every sample fell, or the best is far off: go back two segments, sample them more densely
                 if retries >= budget:
                     raise PhysicsError(
-                        f"SAMCON lost the character at {bounds[k + 1] * c.timestep:.2f} s: every sample fell "
+                        f"SAMCON lost the character at {bounds[k + 1] * timestep:.2f} s: every sample fell "
                         f"after {retries} retries (try more samples)"
                     )
                 retries += 1
@@ -262,7 +296,61 @@ def samcon(
             k += 1
             if progress is not None:
                 progress(k, segments, alive[0].cost)
-    # follow the best path back (segment by segment, each kept candidate names its parent)
+        return history, retries
+
+    def result(self, motion: Motion, path: list[_Candidate], retries: int, began: float) -> Samcon:
+        """The path's controls re-simulated in one straight run, as a control record, tracking and report."""
+        c, bounds, steps = self.c, self.bounds, self.steps
+        ctrl = np.concatenate(
+            [
+                np.clip(self.targets[s0:s1] + cand.correction, self.lo, self.hi)
+                for cand, s0, s1 in zip(path, bounds[:-1], bounds[1:])
+            ]
+        )
+        qpos, actuator, passive, final = _straight_run(
+            self.mujoco, self.model, self.qpos0, self.qvel0, ctrl, self.spec, self.size
+        )
+        wall = time.perf_counter() - began
+        exact = bool(np.array_equal(final, path[-1].state))
+        record = ControlRecord(
+            self.xml,
+            c.timestep,
+            self.qpos0,
+            self.qvel0,
+            ctrl,
+            qpos,
+            skeleton_text(motion),
+            motion.offset_rule,
+            c.up.name,
+            c.metres_per_unit,
+            motion.fps,
+            method="samcon",
+            assist="none",
+        )
+        frames = qpos[output_steps(steps, c.timestep, motion.fps)]
+        errors = _errors(c, self.ref, frames, motion.fps)
+        tracking = Tracking(
+            c,
+            motion_from_qpos(c, frames, motion.frame_time, reference=motion),
+            frames,
+            **errors._asdict(),
+            assist_force=np.zeros(len(frames)),
+            assist_torque=np.zeros(len(frames)),
+            seconds=steps * c.timestep,
+            wall=wall,
+            steps=steps,
+            assist="none",
+            controls=record,
+            peak_torque=actuator,
+            peak_passive=passive[c.dof_qvel],
+        )
+        fitted, ratio = _judged(c, self.ref, frames, motion.fps)
+        cost = np.array([cand.cost for cand in path])
+        return Samcon(tracking, cost, self.counts, self.workers, wall, exact, fitted, ratio, retries)
+
+
+def _best_path(history: list[list[_Candidate]]) -> list[_Candidate]:
+    """The best last candidate's path, followed back segment by segment (each candidate names its parent)."""
     path: list[_Candidate] = []
     i = 0
     for k in range(len(history) - 1, -1, -1):
@@ -270,48 +358,7 @@ def samcon(
         path.append(cand)
         i = cand.parent
     path.reverse()
-    ctrl = np.concatenate(
-        [np.clip(targets[s0:s1] + cand.correction, lo, hi) for cand, s0, s1 in zip(path, bounds[:-1], bounds[1:])]
-    )
-    qpos, actuator, passive, final = _straight_run(mujoco, model, qpos0, qvel0, ctrl, spec, size)
-    wall = time.perf_counter() - began
-    exact = bool(np.array_equal(final, path[-1].state))
-    record = ControlRecord(
-        xml,
-        c.timestep,
-        qpos0,
-        qvel0,
-        ctrl,
-        qpos,
-        skeleton_text(motion),
-        motion.offset_rule,
-        c.up.name,
-        c.metres_per_unit,
-        motion.fps,
-        method="samcon",
-        assist="none",
-    )
-    frames = qpos[output_steps(steps, c.timestep, motion.fps)]
-    errors = _errors(c, ref, frames, motion.fps)
-    tracking = Tracking(
-        c,
-        motion_from_qpos(c, frames, motion.frame_time, reference=motion),
-        frames,
-        **errors._asdict(),
-        assist_force=np.zeros(len(frames)),
-        assist_torque=np.zeros(len(frames)),
-        seconds=steps * c.timestep,
-        wall=wall,
-        steps=steps,
-        assist="none",
-        controls=record,
-        peak_torque=actuator,
-        peak_passive=passive[c.dof_qvel],
-    )
-    fitted, ratio = _judged(c, ref, frames, motion.fps)
-    return Samcon(
-        tracking, np.array([cand.cost for cand in path]), counts, workers, wall, exact, fitted, ratio, retries
-    )
+    return path
 
 
 def _checked(
