@@ -120,8 +120,9 @@ class _Binary:
 
 
 def _number(value: np.generic) -> float | int:
-    """A float32 or integer element as the JSON number of the same value."""
-    return int(value) if np.issubdtype(type(value), np.integer) else float(value)
+    """A float32 or integer element as the JSON number of the same value (``item()``: a Python int, or
+    the float of the same value)."""
+    return value.item()
 
 
 @dataclass(frozen=True)
