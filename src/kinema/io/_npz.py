@@ -392,6 +392,25 @@ class Member:
         return math.prod(self.shape) * self.dtype.itemsize  # exact Python ints (no int64 overflow either)
 
 
+def read_members(path: str | os.PathLike, what: str, error: type[Exception]) -> dict[str, np.ndarray]:
+    """Every member of the ``.npz`` at ``path``, read with ``allow_pickle=False``: reading a file someone
+    shared never runs code. A file that is missing, unreadable, not an ``.npz``, damaged or holding
+    pickled objects is one ``error`` line, ``PATH: not a WHAT (why)`` (or ``PATH: cannot read: ...``)."""
+    name = os.fspath(path)
+    if not os.path.isfile(name):
+        raise error(f"{name}: cannot read: no such file")
+    if not zipfile.is_zipfile(name):
+        raise error(f"{name}: not a {what} (not an .npz archive)")
+    try:
+        with np.load(name, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except OSError as exc:
+        raise error(f"{name}: cannot read: {exc.strerror or exc}") from None
+    except (ValueError, EOFError, zipfile.BadZipFile) as exc:
+        why = "an object array: pickles are never loaded" if "pickle" in str(exc) else "a damaged .npz archive"
+    raise error(f"{name}: not a {what} ({why})")
+
+
 def npz_members(path: str | os.PathLike) -> dict[str, Member]:
     """The arrays of an NPZ file by name (``.npy`` dropped), where their data lies, and their CRCs.
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import os
 import time
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import PhysicsError
-from ..io._npz import write_arrays
+from ..io._npz import read_members, write_arrays
 
 POLICY_FORMAT = "kinema-ppo-policy-1"
 CURVE_COLUMNS = ("samples", "seconds", "episode_return", "episode_length", "step_reward", "samples_per_second")
@@ -151,14 +150,7 @@ def write_policy(policy: Policy, path: str | os.PathLike) -> None:
 def read_policy(path: str | os.PathLike) -> Policy:
     """The policy :func:`write_policy` wrote; anything else is a one-line :class:`PhysicsError`."""
     name = os.fspath(path)
-    try:
-        with np.load(name, allow_pickle=False) as data:
-            members = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise PhysicsError(f"{name}: no such file") from None
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        why = " ".join(str(exc).split()) or "not an .npz archive"
-        raise PhysicsError(f"{name}: not a policy file ({why})") from None
+    members = read_members(name, "policy file", PhysicsError)
     if str(members.get("format", "")) != POLICY_FORMAT:
         raise PhysicsError(f"{name}: not a policy file (no format {POLICY_FORMAT!r} in the archive)")
 

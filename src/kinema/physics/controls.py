@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import io
 import os
-import zipfile
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..errors import PhysicsError
-from ..io._npz import write_arrays
+from ..io._npz import read_members, write_arrays
 from ..motion import Motion
 
 GRAVITY_TOLERANCE = 0.01  # m/s^2 from (0, 0, -9.81)
@@ -102,19 +101,8 @@ class ControlRecord:
     def load(cls, path: str | os.PathLike) -> ControlRecord:
         """The record saved at ``path``; a file that is not one (damaged, foreign) is one :class:`PhysicsError` line."""
         name = os.fspath(path)
-        if not os.path.isfile(name):
-            raise PhysicsError(f"{name}: cannot read: no such file")
-        try:
-            if not zipfile.is_zipfile(name):
-                raise PhysicsError(f"{name}: not a control record (not an .npz archive)")
-            with np.load(name, allow_pickle=False) as data:
-                missing = [k for k in _ARRAYS + _TEXTS if k not in data.files]
-                members = {} if missing else {k: data[k] for k in _ARRAYS + _TEXTS}
-        except OSError as exc:
-            raise PhysicsError(f"{name}: cannot read: {exc.strerror or exc}") from None
-        except (ValueError, EOFError, zipfile.BadZipFile) as exc:
-            why = "an object array (pickles are never loaded)" if "pickle" in str(exc) else "not an .npz archive"
-            raise PhysicsError(f"{name}: not a control record ({why})") from None
+        members = read_members(name, "control record", PhysicsError)
+        missing = [k for k in _ARRAYS + _TEXTS if k not in members]
         if missing:
             raise PhysicsError(f"{name}: not a control record (no {', '.join(map(repr, missing))} in the archive)")
         for key in _TEXTS:

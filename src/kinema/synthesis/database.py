@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import warnings
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -28,7 +27,7 @@ from ..editing.timing import resample
 from ..errors import EditError, RetargetError
 from ..figure import UpAxis, guess_units, up_axis
 from ..ik.contacts import detect_contacts, joint_speeds
-from ..io._npz import write_arrays
+from ..io._npz import read_members, write_arrays
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..retargeting import Retargeter
@@ -325,12 +324,9 @@ def write_archive(path: str | os.PathLike, meta: Mapping, arrays: Mapping[str, n
 def read_archive(path: str | os.PathLike, fmt: str, version: int, what: str) -> tuple[dict, dict[str, np.ndarray]]:
     """The metadata and arrays :func:`write_archive` wrote, checked to be of format ``fmt`` and ``version``."""
     name = os.fspath(path)
+    arrays = read_members(name, f"kinema {what}", SynthesisError)
     try:
-        with np.load(name, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {k: data[k] for k in data.files if k != "meta"}
-    except (ValueError, EOFError, zipfile.BadZipFile):
-        raise SynthesisError(f"{name}: not a kinema {what} (not an .npz archive)") from None
+        meta = json.loads(str(arrays.pop("meta")))
     except (KeyError, json.JSONDecodeError):
         raise SynthesisError(f"{name}: not a kinema {what} (an .npz without kinema's metadata)") from None
     if not isinstance(meta, dict) or meta.get("format") != fmt:
