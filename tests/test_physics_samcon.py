@@ -141,3 +141,23 @@ def test_cli_workers_must_be_one_or_more(tmp_path, capsys):
     assert (
         stop.value.code == 2 and "argument --workers: expected a whole number of at least 1" in capsys.readouterr().err
     )
+
+
+def test_a_first_frame_that_jumps_is_skipped(walk):
+    """The bundled CMU 12_01's frame 0 turns the left arm 1.4 rad in 1/120 s (a glitch, not a pose): SAMCON
+    starts from frame 1. The LaFAN1 walk starts smoothly and keeps its first frame."""
+    from kinema.physics.qpos import qpos_from_motion
+    from kinema.physics.samcon import _leading_jumps
+
+    motion, character = walk
+    assert _leading_jumps(character, motion) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cmu = kinema.read_bvh(kinema.sample_path())
+    cmu_character = build_character(cmu)
+    assert _leading_jumps(cmu_character, cmu) == 1
+    assert _leading_jumps(cmu_character, cmu[1:]) == 0
+    result = samcon(cmu_character, cmu, seconds=0.2, samples=12, keep=4, workers=2)
+    assert result.skipped == 1 and result.summary()["skipped_frames"] == 1
+    q = qpos_from_motion(cmu_character, cmu)[:, cmu_character.dof_qpos]  # it starts in frame 1's pose
+    np.testing.assert_allclose(result.tracking.controls.qpos0[cmu_character.dof_qpos], q[1], atol=1e-9)

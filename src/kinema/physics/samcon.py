@@ -56,7 +56,7 @@ from ..motion import Motion
 from .character import Character
 from .controls import ControlRecord, output_steps, skeleton_text
 from .export import Servos, build_model, mjcf, require_mujoco
-from .qpos import local_from_qpos, motion_from_qpos
+from .qpos import local_from_qpos, motion_from_qpos, qpos_from_motion
 from .simulate import Tracking, _errors, _lowest_geom, _Reference
 
 SEGMENT_SECONDS = 0.1
@@ -85,6 +85,7 @@ SPREAD = {
 STIFF = ("upper_arm", "forearm", "hand", "head")  # servos at the character's own frequency: they follow
 MAX_RETRIES = 8  # times SAMCON may go back (at least; a tenth of the segments for a longer clip)
 LOST_COST = 0.3  # a best cost above this is a character going astray: SAMCON goes back
+JUMP = 10.0  # a first frame whose hinges move this many times the clip's median speed is a glitch: skipped
 _MARGIN = 1.0  # radians beyond the clip's range a servo's target may go (slides: a tenth of the height)
 
 
@@ -102,6 +103,7 @@ class Samcon:
     fitted_error: np.ndarray  # (frames, J) metres after one rigid fit of the whole run onto the clip
     pelvis_ratio: np.ndarray  # (frames,) the root's height over the reference's
     retries: int = 0  # times it went back after losing the character
+    skipped: int = 0  # the clip's first frames skipped as glitches (``_leading_jumps``)
 
     def summary(self) -> dict:
         t = self.tracking
@@ -115,6 +117,7 @@ class Samcon:
             samples=int(self.samples.sum()),
             samples_per_segment=[int(x) for x in self.samples],
             retries=self.retries,
+            skipped_frames=self.skipped,
             workers=self.workers,
             wall_seconds=self.wall,
             straight_run_exact=self.exact,
@@ -150,7 +153,7 @@ def samcon(
     cutoff: float | None = 8.0,
     progress: Callable[[int, int, float], None] | None = None,
 ) -> Samcon:
-    """Track ``motion`` (from its first frame) for ``seconds`` by SAMCON (see the module's description).
+    """Track ``motion`` (from its first smooth frame) for ``seconds`` by SAMCON (see the module's description).
 
     ``samples`` per segment in ``iterations`` rounds, ``keep`` candidates kept, corrections of spread
     ``sigma`` radians at first, ``workers`` threads; the servos' natural ``frequency`` (Hz: the character's
@@ -158,13 +161,39 @@ def samcon(
     ``sigma`` is a torque of the limits' scale rather than beyond them; the arms and head, which follow,
     keep the character's own). ``progress(segment, segments, cost)`` after each
     segment. The result's ``tracking.controls`` is the straight run's control record.
+
+    A clip whose first frames jump (``_leading_jumps``) is tracked from the first frame after them
+    (the result's ``skipped``): such a frame is no pose a body passes through, and starting from it with
+    its finite-difference velocity starts the character falling (the bundled CMU 12_01's left arm
+    turns 1.4 rad between frames 0 and 1, its centre of mass drops 4 cm: lost at 0.3 s).
     """
+    _checked(character, motion, seconds, samples, keep, iterations, sigma, segment, workers)
+    skipped = _leading_jumps(character, motion)
+    motion = motion[skipped:]
     duration = _checked(character, motion, seconds, samples, keep, iterations, sigma, segment, workers)
     sampler = _Sampler(character, motion, duration, segment, frequency, cutoff, sigma, iterations, workers, seed)
     began = time.perf_counter()
     with ThreadPoolExecutor(max_workers=workers) as pool:
         history, retries = sampler.search(pool, samples, keep, lost_cost, progress)
-    return sampler.result(motion, _best_path(history), retries, began)
+    return sampler.result(motion, _best_path(history), retries, began, skipped)
+
+
+def _leading_jumps(character: Character, motion: Motion) -> int:
+    """How many of the clip's first frames (at most a tenth of a second, and leaving two) jump to the next:
+    some hinge moves more than ``JUMP`` times the clip's median per-frame peak speed. A robust measure
+    (the median over the clip) of what the clip itself does, so neither its frame rate nor its style
+    matters; a low-pass filter would only smear the jump over the next frames' velocities."""
+    hinge = np.array([d.kind == "hinge" for d in character.dofs])
+    if motion.num_frames < 3 or not hinge.any():
+        return 0
+    q = qpos_from_motion(character, motion)[:, character.dof_qpos][:, hinge]
+    speed = np.abs(np.diff(q, axis=0)).max(axis=1)  # radians per frame, the fastest hinge
+    jumps = speed > JUMP * max(float(np.median(speed)), 1e-9)
+    limit = min(max(int(round(0.1 * motion.fps)), 1), motion.num_frames - 2)
+    skipped = 0
+    while skipped < limit and jumps[skipped]:
+        skipped += 1
+    return skipped
 
 
 class _Sampler:
@@ -298,7 +327,7 @@ class _Sampler:
                 progress(k, segments, alive[0].cost)
         return history, retries
 
-    def result(self, motion: Motion, path: list[_Candidate], retries: int, began: float) -> Samcon:
+    def result(self, motion: Motion, path: list[_Candidate], retries: int, began: float, skipped: int) -> Samcon:
         """The path's controls re-simulated in one straight run, as a control record, tracking and report."""
         c, bounds, steps = self.c, self.bounds, self.steps
         ctrl = np.concatenate(
@@ -346,7 +375,7 @@ class _Sampler:
         )
         fitted, ratio = _judged(c, self.ref, frames, motion.fps)
         cost = np.array([cand.cost for cand in path])
-        return Samcon(tracking, cost, self.counts, self.workers, wall, exact, fitted, ratio, retries)
+        return Samcon(tracking, cost, self.counts, self.workers, wall, exact, fitted, ratio, retries, skipped)
 
 
 def _best_path(history: list[list[_Candidate]]) -> list[_Candidate]:
