@@ -161,3 +161,30 @@ def test_a_first_frame_that_jumps_is_skipped(walk):
     assert result.skipped == 1 and result.summary()["skipped_frames"] == 1
     q = qpos_from_motion(cmu_character, cmu)[:, cmu_character.dof_qpos]  # it starts in frame 1's pose
     np.testing.assert_allclose(result.tracking.controls.qpos0[cmu_character.dof_qpos], q[1], atol=1e-9)
+
+
+def test_a_low_ankle_stands_on_its_soles():
+    """The HYU sample walk's ankles are 4.7 cm above the floor, less than a shank's capsule radius (4.8 cm):
+    lowered onto the floor in its first (standing) pose, the figure must first touch it with its soles (MuJoCo's
+    own contacts), not with the shanks' round ends (two balls under the ankles: SAMCON lost it at 2.4 s)."""
+    from kinema.physics.export import mjcf
+    from kinema.physics.qpos import qpos_from_motion
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        motion = kinema.read_bvh(corpus_file("hyu_cse4020_sample-walk.bvh"))[:30]
+    character = build_character(motion)
+    model = mujoco.MjModel.from_xml_string(mjcf(character))
+    data = mujoco.MjData(model)
+    root = character.root_qpos[int(character.skeleton.roots[0])]
+    q = qpos_from_motion(character, motion)[0]
+    for drop in np.arange(0.0, 0.1, 0.001):  # down a millimetre at a time to the first contact
+        data.qpos[:] = q
+        data.qpos[root + 2] -= drop
+        mujoco.mj_forward(model, data)
+        if data.ncon:
+            break
+    touching = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in data.contact.geom[: data.ncon].ravel()}
+    assert data.ncon and touching - {"floor"} and all(n == "floor" or str(n).endswith("_sole") for n in touching), (
+        touching
+    )

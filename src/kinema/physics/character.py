@@ -35,7 +35,7 @@ Conventions:
   with the ground only, not with each other. Each foot gets a sole box (heel to toe joint, and toe to tip) fitted to the
   clip: flat on the ground at the frame where the ankle is lowest, no less than 2% and no
   more than 6% of the figure's height below the ankle; the foot's capsules then do not touch
-  the ground, the soles do.
+  the ground, the soles do, and the bone down to the ankle stops one radius short of it.
 * **Gains** for the stable PD controller: each degree of freedom's stiffness is
   ``kp = I w^2`` and damping ``kd = 2 zeta I w``, with ``I`` the inertia of everything the
   joint carries about its centre (the trace of the subtree's inertia tensor over 3, in the
@@ -527,6 +527,13 @@ def _bodies(skeleton: Skeleton, sample: Motion, frame: _Frame, total_mass: float
     return _Bodies(segments, masses, coms, inertias, bones)
 
 
+def _short(bone: np.ndarray, radius: float) -> np.ndarray:
+    """A bone down to an ankle with a sole, stopped one capsule radius short of the ankle (at most halved):
+    the sole, not the shank's round end, meets the ground (a clip whose ankles come within a shank's
+    radius of the floor, as the HYU sample walk's 4.7 cm, would otherwise stand on two balls)."""
+    return bone * max(1.0 - radius / float(np.linalg.norm(bone)), 0.5)
+
+
 def _radii(segments: tuple[str, ...], height: float) -> np.ndarray:
     """Each body's capsule radius (metres)."""
     return np.array([RADII[s] * height for s in segments])
@@ -539,12 +546,16 @@ def _geoms(skeleton: Skeleton, sample: Motion, frame: _Frame, bodies: _Bodies, f
     ends = skeleton.end_offsets * frame.metres_per_unit
     carried = _carried(skeleton)
     radii = _radii(segments, height)
+    soled = {g.joint for g in soles}
     geoms: list[Geom] = []
     for j in range(len(skeleton)):
         if skeleton.parents[j] < 0 and any(carried[c] for c in skeleton.child_lists[j]):
             continue  # a root that only carries the figure has no shape
+        kids = [c for c in skeleton.child_lists[j] if not carried[c]]  # _bone_vectors' order: these first
         vectors = [
-            v for v in _bone_vectors(skeleton, bodies.bones, ends, carried, j) if np.linalg.norm(v) > 1e-6 * height
+            _short(v, radii[j]) if i < len(kids) and kids[i] in soled else v
+            for i, v in enumerate(_bone_vectors(skeleton, bodies.bones, ends, carried, j))
+            if np.linalg.norm(v) > 1e-6 * height
         ]
         touches = not (segments[j] == "foot" and soles)  # with soles, no foot capsule touches the ground
         if not vectors:
