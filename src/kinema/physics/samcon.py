@@ -26,6 +26,10 @@ motion control" (Eurographics 2015) simplified to a CMA-style update per segment
   angle), root orientation and position, end effectors (feet, hands, head; relative to the root),
   centre of mass (position and velocity) and balance (the centre of mass relative to the feet,
   horizontally), each against the reference in metres and radians (weights ``COST_WEIGHTS``).
+* **Start**: the clip's first smooth frame, with its (8 Hz low-passed) finite-difference velocity. Leading
+  frames that jump (some hinge faster than ``JUMP`` times the clip's median) are skipped, not smoothed: a
+  filter only spreads the jump over the next frames' velocities. The bundled CMU 12_01 (frame 0 a glitch)
+  was lost at 0.3 s; from frame 1 it keeps its feet for 2 s.
 * At the end the best path is followed back and its controls re-simulated in **one straight run**
   from the initial state: the states were saved and restored with ``mjSTATE_INTEGRATION`` (the
   solver's warm start included), so the straight run is the sampled one bit for bit, and its
