@@ -172,7 +172,9 @@ def test_cli_export_check_track(tmp_path, capsys):
     out = kinema.read_bvh(sim)
     assert out.skeleton == kinema.read_bvh(walk).skeleton and out.num_frames == 120
     data = json.loads(r.read_text())
-    assert data["assist"] == "root" and data["mean_joint_error_cm"] < 5 and "real_time_ratio" in data
+    # 4.88 cm while the shanks' round ends touched the floor under the ankles, 5.10 cm on the soles alone
+    # (CMU 12_01's frame 0 jumps; over 4 s 5.16 and 5.22 cm)
+    assert data["assist"] == "root" and data["mean_joint_error_cm"] < 5.5 and "real_time_ratio" in data
 
 
 def test_cli_unstable_simulation_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
