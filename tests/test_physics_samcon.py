@@ -163,6 +163,14 @@ def test_a_first_frame_that_jumps_is_skipped(walk):
     np.testing.assert_allclose(result.tracking.controls.qpos0[cmu_character.dof_qpos], q[1], atol=1e-9)
 
 
+def test_the_command_says_which_frame_it_started_from(tmp_path, capsys):
+    """The written BVH begins at the first smooth frame: the command's line says so (not only the report)."""
+    out = tmp_path / "s.bvh"
+    argv = ["physics", "track", kinema.sample_path(), "--assist", "none", "--method", "samcon", "--seconds", "0.1"]
+    assert main([*argv, "--samples", "8", "-o", str(out)]) == 0
+    assert "from clip frame 1 (the first frames jump: skipped)" in capsys.readouterr().err
+
+
 def test_a_low_ankle_stands_on_its_soles():
     """The HYU sample walk's ankles are 4.7 cm above the floor, less than a shank's capsule radius (4.8 cm):
     lowered onto the floor in its first (standing) pose, the figure must first touch it with its soles (MuJoCo's

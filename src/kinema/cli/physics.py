@@ -252,6 +252,11 @@ def cmd_track(args: argparse.Namespace) -> int:
         f"; SAMCON {summary['samples']} samples in {summary['segments']} segments, {summary['wall_seconds']:.0f} s "
         f"on {summary['workers']} workers, {summary['fitted_mean_joint_error_cm']:.2f} cm after a rigid fit "
         f"(worst frame {summary['fitted_max_frame_error_cm']:.2f} cm)"
+        + (
+            f"; from clip frame {summary['skipped_frames']} (the first frames jump: skipped)"
+            if summary.get("skipped_frames")
+            else ""
+        )
         if args.method == "samcon"
         else ""
     )
