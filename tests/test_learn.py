@@ -222,25 +222,11 @@ def test_network_equals_blending_the_weights_first() -> None:
 # -- model files (NumPy only) -------------------------------------------------------------------------------
 def _untrained(hidden: int = 16) -> model_file.Model:
     """A model with initial weights and the GAMES-105 data's statistics: no JAX needed."""
-    from kinema.learn.training import _stats  # the database's measures: training.py imports JAX only to train
-
     d = games105()
     norm = learn_data.normalization(d.x, d.y, np.ones(d.num_rows, bool), d.input_layout)
-    db = d.db
-    return model_file.Model(
-        params=network.initial_parameters(d.x.shape[1], hidden, d.y.shape[1], seed=4),
-        norm=norm,
-        skeleton=db.skeleton,
-        roles=db.joints.names(db.skeleton),
-        up=db.up,
-        metres_per_unit=db.metres_per_unit,
-        frame_time=db.frame_time,
-        offset_rule=db.offset_rule,
-        reference=db.reference,
-        peak_speed=db.peak_speed,
-        history=np.array([[1.0, 0.5, 0.4]]),
-        settings={"hidden": hidden, "seed": 4},
-        stats=dict(_stats(db)),
+    params = network.initial_parameters(d.x.shape[1], hidden, d.y.shape[1], seed=4)
+    return model_file.Model.of_database(
+        d.db, params, norm, history=np.array([[1.0, 0.5, 0.4]]), settings={"hidden": hidden, "seed": 4}
     )
 
 

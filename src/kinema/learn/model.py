@@ -65,6 +65,35 @@ class Model:
     settings: dict[str, Any] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
 
+    @classmethod
+    def of_database(cls, db: Any, params: dict[str, np.ndarray], norm: Normalization, **rest: Any) -> Model:
+        """A model of ``params`` and ``norm`` for a matching database's clips: its skeleton, roles, ground,
+        rate and the measures a synthesis report compares against, taken from ``db``; ``rest`` the others."""
+        stats = {
+            "floor": float(db.floor),
+            "skating": float(db.skating),
+            "slowest_speed": float(db.slowest_speed),
+            "clips": [c.label for c in db.clips],
+            "rows": int(db.num_rows),
+            "fps": float(db.fps),
+            "smoothing": float(db.smoothing),
+            **dict(zip(("walk_speed", "run_speed"), db.typical_speeds())),
+        }
+        return cls(
+            params=params,
+            norm=norm,
+            skeleton=db.skeleton,
+            roles=db.joints.names(db.skeleton),
+            up=db.up,
+            metres_per_unit=db.metres_per_unit,
+            frame_time=db.frame_time,
+            offset_rule=db.offset_rule,
+            reference=np.asarray(db.reference, np.float64),
+            peak_speed=np.asarray(db.peak_speed, np.float64),
+            stats=stats,
+            **rest,
+        )
+
     @property
     def fps(self) -> float:
         return 1.0 / self.frame_time

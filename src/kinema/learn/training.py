@@ -16,7 +16,7 @@ Given the seed, it is deterministic on one machine.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -253,22 +253,14 @@ def train(
         "clips": clips,
         "jax": jax.__version__,
     }
-    return Model(
-        params=best,
-        norm=norm,
-        skeleton=db.skeleton,
-        roles=db.joints.names(db.skeleton),
-        up=db.up,
-        metres_per_unit=db.metres_per_unit,
-        frame_time=db.frame_time,
-        offset_rule=db.offset_rule,
-        reference=np.asarray(db.reference, np.float64),
-        peak_speed=np.asarray(db.peak_speed, np.float64),
+    return Model.of_database(
+        db,
+        best,
+        norm,
         start_pose=pose,
         start_phase=float(data.phase[stillest]),
         history=np.array(history, np.float64).reshape(-1, 3),
         settings=settings_out,
-        stats=_stats(db),
     )
 
 
@@ -282,17 +274,3 @@ def _feed(data: TrainingData, norm: Any) -> dict[str, np.ndarray]:
     scale = norm.y_std[from_] / norm.x_std[into]
     shift = (norm.y_mean[from_] - norm.x_mean[into]) / norm.x_std[into]
     return {"noisy": noisy, "into": into, "from_": from_, "scale": scale, "shift": shift}
-
-
-def _stats(db: Any) -> Mapping[str, Any]:
-    """The database's measures that synthesis reports compare against."""
-    return {
-        "floor": float(db.floor),
-        "skating": float(db.skating),
-        "slowest_speed": float(db.slowest_speed),
-        "clips": [c.label for c in db.clips],
-        "rows": int(db.num_rows),
-        "fps": float(db.fps),
-        "smoothing": float(db.smoothing),
-        **dict(zip(("walk_speed", "run_speed"), db.typical_speeds())),
-    }
