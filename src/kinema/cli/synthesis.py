@@ -179,14 +179,12 @@ def _said(out: dict) -> None:
 def _synth_graph(db, control, args: argparse.Namespace) -> tuple[Motion, dict]:  # noqa: ANN001
     """Follow the control's path (its desired velocities, integrated, in time) through a motion graph."""
     from ..synthesis import graph
-    from ..synthesis.control import resolve_facing
+    from ..synthesis.control import sample_control
     from ..synthesis.report import Synthesis
 
     g = graph.build_graph(db, threshold=args.threshold)
-    control = resolve_facing(control, db.up)
-    frames = max(int(round(control.duration * db.fps)), 1)
-    times = np.arange(frames) * db.frame_time
-    velocity, facing = control.at(times)
+    control, velocity, facing = sample_control(control, db)
+    frames = len(facing)
     path = np.cumsum(_ground_point(velocity, db.up), axis=0) * db.frame_time
     path = np.concatenate([np.zeros((1, 2)), path[:-1]])
     heading = math.radians(float(facing[0]))

@@ -221,13 +221,11 @@ def synthesize(model: Model, control, *, bias: float = BIAS, smooth: float = SMO
     ``foot_lock`` holds the feet still afterwards (:func:`kinema.ik.foot_lock`) during the contacts the
     network gave (above one half), not contacts detected in the motion."""
     from ..body.ground import from_ground_coordinates
-    from ..synthesis.control import resolve_facing
+    from ..synthesis.control import sample_control
     from ..synthesis.report import Synthesis
 
-    control = resolve_facing(control, model.up)
-    frames = max(int(round(control.duration * model.fps)), 1)
-    times = np.arange(frames) * model.frame_time
-    velocity, facing = control.at(times)
+    control, velocity, facing = sample_control(control, model)
+    frames = len(facing)
     world_velocity = from_ground_coordinates(velocity, model.up) / model.metres_per_unit
     heading = np.radians(facing)
     ctrl = PFNNController(model, heading=float(heading[0]), bias=bias, smooth=smooth)

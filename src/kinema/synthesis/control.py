@@ -143,3 +143,14 @@ def resolve_facing(control: Control, up: UpAxis) -> Control:
         keys.append(ControlKey(key.time, key.velocity, facing))
         before = facing
     return Control(control.duration, tuple(keys))
+
+
+def sample_control(control: Control, clips: Any) -> tuple[Control, np.ndarray, np.ndarray]:
+    """A scripted control as the frames a character on ``clips`` (a database or a learned model: its
+    ``up``, ``fps`` and ``frame_time``) plays it: the control with its facings resolved
+    (:func:`resolve_facing`), and its ground velocities ``(F, 2)`` (m/s) and facings ``(F,)`` (degrees) at
+    each of the ``round(duration * fps)`` output frames (at least one)."""
+    control = resolve_facing(control, clips.up)
+    frames = max(int(round(control.duration * clips.fps)), 1)
+    velocity, facing = control.at(np.arange(frames) * clips.frame_time)
+    return control, velocity, facing

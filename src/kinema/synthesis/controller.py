@@ -30,7 +30,7 @@ from ..body.ground import (
 )
 from ..kinematics import forward_kinematics
 from ..rotations import angular_velocity, matrix_from_quat, quat_rotate
-from .control import Control, resolve_facing
+from .control import Control, sample_control
 from .database import Database
 from .errors import SynthesisError
 from .features import trajectory_columns
@@ -457,10 +457,8 @@ def synthesize(
     ``foot_lock`` holds the feet still during their contacts afterwards (
     :func:`kinema.ik.foot_lock`: less skating, at the price of leg speeds the clips may not have).
     """
-    control = resolve_facing(control, db.up)
-    frames = max(int(round(control.duration * db.fps)), 1)
-    times = np.arange(frames) * db.frame_time
-    velocity, facing = control.at(times)
+    control, velocity, facing = sample_control(control, db)
+    frames = len(facing)
     world_velocity = from_ground_coordinates(velocity, db.up) / db.metres_per_unit
     heading = np.radians(facing)
     matcher = MotionMatcher(db, heading=float(heading[0]), settings=settings, desired_velocity=world_velocity[0])
