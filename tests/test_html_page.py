@@ -30,7 +30,7 @@ import kinema
 from kinema.io.gltf import glb_bytes
 from kinema.io.html import html_page, write_html
 
-from ._chromium import Chromium
+from ._chromium import CDPError, Chromium
 from ._tools import require_chromium
 
 PAGE = Path(kinema.__file__).parent / "io" / "page"
@@ -157,6 +157,31 @@ def click(browser: Chromium, x: float, y: float) -> None:
 def key(browser: Chromium, name: str, code: int) -> None:
     for kind in ("rawKeyDown", "keyUp"):
         browser.page("Input.dispatchKeyEvent", type=kind, key=name, code=name, windowsVirtualKeyCode=code)
+
+
+def hover_label(browser: Chromium, mask: np.ndarray) -> str:
+    """The label shown with the pointer over the figure: tried on up to five pixels deep inside it.
+
+    A pixel whose neighbours two pixels away are all figure too, so that an edge's antialiasing (or a
+    pose one frame on, on a loaded machine) cannot put the pointer beside the figure.
+    """
+    inner = mask.copy()
+    for axis in (0, 1):
+        for shift in (-2, 2):
+            inner &= np.roll(mask, shift, axis=axis)
+    ys, xs = np.nonzero(inner)
+    assert len(xs), "no pixel deep inside the figure"
+    order = np.lexsort((xs, ys))  # row by row, from the middle one outward
+    middle = len(order) // 2
+    for k in order[[middle, middle // 2, (middle + len(order)) // 2, middle // 4, len(order) - 1 - middle // 4]]:
+        browser.page("Input.dispatchMouseEvent", type="mouseMoved", x=float(xs[k]), y=float(ys[k]))
+        try:
+            return browser.wait_until(
+                "!document.getElementById('label').hidden && document.getElementById('label').textContent", timeout=6
+            )
+        except CDPError:
+            continue
+    raise AssertionError("no label over five pixels of the figure")
 
 
 def clock_time(browser: Chromium) -> float:
@@ -400,14 +425,9 @@ def test_hostile_joint_and_file_names_stay_text(browser, pages):
         assert browser.evaluate("document.title") == title + " · kinema"
     # a joint's name under the pointer, shown as written
     key(browser, " ", 32)  # pause
-    ys, xs = np.nonzero(figure_pixels(scene_part(browser, browser.screenshot())))
-    k = len(xs) // 2
-    order = np.lexsort((xs, ys))  # a pixel inside the figure: the middle one, row by row
-    x, y = float(xs[order[k]]), float(ys[order[k]])
-    browser.page("Input.dispatchMouseEvent", type="mouseMoved", x=x, y=y)
-    label = browser.wait_until(
-        "!document.getElementById('label').hidden && document.getElementById('label').textContent"
-    )
+    browser.wait_until("document.body.dataset.state === 'paused'")
+    time.sleep(0.3)  # the paused pose drawn
+    label = hover_label(browser, figure_pixels(scene_part(browser, browser.screenshot())))
     glb = base64.b64decode(Parts(pages["hostile"].read_text(encoding="utf-8")).data()["glb"])
     size = int.from_bytes(glb[12:16], "little")
     names = {node.get("name") for node in json.loads(glb[20 : 20 + size])["nodes"]}
