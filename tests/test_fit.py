@@ -388,17 +388,17 @@ def _bad_files(tmp_path: Path) -> list[tuple[Path, str]]:
     nan = p.copy()
     nan[2, 1, 0] = np.nan
     return [
-        (text, "not an NPZ file"),
-        (damaged, "NPZ"),
+        (text, "not an .npz archive"),
+        (damaged, ".npz archive"),
         (write_positions(tmp_path / "shape.npz", positions=p[:, :, :2], names=names), "shape (frames, joints, 3)"),
         (write_positions(tmp_path / "nan.npz", positions=nan, names=names), "frame 2, joint 1"),
         (write_positions(tmp_path / "nonames.npz", positions=p), "'positions' (frames, joints, 3) and 'names'"),
         (write_positions(tmp_path / "count.npz", positions=p, names=names[:2]), "3 strings"),
         (write_positions(tmp_path / "parent.npz", positions=p, names=names, parents=np.array([-1, 0, 7])), "parent 7"),
         (write_positions(tmp_path / "loop.npz", positions=p, names=names, parents=np.array([-1, 2, 1])), "loop"),
-        (write_positions(tmp_path / "objects.npz", positions=p, names=np.array(["a", 1, None], dtype=object)), "NPZ"),
+        (write_positions(tmp_path / "objects.npz", positions=p, names=np.array(["a", 1, None], dtype=object)), "pickles are never loaded"),
         (write_positions(tmp_path / "fps.npz", positions=p, names=names, fps=np.array(-3.0)), "'fps'"),
-        (np.save(tmp_path / "single.npy", p) or tmp_path / "single.npy", "single array"),
+        (np.save(tmp_path / "single.npy", p) or tmp_path / "single.npy", "a single .npy array"),
     ]
 
 

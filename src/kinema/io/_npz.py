@@ -400,7 +400,10 @@ def read_members(path: str | os.PathLike, what: str, error: type[Exception]) -> 
     if not os.path.isfile(name):
         raise error(f"{name}: cannot read: no such file")
     if not zipfile.is_zipfile(name):
-        raise error(f"{name}: not a {what} (not an .npz archive)")
+        with open(name, "rb") as f:
+            single = f.read(6) == b"\x93NUMPY"
+        why = "a single .npy array, not an .npz archive of arrays by name" if single else "not an .npz archive"
+        raise error(f"{name}: not a {what} ({why})")
     try:
         with np.load(name, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}

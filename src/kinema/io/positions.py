@@ -9,12 +9,12 @@ with ``allow_pickle=False``: an NPZ file can carry pickled objects, which run co
 from __future__ import annotations
 
 import os
-import zipfile
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import FormatError
+from ._npz import read_members
 
 PathLike = str | os.PathLike
 
@@ -84,19 +84,7 @@ def read_positions(path: PathLike) -> JointPositions:
     """The joint positions in the NPZ file ``path`` (see the module's description); a damaged or
     foreign file is a :class:`FormatError` naming the file and what was expected."""
     where = os.fspath(path)
-    try:
-        data = np.load(where, allow_pickle=False)
-        if isinstance(data, np.lib.npyio.NpzFile):
-            with data:
-                members = {k: data[k] for k in data.files}
-    except (zipfile.BadZipFile, EOFError, zipfile.LargeZipFile, NotImplementedError) as exc:
-        raise FormatError(f"{where}: not a readable NPZ file ({exc})") from None
-    except ValueError:  # a pickled member, or bytes numpy cannot read as an NPZ or NPY file (it tries pickle last)
-        raise FormatError(
-            f"{where}: not an NPZ file of arrays (expected 'positions' and 'names'; no pickled objects)"
-        ) from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise FormatError(f"{where}: expected an NPZ file (arrays by name), found a single array")
+    members = read_members(where, "joint-positions file", FormatError)
     if "positions" not in members or "names" not in members:
         have = ", ".join(sorted(members)) or "nothing"
         raise FormatError(f"{where}: expected arrays 'positions' (frames, joints, 3) and 'names', found {have}")

@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-import zipfile
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import PhysicsError
-from ..io._npz import write_arrays
+from ..io._npz import read_members, write_arrays
 from ..io._output import output_path
 from ..motion import Motion
 from ..rotations import euler_from_matrix, quat_from_matrix
@@ -354,13 +353,8 @@ class QposClip:
 def read_qpos(path: str | os.PathLike) -> QposClip:
     """The clip :func:`write_qpos` wrote to ``path``; a file that is not one is a :class:`PhysicsError`."""
     name = os.fspath(path)
-    keys = ("qpos", "fps", "metres_per_unit", "up", "joint_names")
-    try:
-        with np.load(name, allow_pickle=False) as data:
-            missing = [k for k in keys if k not in data.files]
-            members = {} if missing else {k: data[k] for k in keys}
-    except (ValueError, EOFError, zipfile.BadZipFile):
-        raise PhysicsError(f"{name}: not a qpos file (not an .npz archive)") from None
+    members = read_members(name, "qpos file", PhysicsError)
+    missing = [k for k in ("qpos", "fps", "metres_per_unit", "up", "joint_names") if k not in members]
     if missing:
         raise PhysicsError(f"{name}: not a qpos file (no {', '.join(map(repr, missing))} in the archive)")
     qpos = members["qpos"]
