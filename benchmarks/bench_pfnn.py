@@ -24,19 +24,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from _bench import CLI, best, play_window
 
 HERE = Path(__file__).resolve().parent
 LAFAN = HERE.parents[1] / "shared" / "bvh-corpus" / "lafan1_bvhtools_test.bvh"
 START = 100  # LaFAN1 takes begin in a T-pose
-CLI = [sys.executable, "-c", "import sys; from kinema.cli import main; sys.exit(main())"]
 
 
 def control():  # noqa: ANN201 - kinema.synthesis.Control
@@ -78,37 +76,6 @@ def measured(result, took: float) -> dict:  # noqa: ANN001
         "idle_goal_m_per_s": jitter["goal"],
         "ms_per_frame": 1e3 * took / s["frames"],
     }
-
-
-def best(fn, repeat: int):  # noqa: ANN001, ANN201
-    times, out = [], None
-    for _ in range(repeat):
-        began = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - began)
-    return min(times), out
-
-
-def play_window(model: Path, seconds: float = 8.0, size: str = "1280x720") -> str | None:
-    """``kinema play --model`` in a real window (under Xvfb without a display), W held: its closing line."""
-    sys.path.insert(0, str(HERE))
-    from bench_viewer import private_display
-
-    with private_display() as shown:
-        if not shown:
-            return None
-        with tempfile.TemporaryDirectory() as tmp:
-            proc = subprocess.Popen(
-                [*CLI, "play", "--model", str(model), "--size", size, "--seconds", str(seconds)],
-                stderr=subprocess.PIPE,
-                text=True,
-                cwd=tmp,
-            )
-            if shutil.which("xdotool"):
-                time.sleep(2.0)
-                subprocess.run(["xdotool", "search", "--sync", "--name", "kinema play", "keydown", "w"])
-            err = proc.communicate(timeout=120)[1]
-    return next((x for x in err.splitlines() if x.startswith("played")), err.strip())
 
 
 def main() -> None:
@@ -155,7 +122,7 @@ def main() -> None:
     out["pfnn_foot_lock"] = measured(result, took)
     out["clips_root_step_m"] = root_step(db)
     if not args.no_play:
-        out["play"] = play_window(model_path)
+        out["play"] = play_window(["--model", str(model_path)])
     out["load_after"] = os.getloadavg()
     print(json.dumps(out, indent=1))
     rows = [

@@ -27,6 +27,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _bench import best
 
 import kinema
 from kinema.physics import Push, build_character, build_model, mjcf, plausibility, qpos_from_motion, track
@@ -52,15 +53,6 @@ def read(path: Path) -> kinema.Motion:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return kinema.read_bvh(path)
-
-
-def best(fn, repeat: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def export(motion: kinema.Motion):  # noqa: ANN201

@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _bench import best, play_window
 
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parents[1] / "shared"
@@ -80,16 +81,6 @@ mg.reduce(method="scc")
 print(json.dumps({"seconds": time.perf_counter() - began, "load_s": loaded, "nodes": mg.graph.number_of_nodes(),
                   "edges": mg.graph.number_of_edges()}))
 """
-
-
-def best(fn, repeat: int) -> tuple[float, object]:
-    """The best time of ``repeat`` calls and the last result."""
-    times, out = [], None
-    for _ in range(repeat):
-        began = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - began)
-    return min(times), out
 
 
 def databases(repeat: int) -> dict:
@@ -258,31 +249,12 @@ def graphs(repeat: int, peers: bool) -> dict:
     return out
 
 
-def play_window(seconds: float = 8.0, size: str = "1280x720", mode: str = "boxes") -> float | None:
-    """``kinema play`` in a real window (under Xvfb without a display), W held: the frame rate it reports."""
-    import shutil
-
-    sys.path.insert(0, str(HERE))
-    from bench_viewer import private_display
-
-    with private_display() as shown:
-        if not shown:
-            print("play window: skipped (no DISPLAY and no Xvfb)")
-            return None
-        cli = [sys.executable, "-c", "import sys; from kinema.cli import main; sys.exit(main())"]
-        clips = [str(MOCAP / c) for c in CLIPS]
-        with tempfile.TemporaryDirectory() as tmp:
-            proc = subprocess.Popen(
-                [*cli, "play", "--db", *clips, "--mirror", "--size", size, "--mode", mode, "--seconds", str(seconds)],
-                stderr=subprocess.PIPE,
-                text=True,
-                cwd=tmp,
-            )
-            if shutil.which("xdotool"):
-                time.sleep(2.0)
-                subprocess.run(["xdotool", "search", "--sync", "--name", "kinema play", "keydown", "w"])
-            err = proc.communicate(timeout=120)[1]
-    line = next((x for x in err.splitlines() if x.startswith("played")), err.strip())
+def play_window_rate(seconds: float = 8.0, size: str = "1280x720", mode: str = "boxes") -> float | None:
+    """``kinema play`` on the clips in a real window, W held: the frame rate it reports."""
+    line = play_window(["--db", *(str(MOCAP / c) for c in CLIPS), "--mirror", "--mode", mode], seconds, size)
+    if line is None:
+        print("play window: skipped (no DISPLAY and no Xvfb)")
+        return None
     drawn = float(line.split("drew ")[1].split("(")[1].split(" per")[0])
     print(f"play window (glfw on Xvfb, {size}, {mode}, buffer swaps, W held): {line}")
     return drawn
@@ -306,7 +278,7 @@ def main() -> None:
         graphs(args.repeat, not args.no_peers)
     if "play" in only:  # kinema play in its own process, under a private X server
         for mode in ("boxes", "capsules", "lines"):
-            play_window(mode=mode)
+            play_window_rate(mode=mode)
     print(f"load average after: {os.getloadavg()}")
 
 

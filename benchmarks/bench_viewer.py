@@ -18,12 +18,12 @@ least real time), ``--json PATH`` also writes its figures as JSON (``bench_goals
 
 from __future__ import annotations
 
-import contextlib
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
 from pathlib import Path
+
+from _bench import private_display
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "bvh-corpus"
 SIX = [  # about 60 joints each (52..75)
@@ -85,37 +85,6 @@ def bench_frame_rate(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) 
         f"{size[0]}x{size[1]}: {fps:.1f} frames/s  (goal 60)"
     )
     return fps
-
-
-@contextlib.contextmanager
-def private_display() -> Iterator[bool]:
-    """``DISPLAY`` set for the block: the one there is, or a private Xvfb started for it (False: neither)."""
-    import os
-    import shutil
-    import subprocess
-
-    if os.environ.get("DISPLAY"):
-        yield True
-        return
-    if shutil.which("Xvfb") is None:
-        yield False
-        return
-    read, write = os.pipe()
-    xvfb = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
-        pass_fds=(write,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write)
-    with os.fdopen(read) as pipe:
-        os.environ["DISPLAY"] = ":" + pipe.readline().strip()
-    try:
-        yield True
-    finally:
-        del os.environ["DISPLAY"]
-        xvfb.terminate()
-        xvfb.wait()
 
 
 def bench_window(seconds: float = 5.0, size: tuple[int, int] = (1280, 720)) -> float | None:
