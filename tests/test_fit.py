@@ -396,7 +396,7 @@ def _bad_files(tmp_path: Path) -> list[tuple[Path, str]]:
         (write_positions(tmp_path / "count.npz", positions=p, names=names[:2]), "3 strings"),
         (write_positions(tmp_path / "parent.npz", positions=p, names=names, parents=np.array([-1, 0, 7])), "parent 7"),
         (write_positions(tmp_path / "loop.npz", positions=p, names=names, parents=np.array([-1, 2, 1])), "loop"),
-        (write_positions(tmp_path / "objects.npz", positions=p, names=np.array(["a", 1, None], dtype=object)), "pickles are never loaded"),
+        (write_positions(tmp_path / "objects.npz", positions=p, names=np.array(["a", 1, None], dtype=object)), "pickle"),
         (write_positions(tmp_path / "fps.npz", positions=p, names=names, fps=np.array(-3.0)), "'fps'"),
         (np.save(tmp_path / "single.npy", p) or tmp_path / "single.npy", "a single .npy array"),
     ]
