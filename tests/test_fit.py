@@ -387,6 +387,7 @@ def _bad_files(tmp_path: Path) -> list[tuple[Path, str]]:
     damaged.write_bytes(damaged.read_bytes()[:200])
     nan = p.copy()
     nan[2, 1, 0] = np.nan
+    objects = np.array(["a", 1, None], dtype=object)
     return [
         (text, "not an .npz archive"),
         (damaged, ".npz archive"),
@@ -396,7 +397,7 @@ def _bad_files(tmp_path: Path) -> list[tuple[Path, str]]:
         (write_positions(tmp_path / "count.npz", positions=p, names=names[:2]), "3 strings"),
         (write_positions(tmp_path / "parent.npz", positions=p, names=names, parents=np.array([-1, 0, 7])), "parent 7"),
         (write_positions(tmp_path / "loop.npz", positions=p, names=names, parents=np.array([-1, 2, 1])), "loop"),
-        (write_positions(tmp_path / "objects.npz", positions=p, names=np.array(["a", 1, None], dtype=object)), "pickle"),
+        (write_positions(tmp_path / "objects.npz", positions=p, names=objects), "pickle"),
         (write_positions(tmp_path / "fps.npz", positions=p, names=names, fps=np.array(-3.0)), "'fps'"),
         (np.save(tmp_path / "single.npy", p) or tmp_path / "single.npy", "a single .npy array"),
     ]
