@@ -47,14 +47,12 @@ PAIRS = {
 }
 FIGURES = ("hierarchy", "frames", "limbs", "path", "drift", "height", "turns")
 
-# checks that fail on the current code: (pair, figure) -> what was measured. Both pairs' sources drift
-# by this measure themselves (the judge's contacts hold while a heel rises within 3 cm of the floor, and
-# Perfume's dancer pivots on planted feet): with --no-contacts the result drifts as its source does.
-KNOWN_FAILURES: dict[tuple[str, str], str] = {
-    ("games105-mixamo", "drift"): "planted feet drift 4.64 cm p90 (> 1 cm); the source's own 3.76 cm",
-    ("games105-mixamo", "height"): "lowest foot point off the source's height by |p90| 2.26 cm (> 2 cm)",
-    ("perfume-noitom", "drift"): "planted feet drift 1.58 cm p90 (> 1 cm); the source's own 2.80 cm",
-}
+# checks that fail on the current code: (pair, figure) -> what was measured (each a strict xfail). None now:
+# games105-mixamo (drift 4.64 cm, height 2.26 cm) and perfume-noitom (drift 1.58 cm) pass since a foot is
+# held for the whole of its contact, heel strike and heel rise within it included, a long toe bone no
+# longer digs in at toe-off (lifting the figure, and its planted foot, with it) and a target foot with no
+# toe joint has its toes' End Site held; their sources drift 3.76 and 2.80 cm by this measure themselves.
+KNOWN_FAILURES: dict[tuple[str, str], str] = {}
 
 
 def _clip(path: Path, frames: int | None, folder: Path) -> Path:
@@ -213,6 +211,40 @@ def test_corpus_pair(pair, figure, folders):
         assert p90 <= 0.02, (
             f"feet off the source's height above its floor: median {median * 100:+.2f} cm, |p90| {p90 * 100:.2f} cm"
         )
+
+
+def test_feet_roll_where_the_source_rolls(folders):
+    """Held feet still roll: where the source's heel rises while its toe is planted (toe-off), the result's
+    does too, and where its toe comes down onto a planted heel (heel strike, from 0.2 s before the heel's
+    contact; one struck before the clip starts is left out), the result's toe comes down too; each by at
+    least half the source's (a foot held flat through the source's contacts fails)."""
+    pair = "games105-mixamo"  # a walk: heel strikes and toe-offs
+    m = measure(pair, folders[pair])
+    src_name, tgt_name, _ = PAIRS[pair]
+    sb, tb = judge.BODIES[src_name], judge.BODIES[tgt_name]
+    src, out = m["src"], m["out"]
+    s_pos, s_ends = source_positions(src_name, src, sb)
+    r_pos, _, r_ends = judge.fk(out)
+    s_up, t_up = judge.UP[sb.up], judge.UP[tb.up]
+    ms, mt = sb.metres_per_unit, tb.metres_per_unit
+    before = int(round(0.2 / src.frame_time))
+    rolls = []
+    for side in ("left", "right"):
+        s_ankle, r_ankle = s_pos[:, src.index(sb.joint(side, "foot"))], r_pos[:, out.index(tb.joint(side, "foot"))]
+        s_toe, r_toe = judge.toe_point(src, sb, side, s_pos, s_ends), judge.toe_point(out, tb, side, r_pos, r_ends)
+        s_ha, r_ha, s_ht, r_ht = s_ankle @ s_up * ms, r_ankle @ t_up * mt, s_toe @ s_up * ms, r_toe @ t_up * mt
+        for a, b in judge.runs(judge.contacts(s_toe, s_up, ms, src.frame_time)):  # toe-off
+            rolls.append((f"{side} heel rises, frames {a}-{b}", s_ha[a:b].max() - s_ha[a], r_ha[a:b].max() - r_ha[a]))
+        for a, b in judge.runs(judge.contacts(s_ankle, s_up, ms, src.frame_time)):  # heel strike
+            if a < before:
+                continue  # struck before the clip starts
+            k = a - before
+            fall = (s_ht[k] - s_ht[k:b].min(), r_ht[k] - r_ht[k:b].min())
+            rolls.append((f"{side} toe comes down, frames {k}-{b}", *fall))
+    rolled = [r for r in rolls if r[1] > 0.02]
+    assert len(rolled) >= 3, rolls  # two toe-offs and a heel strike in the clip
+    flat = [(what, round(s * 100, 1), round(r * 100, 1)) for what, s, r in rolled if r < 0.5 * s]
+    assert not flat, f"the result's foot does not roll as the source's (cm, source and result): {flat}"
 
 
 def test_the_pairs_cover_the_schemes_units_axes_and_poses():

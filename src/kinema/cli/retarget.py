@@ -54,7 +54,7 @@ def print_report(report: dict) -> None:
         print(
             f"Feet during the source's contacts ({kept}): "
             f"drift {_stats(report['contact_drift_m']['all'], ' cm', 100, 'p90')}; over the whole contacts, "
-            f"heels lifting: p90 {report['contact_drift_whole_contacts_m']['all']['p90'] * 100:.2f} cm"
+            f"heels let go: p90 {report['contact_drift_whole_contacts_m']['all']['p90'] * 100:.2f} cm"
         )
     feet = {k: v for k, v in report["feet_deg"].items() if k != "definition"}
     if feet:

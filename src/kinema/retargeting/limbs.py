@@ -3,15 +3,19 @@
 **Planted feet.** A target whose bones are not the source's scaled (a longer shin, a wider pelvis)
 slides its feet a little even with every bone along the source's. During each of the source's
 contacts the foot is *pinned*: by its ankle while the ankle is planted, by its toe while only the
-toe is (the heel lifting), at the middle (the median) of where the transfer put it over the contact,
-so each pin moves the foot by half its slide at most; a pin that follows another at once starts
-where the foot already is, so the foot never jumps. Only the horizontal place is pinned; the height
-is the transfer's (the source's own). Between contacts the pin's shift fades out and in over
-``blend`` seconds (smootherstep). The legs reach their pinned ankles by analytic two-bone IK
-(:func:`kinema.ik.twobone.solve_two_bone`), the knee bending about the limb's own hinge (one axis per
-clip in the thigh's frame: no pole, which near a straight leg lies on the hip-ankle line and flips
-it), and the foot keeps its world orientation, so the foot and toe bones stay along the source's and
-only the thigh and shin turn, as little as the pin needs.
+toe is (the heel lifting), each pin where the transfer put that joint over the contact: the ankle at
+the middle (the median) of its path, so each pin moves the foot by half its slide at most, but no
+lower than the leg reaches on the contact's first frame (a heel strikes with the leg stretched, and
+a pin it cannot reach would be given up there, the ankle sinking as the contact starts), by at most
+``START_RAISE`` metres (higher, the knee bends away from the source's); the toe at the median of its
+place, at the ``TOE_LEVEL`` percentile of its heights (where it rests, not where it comes down or
+pivots up).
+Between contacts the pin's shift fades out and in over ``blend`` seconds (smootherstep). The legs
+reach their pinned ankles by analytic two-bone IK (:func:`kinema.ik.twobone.solve_two_bone`), the
+knee bending about the limb's own hinge (one axis per clip in the thigh's frame: no pole, which
+near a straight leg lies on the hip-ankle line and flips it), and the foot keeps its world
+orientation (turned toward its planted toe while both are down), so the foot and toe bones stay
+along the source's and only the thigh and shin turn, as little as the pin needs.
 
 **Hands** (``keep=("hands",)``) the same way: the wrist at the source's wrist path turned and
 scaled as the root's (toward it, the arm stretched as the source's, where it is out of reach), the
@@ -59,6 +63,10 @@ def fade(shift: np.ndarray, known: np.ndarray, frames: float) -> np.ndarray:
     return out
 
 
+START_RAISE = 0.02  # metres an ankle's pin may be raised to be reached on its contact's first frame
+TOE_LEVEL = 40.0  # percentile of its heights over a contact where a toe's pin is
+
+
 def _median_pins(path: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """For each run of ``mask``, the median of ``path`` ``(F, 3)`` over it, on every frame of the run."""
     pins = np.zeros_like(path)
@@ -67,12 +75,33 @@ def _median_pins(path: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return pins
 
 
+def _resting(pins: np.ndarray, path: np.ndarray, mask: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``pins`` ``(F, 3)`` put, run by run of ``mask``, at the ``TOE_LEVEL`` percentile of ``path``'s heights."""
+    out = pins.copy()
+    for a, b in runs(mask):
+        out[a:b] += (np.percentile(path[a:b] @ up, TOE_LEVEL) - pins[a] @ up) * up
+    return out
+
+
+def _reached_at_start(
+    pins: np.ndarray, mask: np.ndarray, hip: np.ndarray, length: np.ndarray, up: np.ndarray, most: float
+) -> np.ndarray:
+    """``pins`` ``(F, 3)`` raised, run by run of ``mask``, as far as the leg (``hip`` ``(F, 3)``, its reach
+    ``length`` ``(F,)``) needs to reach the run's pin on its first frame, by at most ``most`` (file units)."""
+    out = pins.copy()
+    for a, b in runs(mask):
+        raised = within_reach(pins[a : a + 1], hip[a : a + 1], length[a : a + 1], up)[0]
+        out[a:b] += min(max(float((raised - pins[a]) @ up), 0.0), most) * up
+    return out
+
+
 def pin_foot(
     ankle: np.ndarray,
     toe: np.ndarray | None,
     on_ankle: np.ndarray,
     on_toe: np.ndarray,
     blend: float,
+    leg: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """How one foot is pinned (see the module's description): the ankle's shift ``(F, 3)`` and the foot's
     turn as rotation vectors ``(F, 3)``, both faded out between contacts over ``blend`` frames.
@@ -80,13 +109,22 @@ def pin_foot(
     ``ankle``, ``toe`` are the transfer's positions ``(F, 3)``; ``on_ankle``, ``on_toe`` the contacts.
     While the ankle is planted it stays at its pin; while the toe is planted too, the foot turns so
     it points at the toe's pin; while the toe alone is, the foot turns as the transfer turns it
-    about the toe's pin (the heel lifting)."""
-    pin_a = _median_pins(ankle, on_ankle)
+    about the toe's pin (the heel lifting). ``leg``: the hip's path ``(F, 3)``, the leg's reach
+    ``(F,)``, the up vector and the metres per file unit, for the pins' heights (without it, the
+    medians of the paths)."""
+    median = _median_pins(ankle, on_ankle)
+    pin_a = median
+    if leg is not None:
+        hip, reach_length, up, metres_per_unit = leg
+        pin_a = _reached_at_start(median, on_ankle, hip, reach_length, up, START_RAISE / metres_per_unit)
     shift_a = fade(pin_a - ankle, on_ankle, blend)
     if toe is None or not on_toe.any():
         return shift_a, np.zeros_like(ankle)
     foot = toe - ankle
-    pin_t = _median_pins(toe + shift_a, on_toe)
+    carried = toe + fade(median - ankle, on_ankle, blend)  # the toe moved along with the ankle's slide
+    pin_t = _median_pins(carried, on_toe)
+    if leg is not None:
+        pin_t = _resting(pin_t, carried, on_toe, leg[2])
     both = on_ankle & on_toe
     turn = fade(np.where(both[:, None], axis_angle_from_quat(between_quat(foot, pin_t - pin_a)), 0.0), both, blend / 2)
     turned = np.einsum("fij,fj->fi", matrix_from_axis_angle(turn), foot)

@@ -39,7 +39,7 @@ class Retargeted:
     """A retargeted motion with what made it: the plan, the source, the source's planted contacts (None
     when none could be found; contacts in which the source's foot slides are left out), whether they
     were kept, the notes of what could not be done as asked, and the frames each of the target's foot
-    joints was pinned (``held``: an ankle is let go while its heel lifts and its toe holds)."""
+    joints was pinned (``held``: an ankle is let go where its leg no longer reaches it and its toe holds)."""
 
     motion: Motion
     source: Motion
@@ -196,11 +196,12 @@ def quality(done: Retargeted) -> dict:
         contacts = target_contacts(jm, t_ref.up, t_mpu, result.positions, found)
         report["contact_drift_m"] = {
             "definition": "distance from where the joint was on the first frame of each run, every frame of "
-            "the runs in which it was pinned (the source's contacts, an ankle let go while its heel lifts)",
+            "the runs in which it was pinned (the source's contacts, an ankle let go where its leg no longer "
+            "reaches it)",
             **_drift(done.held or contacts, result, t_mpu),
         }
         report["contact_drift_whole_contacts_m"] = {
-            "definition": "the same over the whole of the source's contacts (a heel lifting moves its ankle)",
+            "definition": "the same over the whole of the source's contacts (a heel let go moves its ankle)",
             **_drift(contacts, result, t_mpu),
         }
     depth = np.maximum(0.0, -ht)

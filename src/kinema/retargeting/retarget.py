@@ -1,9 +1,10 @@
 """``retarget``: a humanoid's motion on another humanoid's skeleton, its contacts kept.
 
 The transfer (:mod:`.transfer`) puts every mapped limb along the source's and the hips on the
-source's path scaled by the leg-length ratio; the figure then goes up or down, frame by frame
-during the source's contacts, so its soles touch the target's ground where the source's touch its
-own (:func:`_ground_rise`). Then, unless ``contacts=False``, the feet planted in the source
+source's path scaled by the leg-length ratio; toes whose tips would reach deeper below their toe
+joints than the source's are bent up (:func:`_toes_no_deeper`); the figure then goes up or down,
+frame by frame during the source's contacts, so its soles touch the target's ground where the
+source's touch its own (:func:`_ground_rise`). Then, unless ``contacts=False``, the feet planted in the source
 (:func:`kinema.ik.detect_contacts` on the source, its ankles and toes; contacts in which the
 source's own foot slides are left out) are pinned for as long as the source's contacts last, the
 legs re-solved by analytic two-bone IK (:mod:`.limbs`); with ``keep=("hands",)`` the wrists follow
@@ -23,9 +24,11 @@ import numpy as np
 from ..body import SIDES, UpAxis
 from ..errors import IKError, RetargetError
 from ..ik import detect_contacts
+from ..ik._geometry import between_quat
 from ..ik.contacts import Contacts, runs
 from ..kinematics import WorldPose, forward_kinematics
 from ..motion import Motion
+from ..rotations import matrix_from_quat
 from ..skeleton import Skeleton
 from .feet import foot_points, ground_height, lowest_points, target_contacts
 from .limbs import fade, pin_foot, reach, within_reach
@@ -247,7 +250,7 @@ def choose_reference(
 
 BLEND = 0.2  # seconds a pin's shift takes to fade in and out around a contact
 _STRETCH = 0.9995  # share of its length a leg may stretch to, to reach its pinned ankle
-_HEEL_LIFT = 0.01  # metres: an ankle this far above its planted level, its toe planted, has its heel lifting
+_SHORT = 0.001  # metres: a leg this far short of its pinned ankle does not reach it
 
 
 def apply_plan(
@@ -277,6 +280,7 @@ def apply_plan(
     held = None
     if found is not None:
         found = planted(found, pose, notes)
+    world = _toes_no_deeper(the_plan, world, translations, pose)
     rise = _ground_rise(the_plan, target_pose(tgt, world, translations), pose, found, s_ground, motion.fps)
     mover_joint = mover(tgt, jm.target_roles["hips"])
     assert mover_joint is not None
@@ -378,49 +382,127 @@ def _pin_feet(
     the_plan: RetargetPlan, world: np.ndarray, translations: np.ndarray, found: Contacts, fps: float, notes: list[str]
 ) -> tuple[np.ndarray, np.ndarray, Contacts]:
     """World rotations and local translations with the legs re-solved so each planted foot is pinned
-    (:mod:`.limbs`), a pinned ankle out of reach raised (the hips never go down: on a straight leg a
-    centimetre bends the knee by ten degrees, away from the source's); and the frames each target foot
-    joint was pinned (an ankle is let go while its heel lifts and its toe holds)."""
+    (:mod:`.limbs`) for as long as the source's contact lasts, a pinned ankle out of reach raised (the hips
+    never go down: on a straight leg a centimetre bends the knee by ten degrees, away from the source's);
+    and the frames each target foot joint was pinned. The heel is held while it rises within its contact
+    (it is on the ground by the detector's measure) until the leg, stretched behind, no longer reaches it:
+    from there to the contact's end the foot rolls on its planted toe. A foot with no toe joint has its
+    toes' End Site pinned as a toe (a dancer pivoting on a planted foot would turn it about the ankle)."""
     jm = the_plan.joint_map
     tgt = jm.target
     up = the_plan.target_ref.up.vector
-    positions = target_pose(tgt, world, translations).positions
-    contacts = target_contacts(jm, the_plan.target_ref.up, the_plan.target_ref.metres_per_unit, positions, found)
+    mpu = the_plan.target_ref.metres_per_unit
+    pose = target_pose(tgt, world, translations)
+    positions = pose.positions
+    contacts = target_contacts(jm, the_plan.target_ref.up, mpu, positions, found)
     legs = []
     held = np.zeros_like(contacts.contact)
-    for side in SIDES:
+    none = np.zeros(len(world), bool)
+    for i, side in enumerate(SIDES):
         chain = _chain(the_plan, side, ("thigh", "shin", "foot"))
         if chain is None:
             continue
         h, k, ankle = chain
         toe = jm.target_roles.get(f"{side}_toe")
         name = tgt.names[ankle]
-        on_ankle = contacts.of(name) if name in contacts.joints else np.zeros(len(world), bool)
-        has_toe = toe is not None and tgt.names[toe] in contacts.joints
-        on_toe = contacts.of(tgt.names[toe]) if has_toe else np.zeros(len(world), bool)
-        if has_toe and name in contacts.joints:  # the heel lifting: the foot rolls on its planted toe
-            level = contacts.levels[contacts.joints.index(name)]
-            rise = (positions[:, ankle] @ up - level) * the_plan.target_ref.metres_per_unit
-            on_ankle = on_ankle & ~(on_toe & (rise > _HEEL_LIFT))
-        toe_path = positions[:, toe] if has_toe else None
+        on_ankle = contacts.of(name) if name in contacts.joints else none
+        on_toe, toe_path = none, None
+        if toe is not None and tgt.names[toe] in contacts.joints:
+            on_toe, toe_path = contacts.of(tgt.names[toe]), positions[:, toe]
+            held[:, contacts.joints.index(tgt.names[toe])] = on_toe
+        elif toe is None and (site := _toe_site(tgt, ankle)) is not None:
+            s_toe = jm.source_roles.feet[i][1] if i < len(jm.source_roles.feet) else None
+            if s_toe is not None and jm.source.names[s_toe] in found.joints:
+                on_toe, toe_path = found.of(jm.source.names[s_toe]), pose.end_positions[:, site]
+        length = _STRETCH * (
+            np.linalg.norm(positions[:, k] - positions[:, h], axis=-1)
+            + np.linalg.norm(positions[:, ankle] - positions[:, k], axis=-1)
+        )
+        leg = (positions[:, h], length, up, mpu)
+        shift, turn = pin_foot(positions[:, ankle], toe_path, on_ankle, on_toe, BLEND * fps, leg)
+        if toe_path is not None:  # the heel lifts where the leg, stretched behind, no longer reaches it
+            goal = positions[:, ankle] + shift
+            short = (within_reach(goal, positions[:, h], length, up) - goal) @ up * mpu > _SHORT
+            lets_go = _trailing(on_ankle, on_toe & short)
+            if lets_go.any():
+                on_ankle = on_ankle & ~lets_go
+                shift, turn = pin_foot(positions[:, ankle], toe_path, on_ankle, on_toe, BLEND * fps, leg)
         if name in contacts.joints:
             held[:, contacts.joints.index(name)] = on_ankle
-        if has_toe:
-            held[:, contacts.joints.index(tgt.names[toe])] = on_toe
-        shift, turn = pin_foot(positions[:, ankle], toe_path, on_ankle, on_toe, BLEND * fps)
         moved = (np.linalg.norm(shift, axis=-1) > 0) | (np.linalg.norm(turn, axis=-1) > 0)
-        length = np.linalg.norm(positions[:, k] - positions[:, h], axis=-1) + np.linalg.norm(
-            positions[:, ankle] - positions[:, k], axis=-1
-        )
-        legs.append((chain, positions[:, ankle] + shift, moved, turn, _STRETCH * length))
+        legs.append((chain, positions[:, ankle] + shift, moved, turn, length))
     missed = np.zeros(len(world), bool)
     for chain, goal, moved, turn, length in legs:
         goal = within_reach(goal, positions[:, chain[0]], length, up)
         world, miss = reach(tgt, world, positions, chain, goal, moved, turn)
-        missed |= miss * the_plan.target_ref.metres_per_unit > 0.005
+        missed |= miss * mpu > 0.005
     if missed.any():
         notes.append(f"{int(missed.sum())} frames where a leg fell more than 5 mm short of its pinned foot")
     return world, translations, dataclasses.replace(contacts, contact=held)
+
+
+def _trailing(mask: np.ndarray, hit: np.ndarray) -> np.ndarray:
+    """The frames ``hit`` at the end of each run of ``mask`` ``(F,)``: from where ``hit`` holds to the run's end."""
+    out = np.zeros_like(mask)
+    for a, b in runs(mask):
+        miss = np.flatnonzero(~hit[a:b])
+        out[a + (int(miss[-1]) + 1 if len(miss) else 0) : b] = True
+    return out
+
+
+def _toe_site(skeleton: Skeleton, ankle: int) -> int | None:
+    """The End Site at the toes of a foot with no joint below its ankle (the farthest from it), or None."""
+    if any(int(p) == ankle for p in skeleton.parents):
+        return None
+    sites = [k for k, p in enumerate(skeleton.end_parents) if int(p) == ankle]
+    return max(sites, key=lambda k: float(np.linalg.norm(skeleton.end_offsets[k]))) if sites else None
+
+
+def _toe_tips(skeleton: Skeleton, toe: int, pose: WorldPose, up: np.ndarray) -> np.ndarray:
+    """From the toe joint to the lowest point of the toes below it (joints and End Sites), per frame ``(F, 3)``
+    (zeros when nothing is below it)."""
+    below = [int(j) for j in skeleton.subtree(toe) if j != toe]
+    sites = [k for k, p in enumerate(skeleton.end_parents) if int(p) in below or int(p) == toe]
+    pts = ([pose.positions[:, below]] if below else []) + ([pose.end_positions[:, sites]] if sites else [])
+    if not pts:
+        return np.zeros_like(pose.positions[:, toe])
+    v = np.concatenate(pts, axis=1) - pose.positions[:, toe, None]
+    return v[np.arange(len(v)), np.argmin(v @ up, axis=1)]
+
+
+def _toes_no_deeper(
+    the_plan: RetargetPlan, world: np.ndarray, translations: np.ndarray, source_pose: WorldPose
+) -> np.ndarray:
+    """World rotations with each target toe bent up (about its toe joint, its heading kept) where its tip
+    reaches farther below its toe joint than the source's does below its own (metres). A target whose toe
+    bone is longer than the source's (a Mixamo rig's on a GAMES-105 walk) would dig it into the ground at
+    each toe-off, and the figure, lifted so its lowest point stays as high as the source's, would drag
+    its other, planted foot up with it."""
+    jm = the_plan.joint_map
+    tgt = jm.target
+    pose = target_pose(tgt, world, translations)
+    s_up, t_up = the_plan.source_ref.up.vector, the_plan.target_ref.up.vector
+    scale = the_plan.source_ref.metres_per_unit / the_plan.target_ref.metres_per_unit
+    out = world
+    for (_, s_toe), (_, t_toe) in zip(jm.source_roles.feet, jm.target_roles.feet):
+        if s_toe is None or t_toe is None:
+            continue
+        want = np.maximum(-(_toe_tips(jm.source, s_toe, source_pose, s_up) @ s_up) * scale, 0.0)  # target units
+        tip = _toe_tips(tgt, t_toe, pose, t_up)
+        drop = -(tip @ t_up)
+        flat = tip + drop[:, None] * t_up
+        wide = np.linalg.norm(flat, axis=-1)
+        f = np.flatnonzero((drop > want) & (wide > 1e-9 * np.linalg.norm(tip, axis=-1)))
+        if not len(f):
+            continue
+        length = np.linalg.norm(tip[f], axis=-1)
+        down = np.minimum(want[f], length)
+        bent = flat[f] / wide[f, None] * np.sqrt(length**2 - down**2)[:, None] - down[:, None] * t_up
+        turn = matrix_from_quat(between_quat(tip[f], bent))
+        out = out.copy() if out is world else out
+        for j in tgt.subtree(t_toe):
+            out[f, j] = turn @ out[f, j]
+    return out
 
 
 def _keep_hands(
