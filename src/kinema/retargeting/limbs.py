@@ -5,8 +5,9 @@ slides its feet a little even with every bone along the source's. During each of
 contacts the foot is *pinned*: by its ankle while the ankle is planted, by its toe while only the
 toe is (the heel lifting), each pin where the transfer put that joint over the contact: the ankle at
 the middle (the median) of its path, so each pin moves the foot by half its slide at most, but no
-lower than the leg reaches on the contact's first frame (a heel strikes with the leg stretched, and
-a pin it cannot reach would be given up there, the ankle sinking as the contact starts), by at most
+lower than the leg reaches on the contact's first frame where the heel strikes (the leg stretched,
+the ankle still coming down: a pin it cannot reach would be given up there, the ankle sinking as the
+contact starts), by at most
 ``START_RAISE`` metres (higher, the knee bends away from the source's); the toe at the median of its
 place, at the ``TOE_LEVEL`` percentile of its heights (where it rests, not where it comes down or
 pivots up).
@@ -84,12 +85,21 @@ def _resting(pins: np.ndarray, path: np.ndarray, mask: np.ndarray, up: np.ndarra
 
 
 def _reached_at_start(
-    pins: np.ndarray, mask: np.ndarray, hip: np.ndarray, length: np.ndarray, up: np.ndarray, most: float
+    pins: np.ndarray,
+    mask: np.ndarray,
+    hip: np.ndarray,
+    length: np.ndarray,
+    up: np.ndarray,
+    most: float,
+    strikes: np.ndarray,
 ) -> np.ndarray:
-    """``pins`` ``(F, 3)`` raised, run by run of ``mask``, as far as the leg (``hip`` ``(F, 3)``, its reach
-    ``length`` ``(F,)``) needs to reach the run's pin on its first frame, by at most ``most`` (file units)."""
+    """``pins`` ``(F, 3)`` raised, run by run of ``mask`` that begins on a ``strikes`` frame, as far as the leg
+    (``hip`` ``(F, 3)``, its reach ``length`` ``(F,)``) needs to reach the run's pin on its first frame, by at
+    most ``most`` (file units)."""
     out = pins.copy()
     for a, b in runs(mask):
+        if not strikes[a]:
+            continue
         raised = within_reach(pins[a : a + 1], hip[a : a + 1], length[a : a + 1], up)[0]
         out[a:b] += min(max(float((raised - pins[a]) @ up), 0.0), most) * up
     return out
@@ -101,7 +111,7 @@ def pin_foot(
     on_ankle: np.ndarray,
     on_toe: np.ndarray,
     blend: float,
-    leg: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None,
+    leg: tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """How one foot is pinned (see the module's description): the ankle's shift ``(F, 3)`` and the foot's
     turn as rotation vectors ``(F, 3)``, both faded out between contacts over ``blend`` frames.
@@ -110,13 +120,13 @@ def pin_foot(
     While the ankle is planted it stays at its pin; while the toe is planted too, the foot turns so
     it points at the toe's pin; while the toe alone is, the foot turns as the transfer turns it
     about the toe's pin (the heel lifting). ``leg``: the hip's path ``(F, 3)``, the leg's reach
-    ``(F,)``, the up vector and the metres per file unit, for the pins' heights (without it, the
-    medians of the paths)."""
+    ``(F,)``, the up vector, the metres per file unit and the frames ``(F,)`` a heel strikes on (the
+    ankle still coming down), for the pins' heights (without it, the medians of the paths)."""
     median = _median_pins(ankle, on_ankle)
     pin_a = median
     if leg is not None:
-        hip, reach_length, up, metres_per_unit = leg
-        pin_a = _reached_at_start(median, on_ankle, hip, reach_length, up, START_RAISE / metres_per_unit)
+        hip, reach_length, up, metres_per_unit, strikes = leg
+        pin_a = _reached_at_start(median, on_ankle, hip, reach_length, up, START_RAISE / metres_per_unit, strikes)
     shift_a = fade(pin_a - ankle, on_ankle, blend)
     if toe is None or not on_toe.any():
         return shift_a, np.zeros_like(ankle)

@@ -22,6 +22,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..body import SIDES, UpAxis
+from ..body.ground import velocities
 from ..errors import IKError, RetargetError
 from ..ik import detect_contacts
 from ..ik._geometry import between_quat
@@ -251,6 +252,7 @@ def choose_reference(
 BLEND = 0.2  # seconds a pin's shift takes to fade in and out around a contact
 _STRETCH = 0.9995  # share of its length a leg may stretch to, to reach its pinned ankle
 _SHORT = 0.001  # metres: a leg this far short of its pinned ankle does not reach it
+_STRIKE = 0.1  # metres per second: an ankle coming down faster than this as its contact starts strikes
 
 
 def apply_plan(
@@ -418,7 +420,8 @@ def _pin_feet(
             np.linalg.norm(positions[:, k] - positions[:, h], axis=-1)
             + np.linalg.norm(positions[:, ankle] - positions[:, k], axis=-1)
         )
-        leg = (positions[:, h], length, up, mpu)
+        strikes = -(velocities(positions[:, ankle], fps, central=True) @ up) * mpu > _STRIKE
+        leg = (positions[:, h], length, up, mpu, strikes)
         shift, turn = pin_foot(positions[:, ankle], toe_path, on_ankle, on_toe, BLEND * fps, leg)
         if toe_path is not None:  # the heel lifts where the leg, stretched behind, no longer reaches it
             goal = positions[:, ankle] + shift
