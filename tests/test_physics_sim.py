@@ -14,7 +14,8 @@ from kinema.cli import main
 from kinema.errors import PhysicsError
 from kinema.physics import Push, build_character, build_model, track
 
-from .conftest import corpus_file, mocap_file
+from . import _retarget_judge as judge
+from .conftest import corpus_file, mocap_file, oracle_path
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is not installed: pip install 'kinema[physics]'")
 
@@ -175,6 +176,25 @@ def test_cli_export_check_track(tmp_path, capsys):
     # 4.88 cm while the shanks' round ends touched the floor under the ankles, 5.10 cm on the soles alone
     # (CMU 12_01's frame 0 jumps; over 4 s 5.16 and 5.22 cm)
     assert data["assist"] == "root" and data["mean_joint_error_cm"] < 5.5 and "real_time_ratio" in data
+
+
+def test_a_body_hung_from_a_floor_joint_by_slides_follows_its_clip_with_the_root_assisted(tmp_path):
+    """Bandai-Namco's rig: a ``joint_Root`` on the floor, the hips 4 m away below it with position channels
+    that carry the walk. The hand of god holds the floor joint; the slides down to the hips are its too
+    (with human-scale motors of one body weight the body lagged 68 cm behind after 3 s, 250 cm over 10 s).
+    Judged on the written file by the tests' own BVH reader and FK against Blender's oracle of the clip."""
+    walk = corpus_file("bandai2_walk_elderly_004.bvh")
+    sim, r = tmp_path / "sim.bvh", tmp_path / "r.json"
+    assert main(["physics", "track", str(walk), "-o", str(sim), "--seconds", "3", "--report", str(r)]) == 0
+    out = judge.read(sim)
+    pos = judge.fk(out)[0]
+    oracle = np.load(oracle_path(walk))
+    frames = oracle["frame_indices"]
+    frames = frames[frames < len(pos)]
+    assert len(frames) >= 3
+    error = np.linalg.norm(pos[frames] - oracle["positions"][: len(frames)], axis=-1) / 100  # cm -> m
+    assert error.mean() < 0.03, f"the body is {error.mean() * 100:.1f} cm from the clip on average"
+    assert json.loads(r.read_text())["assist_force_bw"]["mean"] < 1.5  # the root's hand, about the body's weight
 
 
 def test_cli_unstable_simulation_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):

@@ -26,7 +26,12 @@ reference root (force in the world, torque in the root's frame; ``kp = M w^2``,
 ``kd = 2 zeta M w`` with ``M`` the body's mass for the translation and its inertia about the
 root, in the rest pose, for the rotation; ``w`` as the joints' unless ``assist_frequency``),
 plus the inverse dynamics' root residual as feed-forward: the "hand of god" of course labs.
-Its force and torque are reported (mean and peak).
+Where the body hangs from a root that does not carry it (Bandai-Namco's ``joint_Root`` on the
+floor, the hips below it with position channels: :func:`kinema.editing.root.body_joint`), the
+slides down to the body joint are the hand of god's too: their stable PD acts unclipped, as an
+applied force, not through their human-scale motors (a force between the floor joint and the
+hips, inside the body: the assistance reported is still the root's, which holds the floor joint
+against it). Its force and torque are reported (mean and peak).
 
 **Balance** (``assist="none"``): no external force. A horizontal virtual force at the centre of
 mass, ``F = kp (c_ref - c) - kd v`` (``kp = M (2 pi f_b)^2``, ``kd = 2 M (2 pi f_b)``, ``f_b =
@@ -61,6 +66,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..editing.root import body_joint
 from ..errors import PhysicsError
 from ..kinematics import forward_kinematics
 from ..motion import Motion
@@ -266,8 +272,9 @@ def track(
     balance = _Balance(c, sim, data, balance_frequency) if assist == "none" else None
     log = _Log.empty(c, steps, data) if save_controls else None
     start = time.perf_counter()
+    carried = _carrier_slides(c, motion) if assist == "root" else np.zeros(0, dtype=int)
     recorded, assisted = _simulate(
-        c, sim, data, ref, gains, assist, balance, pushes, steps, out_steps, feedforward, progress, log
+        c, sim, data, ref, gains, assist, balance, pushes, steps, out_steps, feedforward, progress, log, carried
     )
     wall = time.perf_counter() - start
     controls = (
@@ -343,6 +350,13 @@ def _checked(
     return duration, tuple(pushes)
 
 
+def _carrier_slides(c: Character, motion: Motion) -> np.ndarray:
+    """Indices into ``c.dofs`` of the slides that carry the body from its root down to the body joint
+    (:func:`kinema.editing.root.body_joint`): none when the root carries it, as in most rigs."""
+    chain = set(c.skeleton.chain(body_joint(motion))[1:])
+    return np.array([i for i, d in enumerate(c.dofs) if d.kind == "slide" and d.joint in chain], dtype=int)
+
+
 def _controlled_model(
     c: Character, base: Any, assist: str, assist_frequency: float | None
 ) -> tuple[Any, tuple[np.ndarray, np.ndarray], str]:
@@ -400,16 +414,20 @@ def _simulate(
     feedforward: bool,
     progress: Callable[[float], None] | None,
     log: _Log | None = None,
+    carried: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run ``steps`` physics steps of stable PD (sequential: every step needs the last) and return the
     ``qpos`` at ``out_steps`` and the root wrench ``(frames, 6)`` the hand of god applied the step before;
-    ``log`` records every step's controls and state."""
+    ``log`` records every step's controls and state; ``carried`` (indices into the dofs): slides the hand
+    of god drives (see the module's description)."""
     mujoco = require_mujoco()
     kp, kd = gains
     dt, act = c.timestep, c.dof_qvel
     root = int(c.skeleton.roots[0])
     rv, rq = c.root_qvel[root], c.root_qpos[root]
     hand = assist == "root"
+    carried = np.zeros(0, dtype=int) if carried is None or not hand else carried
+    slide_v = act[carried]  # their qvel (and qfrc) indices
     recorded = np.empty((len(out_steps), c.nq))
     assisted = np.zeros((len(out_steps), 6))
     root_body = int(_body_ids(sim, [c.skeleton.names[root]])[0])
@@ -448,6 +466,9 @@ def _simulate(
             ctrl[:] = np.clip(tau[act], lo, hi)
             if hand:
                 qfrc[rv : rv + 6] = applied = tau[rv : rv + 6]
+                if len(carried):
+                    ctrl[carried] = 0.0
+                    qfrc[slide_v] = tau[slide_v]
             xfrc[root_body, :3] = pushing[i]
             step(sim, data)
             if log is not None:
