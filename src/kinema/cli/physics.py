@@ -490,6 +490,11 @@ def cmd_imitate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_start_option(p: argparse.ArgumentParser, help_text: str) -> None:
+    """``--start T``: where in the clip a simulation (or training) starts, in seconds (default 0)."""
+    p.add_argument("--start", type=number, default=0.0, metavar="T", help=help_text)
+
+
 def _add_save_controls_option(p: argparse.ArgumentParser, when: str = "") -> None:
     p.add_argument(
         "--save-controls",
@@ -569,7 +574,7 @@ def _add_track(commands: argparse._SubParsersAction) -> None:
         help="stable PD with feed-forward (default), or SAMCON's sampling (with --assist none)",
     )
     p.add_argument("--seconds", type=positive, default=None, metavar="S", help="simulate S seconds (default: the clip)")
-    p.add_argument("--start", type=number, default=0.0, metavar="T", help="start T seconds into the clip")
+    _add_start_option(p, "start T seconds into the clip")
     p.add_argument(
         "--workers",
         type=workers,
@@ -632,7 +637,7 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
     p.add_argument("file", metavar="CLIP")
     p.add_argument("-o", "--output", required=True, metavar="POLICY.npz", help="the policy file to write")
     p.add_argument("--minutes", type=positive, required=True, metavar="M", help="train for M minutes (wall time)")
-    p.add_argument("--start", type=number, default=0.0, metavar="T", help="the segment's start in the clip (s)")
+    _add_start_option(p, "the segment's start, T seconds into the clip")
     p.add_argument("--end", type=positive, default=None, metavar="T", help="the segment's end (default the clip's)")
     p.add_argument(
         "--envs",
@@ -664,7 +669,7 @@ def _add_imitate(commands: argparse._SubParsersAction) -> None:
     add_bvh_output_options(p)
     p.add_argument("--policy", required=True, metavar="POLICY.npz|none", help="a policy file, or none")
     p.add_argument("--seconds", type=positive, required=True, metavar="S", help="simulate S seconds")
-    p.add_argument("--start", type=number, default=0.0, metavar="T", help="start at T seconds into the clip")
+    _add_start_option(p, "start T seconds into the clip")
     _add_save_controls_option(p)
     add_report_option(p, "the imitation report")
     _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)
