@@ -25,7 +25,7 @@ from .ground import (
     wrap_angle,
     yaw_quat,
 )
-from .roles import ARM, LEG, ROLES, SIDES, TRUNK, Roles, find_roles
+from .roles import ARM, LEG, ROLES, SIDES, TRUNK, Roles, body_joint, find_roles
 
 __all__ = [
     "ARM",
@@ -37,6 +37,7 @@ __all__ = [
     "Z_UP",
     "Roles",
     "UpAxis",
+    "body_joint",
     "facing",
     "facing_across",
     "find_roles",

@@ -130,6 +130,20 @@ def find_roles(body: Skeleton | Motion, given: Mapping[str, str | None] | None =
 
 
 @lru_cache(maxsize=64)
+def body_joint(body: Skeleton | Motion) -> int:
+    """The joint that carries the character: the first root, or below it while a lone child has position
+    channels of its own. Rigs such as Bandai-Namco's put a static ``joint_Root`` on the floor above
+    ``Hips``; the hips (with position channels of their own) are then the body joint."""
+    skel = body.skeleton if isinstance(body, Motion) else body
+    with_position = set(skel.position_channels[0].tolist())
+    j = int(skel.roots[0])
+    while True:
+        children = np.flatnonzero(skel.parents == j)
+        if len(children) != 1 or int(children[0]) not in with_position:
+            return j
+        j = int(children[0])
+
+
 def _skeleton_roles(skeleton: Skeleton) -> Roles:
     finder = _Finder(skeleton, None)
     joints, how = finder.find()

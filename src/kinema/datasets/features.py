@@ -10,7 +10,7 @@ clip's up axis (guessed, given, or the one :func:`~kinema.datasets.prepare.uprig
   representations in neural networks", CVPR 2019); :func:`kinema.rotations.matrix_from_sixd`
   turns it back.
 * ``root_velocity`` (F, 3): the character's motion in its own ground frame. The body joint is
-  :func:`kinema.editing.root.body_joint` (the hips); its ground point ``g`` is its world position
+  :func:`kinema.body.roles.body_joint` (the hips); its ground point ``g`` is its world position
   with the up component removed, its heading ``h`` the core's (:func:`kinema.body.heading`: the
   way the hip line faces, radians, unwrapped). Columns 0 and 1 are ``(g[t+1] - g[t]) * fps``
   turned by ``-h[t]`` about ``up`` (m/s), along the ground frame's forward and left axes
@@ -35,8 +35,7 @@ import numpy as np
 
 from .._blocks import map_blocks
 from ..body.ground import ground_axes, heading, on_ground, to_heading_frame, velocities
-from ..body.roles import find_roles
-from ..editing.root import body_joint
+from ..body.roles import body_joint, find_roles
 from ..errors import DatasetError, KinemaError, suggest
 from ..figure import UpAxis
 from ..ik.contacts import detect_contacts

@@ -2,7 +2,7 @@
 
 The ground plane is the plane normal to the up axis (guessed unless given). The
 *body joint* is the hips: usually the root itself, but some rigs put a static
-``Root`` above the hips (see :func:`body_joint`); its ground point is where the
+``Root`` above the hips (see :func:`kinema.body.roles.body_joint`); its ground point is where the
 character is, and its heading the core's (:mod:`kinema.body.ground`: the way the hip
 line faces). :func:`body_frame` gives both for every frame. Every edit here moves all
 roots rigidly (or scales the whole character), so the posture of the body is unchanged.
@@ -15,29 +15,13 @@ import dataclasses
 import numpy as np
 
 from ..body.ground import facing_across, ground_axes, headings, on_ground, yaw_quat
-from ..body.roles import find_roles
+from ..body.roles import body_joint, find_roles
 from ..errors import EditError
 from ..figure import UpAxis, up_axis
 from ..kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import quat_from_matrix, quat_mul, quat_rotate
 from .sampling import decode, encode, require_frames
-
-
-def body_joint(motion: Motion) -> int:
-    """The joint that carries the character: the first root, or below it while a lone child has its own position.
-
-    Rigs such as Bandai-Namco's put a static ``joint_Root`` above ``Hips``; the
-    hips (with position channels of their own) are then the body joint.
-    """
-    skel = motion.skeleton
-    with_position = set(skel.position_channels[0].tolist())
-    j = int(skel.roots[0])
-    while True:
-        children = np.flatnonzero(skel.parents == j)
-        if len(children) != 1 or int(children[0]) not in with_position:
-            return j
-        j = int(children[0])
 
 
 def body_transform(motion: Motion, quats: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..editing.root import body_joint
+from ..body.roles import body_joint
 from ..errors import IKError
 from ..figure import UpAxis, guess_units, up_axis
 from ..kinematics import WorldPose

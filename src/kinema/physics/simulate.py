@@ -27,7 +27,7 @@ reference root (force in the world, torque in the root's frame; ``kp = M w^2``,
 root, in the rest pose, for the rotation; ``w`` as the joints' unless ``assist_frequency``),
 plus the inverse dynamics' root residual as feed-forward: the "hand of god" of course labs.
 Where the body hangs from a root that does not carry it (Bandai-Namco's ``joint_Root`` on the
-floor, the hips below it with position channels: :func:`kinema.editing.root.body_joint`), the
+floor, the hips below it with position channels: :func:`kinema.body.roles.body_joint`), the
 slides down to the body joint are the hand of god's too: their stable PD acts unclipped, as an
 applied force, not through their human-scale motors (a force between the floor joint and the
 hips, inside the body: the assistance reported is still the root's, which holds the floor joint
@@ -66,7 +66,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..editing.root import body_joint
+from ..body.roles import body_joint
 from ..errors import PhysicsError
 from ..kinematics import forward_kinematics
 from ..motion import Motion
@@ -352,7 +352,7 @@ def _checked(
 
 def _carrier_slides(c: Character, motion: Motion) -> np.ndarray:
     """Indices into ``c.dofs`` of the slides that carry the body from its root down to the body joint
-    (:func:`kinema.editing.root.body_joint`): none when the root carries it, as in most rigs."""
+    (:func:`kinema.body.roles.body_joint`): none when the root carries it, as in most rigs."""
     chain = set(c.skeleton.chain(body_joint(motion))[1:])
     return np.array([i for i, d in enumerate(c.dofs) if d.kind == "slide" and d.joint in chain], dtype=int)
 
