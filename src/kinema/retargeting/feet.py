@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 from ..body import UpAxis
@@ -31,36 +29,12 @@ def foot_points(skeleton: Skeleton, roles) -> tuple[list[int], list[int]]:
     return sorted(below), sites
 
 
-def lowest_points(
-    pose: WorldPose, joints: list[int], sites: list[int], up: UpAxis, heels: Sequence[tuple[int, np.ndarray]] = ()
-) -> np.ndarray:
-    """The height along ``up`` of the lowest of the given joints, End Sites and heels (:func:`heels`), per
-    frame ``(F,)``."""
+def lowest_points(pose: WorldPose, joints: list[int], sites: list[int], up: UpAxis) -> np.ndarray:
+    """The height along ``up`` of the lowest of the given joints and End Sites, per frame ``(F,)``."""
     pts = [pose.positions[:, joints]]
     if sites:
         pts.append(pose.end_positions[:, sites])
-    for ankle, below in heels:
-        pts.append((pose.positions[:, ankle] + np.einsum("fij,j->fi", pose.rotations[:, ankle], below))[:, None])
     return (np.concatenate(pts, axis=1) @ up.vector).min(axis=1)
-
-
-def heels(skeleton: Skeleton, roles, stand: WorldPose, up: UpAxis):
-    """Each foot's heel, where rigs have no joint: the point as far below the ankle as the ankle stands
-    above its foot's lowest point (toe joints, End Sites) in a standing pose, in the ankle's frame
-    (``(ankle, vector)``, the vector in the ankle joint's frame). A figure whose ankle is high above its
-    toes (a Mixamo rig's) touches the ground with its heel where a low-ankled one's ankle nearly does.
-    ``stand`` is the standing pose, one frame."""
-    ends = skeleton.end_parents
-    stand_positions, stand_rotations, site_pos = stand.positions[0], stand.rotations[0], stand.end_positions[0]
-    out = []
-    for ankle, _ in roles.feet:
-        below = [int(j) for j in skeleton.subtree(ankle)]
-        pts = [stand_positions[below]] + [site_pos[[k for k, p in enumerate(ends) if int(p) in below]]]
-        low = float((np.concatenate(pts) @ up.vector).min())
-        height = float(stand_positions[ankle] @ up.vector) - low
-        if height > 0:
-            out.append((int(ankle), stand_rotations[ankle].T @ (-height * up.vector)))
-    return tuple(out)
 
 
 def target_contacts(

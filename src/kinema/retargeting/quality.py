@@ -10,9 +10,8 @@ is compared in the target's world (turned by the plan's up-axis conversion):
 * **contacts**: during each of the source's foot contacts (those in which the source's foot is planted,
   not sliding), how far each planted joint of the result moves from where it was on the contact's
   first frame, per frame: 90th percentile and maximum;
-* **feet height**: the soles' lowest point (heels, toes and their End Sites; a heel is as far below its
-  ankle as the ankle stands above its toes in a standing pose) above each figure's ground, result
-  minus source, during the source's contacts and over all frames (float > 0, sink < 0);
+* **feet height**: the feet's lowest point (ankles, toes and their End Sites) above each figure's
+  ground, result minus source, during the source's contacts and over all frames (float > 0, sink < 0);
 * **penetration**: how far the result's feet go below the target's ground, and in how many frames;
 * **root path**: the hips' path over the ground (horizontal length) of each, and the result's over
   the source's divided by the leg-length ratio (1 when the path is the source's scaled);
@@ -182,12 +181,12 @@ def quality(done: Retargeted) -> dict:
     }
     s_j, s_s = foot_points(jm.source, jm.source_roles)
     t_j, t_s = foot_points(jm.target, jm.target_roles)
-    hs = (lowest_points(source, s_j, s_s, s_ref.up, plan.source_heels) - done.source_ground) * s_mpu
-    ht = (lowest_points(result, t_j, t_s, t_ref.up, plan.target_heels) - plan.target_ground) * t_mpu
+    hs = (lowest_points(source, s_j, s_s, s_ref.up) - done.source_ground) * s_mpu
+    ht = (lowest_points(result, t_j, t_s, t_ref.up) - plan.target_ground) * t_mpu
     found = done.contacts
     down = found.contact.any(axis=1) if found is not None and found.contact.size else np.zeros(len(hs), bool)
     report["feet_height_m"] = {
-        "definition": "the soles' lowest point (heels, toes, their End Sites) above the ground, result minus source",
+        "definition": "the feet's lowest point (ankles, toes, their End Sites) above the ground, result minus source",
         "during_contacts": _stats(np.abs(ht - hs)[down], 95),
         "all_frames": _stats(np.abs(ht - hs), 95),
         "signed_median_during_contacts": float(np.median((ht - hs)[down])) if down.any() else 0.0,

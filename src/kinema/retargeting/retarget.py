@@ -324,16 +324,23 @@ def _ground_rise(
     fps: float,
 ) -> np.ndarray:
     """The figure's move along the target's up, per frame ``(F, 3)``: during the source's contacts, what
-    puts the soles' lowest point (heels, toes and their End Sites: :func:`~.feet.heels`) as high above
-    the target's ground as the source's is above its own; between contacts the median of those moves,
-    reached over ``BLEND`` seconds. Without contacts, the one move that matches the lowest twentieth of
-    the frames."""
+    puts the feet's lowest point (ankles, toes and their End Sites) as high above the target's ground as
+    the source's is above its own; between contacts the median of those moves, reached over ``BLEND``
+    seconds. Without contacts, the one move that matches the lowest twentieth of the frames.
+
+    The points are the files' own, no heel modelled below a rig's ankle: a source whose joints stand
+    above its floor in every step (the HYU course's walk: its toes' End Site 3.3 to 4.4 cm up, the
+    foot level where its rest pose slopes it 27 degrees down) has the target's joints stand as high.
+    With a heel as far below each ankle as it stands above its toes at rest, the heels matched (within
+    0.3 cm), but the joints of a target whose ankle stands higher for its foot stood 2.5 to 3.4 cm above
+    the source's (onto Mixamo, Noitom, LaFAN1), and a foot lifted near the floor (CMU 05_02's dancer on
+    one tiptoe) set the height by its heel, the planted toe 2.3 cm off the floor."""
     jm = the_plan.joint_map
     s_ref, t_ref = the_plan.source_ref, the_plan.target_ref
     s_joints, s_sites = foot_points(jm.source, jm.source_roles)
     t_joints, t_sites = foot_points(jm.target, jm.target_roles)
-    hs = lowest_points(source_pose, s_joints, s_sites, s_ref.up, the_plan.source_heels) - source_ground
-    ht = lowest_points(result, t_joints, t_sites, t_ref.up, the_plan.target_heels) - the_plan.target_ground
+    hs = lowest_points(source_pose, s_joints, s_sites, s_ref.up) - source_ground
+    ht = lowest_points(result, t_joints, t_sites, t_ref.up) - the_plan.target_ground
     hs, ht = hs * s_ref.metres_per_unit, ht * t_ref.metres_per_unit
     off = (hs - ht) / t_ref.metres_per_unit  # target units
     down = found.contact.any(axis=1) if found is not None and found.contact.size else np.zeros(len(hs), bool)
@@ -398,6 +405,7 @@ def _pin_feet(
     positions = pose.positions
     contacts = target_contacts(jm, the_plan.target_ref.up, mpu, positions, found)
     legs = []
+    standing: list[np.ndarray] = []
     held = np.zeros_like(contacts.contact)
     none = np.zeros(len(world), bool)
     for i, side in enumerate(SIDES):
@@ -434,6 +442,16 @@ def _pin_feet(
             held[:, contacts.joints.index(name)] = on_ankle
         moved = (np.linalg.norm(shift, axis=-1) > 0) | (np.linalg.norm(turn, axis=-1) > 0)
         legs.append((chain, positions[:, ankle] + shift, moved, turn, length))
+        standing.append(on_ankle)
+    if legs:
+        drop = _standing_drop(legs, standing, positions, up, _PIN_RISE / mpu, _DROP / mpu, BLEND * fps)
+        if drop.any():
+            mover_joint = mover(tgt, jm.target_roles["hips"])
+            assert mover_joint is not None
+            translations = translations.copy()
+            translations[:, mover_joint] -= world_to_local(tgt, world, mover_joint, drop[:, None] * up)
+            positions = positions.copy()
+            positions[:, tgt.subtree(mover_joint)] -= drop[:, None, None] * up
     missed = np.zeros(len(world), bool)
     for chain, goal, moved, turn, length in legs:
         goal = within_reach(goal, positions[:, chain[0]], length, up)
@@ -442,6 +460,40 @@ def _pin_feet(
     if missed.any():
         notes.append(f"{int(missed.sum())} frames where a leg fell more than 5 mm short of its pinned foot")
     return world, translations, dataclasses.replace(contacts, contact=held)
+
+
+_PIN_RISE = 0.005  # metres a pinned ankle out of reach rises, both feet standing, before the hips go down
+_DROP = 0.02  # metres the hips may go down for legs standing on their pinned ankles to reach them
+
+
+def _standing_drop(
+    legs: list,
+    standing: list[np.ndarray],
+    positions: np.ndarray,
+    up: np.ndarray,
+    allowed: float,
+    most: float,
+    blend: float,
+) -> np.ndarray:
+    """How far the hips go down per frame ``(F,)`` (file units): where every leg stands on its pinned ankle
+    (a figure standing, both feet held), as far as the leg farthest from its pin needs to reach it less
+    ``allowed`` (the pin rises that much), by at most ``most``; faded in and out over ``blend`` frames. A
+    source foot that rises within its contact (a dancer shifting her weight: Perfume's right ankle,
+    1.9 cm in 7 s) lifts the source's hips with it, and the target's leg would not reach its held foot:
+    its pin raised with the hips, the foot drifted up 2.2 cm (onto iPi's rig). Going down bends the
+    other knee away from the source's: the pin rising half a centimetre first keeps that small."""
+    both = np.logical_and.reduce(standing)
+    need = np.zeros(len(both))
+    if not both.any():
+        return need
+    for chain, goal, _, _, length in legs:
+        d = goal - positions[:, chain[0]]
+        v = d @ up
+        h2 = np.sum(d * d, axis=-1) - v * v
+        room = np.sqrt(np.maximum(length**2 - h2, 0.0))
+        need = np.maximum(need, np.where(h2 < length**2, -v - room, 0.0))
+    need = np.clip(np.where(both, need - allowed, 0.0), 0.0, most)
+    return fade(need[:, None], both, blend)[:, 0]
 
 
 def _trailing(mask: np.ndarray, hit: np.ndarray) -> np.ndarray:

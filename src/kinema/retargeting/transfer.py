@@ -49,7 +49,6 @@ from ..kinematics import WorldPose
 from ..motion import Motion
 from ..rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..skeleton import Skeleton
-from .feet import heels
 from .mapping import JointMap
 
 _TIP_ROLES = ("hand", "foot", "toe")  # mapped ends whose bone to their tip is aligned (not the head)
@@ -233,8 +232,6 @@ class RetargetPlan:
     aligned: np.ndarray
     segments: tuple[Segment, ...]
     target_ground: float
-    source_heels: tuple = ()
-    target_heels: tuple = ()
 
     def to_target(self, points: np.ndarray, source_ground: float) -> np.ndarray:
         """Source world points ``(..., 3)`` in the target's world: turned, scaled, on the target's ground."""
@@ -318,7 +315,6 @@ def plan(
         a = apply(w0, seg.target_local)
         b = np.array([_source_bone(ps, rs, seg, k) for k in range(len(seg.ends))]) @ conv.T
         aligned[j] = kabsch(a, b) @ w0
-    s_stand, t_stand = source_stand or source_ref, target_stand or target_ref
     return RetargetPlan(
         joint_map,
         source_ref,
@@ -329,8 +325,6 @@ def plan(
         aligned,
         tuple(segs),
         target_ground,
-        heels(joint_map.source, joint_map.source_roles, s_stand.world(), s_stand.up),
-        heels(joint_map.target, joint_map.target_roles, t_stand.world(), t_stand.up),
     )
 
 
