@@ -44,6 +44,11 @@ PAIRS = {
     "cmu-video2bvh": ("cmu_05_02.bvh", "video2bvh_cxk.bvh", 300),  # CMU units -> mm, Y->Z up
     "hyu-ipi": ("hyu_cse4020_sample-walk.bvh", "ipi_default_ipi_rig.bvh", None),  # m -> cm
     "opencollar-games105": ("opencollar_walk-run.bvh", "games105_walk60.bvh", None),  # inches -> m
+    # pairs that failed once: HYU's level feet 3-4 cm above its floor (height 3.37 cm), CMU's dancer on one
+    # tiptoe, the other foot lifted (height 2.82 cm), Perfume's foot rising within its contact (drift 1.84 cm)
+    "hyu-mixamo": ("hyu_cse4020_sample-walk.bvh", "mixamo_Joe_Walk-In-Circle.bvh", None),
+    "cmu-lafan1": ("cmu_05_02.bvh", "lafan1_bvhtools_test.bvh", 300),
+    "perfume-lafan1": ("perfume_A_test.bvh", "lafan1_bvhtools_test.bvh", 300),
 }
 FIGURES = ("hierarchy", "frames", "limbs", "path", "drift", "height", "turns")
 

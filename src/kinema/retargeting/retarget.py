@@ -3,13 +3,13 @@
 The transfer (:mod:`.transfer`) puts every mapped limb along the source's and the hips on the
 source's path scaled by the leg-length ratio; toes whose tips would reach deeper below their toe
 joints than the source's are bent up (:func:`_toes_no_deeper`); the figure then goes up or down,
-frame by frame during the source's contacts, so its soles touch the target's ground where the
-source's touch its own (:func:`_ground_rise`). Then, unless ``contacts=False``, the feet planted in the source
-(:func:`kinema.ik.detect_contacts` on the source, its ankles and toes; contacts in which the
-source's own foot slides are left out) are pinned for as long as the source's contacts last, the
-legs re-solved by analytic two-bone IK (:mod:`.limbs`); with ``keep=("hands",)`` the wrists follow
-the source's wrist paths, turned and scaled as the root's, by two-bone IK of the arms. Many clips
-onto one target: :class:`Retargeter`.
+frame by frame during the source's contacts, so its feet's lowest joints and End Sites stand as
+high above the target's ground as the source's above its own (:func:`_ground_rise`). Then, unless
+``contacts=False``, the feet planted in the source (:func:`kinema.ik.detect_contacts` on the
+source, its ankles and toes; contacts in which the source's own foot slides are left out) are
+pinned for as long as the source's contacts last, the legs re-solved by analytic two-bone IK
+(:mod:`.limbs`); with ``keep=("hands",)`` the wrists follow the source's wrist paths, turned and
+scaled as the root's, by two-bone IK of the arms. Many clips onto one target: :class:`Retargeter`.
 """
 
 from __future__ import annotations
@@ -392,8 +392,9 @@ def _pin_feet(
 ) -> tuple[np.ndarray, np.ndarray, Contacts]:
     """World rotations and local translations with the legs re-solved so each planted foot is pinned
     (:mod:`.limbs`) for as long as the source's contact lasts, a pinned ankle out of reach raised (the hips
-    never go down: on a straight leg a centimetre bends the knee by ten degrees, away from the source's);
-    and the frames each target foot joint was pinned. The heel is held while it rises within its contact
+    go down only where both feet stand held, :func:`_standing_drop`: with one foot down, on a straight
+    leg a centimetre bends the knee by ten degrees, away from the source's); and the frames each target
+    foot joint was pinned. The heel is held while it rises within its contact
     (it is on the ground by the detector's measure) until the leg, stretched behind, no longer reaches it:
     from there to the contact's end the foot rolls on its planted toe. A foot with no toe joint has its
     toes' End Site pinned as a toe (a dancer pivoting on a planted foot would turn it about the ankle)."""
