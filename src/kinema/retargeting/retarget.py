@@ -391,10 +391,10 @@ def _pin_feet(
     the_plan: RetargetPlan, world: np.ndarray, translations: np.ndarray, found: Contacts, fps: float, notes: list[str]
 ) -> tuple[np.ndarray, np.ndarray, Contacts]:
     """World rotations and local translations with the legs re-solved so each planted foot is pinned
-    (:mod:`.limbs`) for as long as the source's contact lasts, a pinned ankle out of reach raised (the hips
-    go down only where both feet stand held, :func:`_standing_drop`: with one foot down, on a straight
-    leg a centimetre bends the knee by ten degrees, away from the source's); and the frames each target
-    foot joint was pinned. The heel is held while it rises within its contact
+    (:mod:`.limbs`) for as long as the source's contact lasts, a pinned ankle out of reach raised, or the
+    hips lowered where no foot rolls on its toe (:func:`_standing_drop`; not further: on a straight leg
+    a centimetre bends the knee by ten degrees, away from the source's); and the frames each target foot
+    joint was pinned. The heel is held while it rises within its contact
     (it is on the ground by the detector's measure) until the leg, stretched behind, no longer reaches it:
     from there to the contact's end the foot rolls on its planted toe. A foot with no toe joint has its
     toes' End Site pinned as a toe (a dancer pivoting on a planted foot would turn it about the ankle)."""
@@ -407,6 +407,7 @@ def _pin_feet(
     contacts = target_contacts(jm, the_plan.target_ref.up, mpu, positions, found)
     legs = []
     standing: list[np.ndarray] = []
+    rolling: list[np.ndarray] = []
     held = np.zeros_like(contacts.contact)
     none = np.zeros(len(world), bool)
     for i, side in enumerate(SIDES):
@@ -444,8 +445,9 @@ def _pin_feet(
         moved = (np.linalg.norm(shift, axis=-1) > 0) | (np.linalg.norm(turn, axis=-1) > 0)
         legs.append((chain, positions[:, ankle] + shift, moved, turn, length))
         standing.append(on_ankle)
+        rolling.append(on_toe & ~on_ankle)
     if legs:
-        drop = _standing_drop(legs, standing, positions, up, _PIN_RISE / mpu, _DROP / mpu, BLEND * fps)
+        drop = _standing_drop(legs, standing, rolling, positions, up, _PIN_RISE / mpu, _DROP / mpu, BLEND * fps)
         if drop.any():
             mover_joint = mover(tgt, jm.target_roles["hips"])
             assert mover_joint is not None
@@ -463,27 +465,30 @@ def _pin_feet(
     return world, translations, dataclasses.replace(contacts, contact=held)
 
 
-_PIN_RISE = 0.005  # metres a pinned ankle out of reach rises, both feet standing, before the hips go down
-_DROP = 0.02  # metres the hips may go down for legs standing on their pinned ankles to reach them
+_PIN_RISE = 0.005  # metres a pinned ankle out of reach rises before the hips go down (no foot rolling)
+_DROP = 0.02  # metres the hips may go down for a leg standing on its pinned ankle to reach it
 
 
 def _standing_drop(
     legs: list,
     standing: list[np.ndarray],
+    rolling: list[np.ndarray],
     positions: np.ndarray,
     up: np.ndarray,
     allowed: float,
     most: float,
     blend: float,
 ) -> np.ndarray:
-    """How far the hips go down per frame ``(F,)`` (file units): where every leg stands on its pinned ankle
-    (a figure standing, both feet held), as far as the leg farthest from its pin needs to reach it less
-    ``allowed`` (the pin rises that much), by at most ``most``; faded in and out over ``blend`` frames. A
-    source foot that rises within its contact (a dancer shifting her weight: Perfume's right ankle,
-    1.9 cm in 7 s) lifts the source's hips with it, and the target's leg would not reach its held foot:
-    its pin raised with the hips, the foot drifted up 2.2 cm (onto iPi's rig). Going down bends the
-    other knee away from the source's: the pin rising half a centimetre first keeps that small."""
-    both = np.logical_and.reduce(standing)
+    """How far the hips go down per frame ``(F,)`` (file units) where a leg stands on its pinned ankle
+    (``standing``, per leg) and no foot rolls on its pinned toe alone (``rolling``): as far as the leg
+    farthest from its pin needs to reach it, less ``allowed`` (the pin rises that much), by at most
+    ``most``; faded in and out over ``blend`` frames. A source foot that rises within its contact (a
+    dancer shifting her weight: Perfume's right ankle, 1.9 cm in 7 s) lifts the source's hips with it,
+    and the target's leg would not reach its held foot: its pin raised with the hips, the foot drifted
+    up 2.2 cm (onto iPi's rig). Going down bends a knee held on its other foot away from the source's:
+    the pin rising half a centimetre first keeps that small. A foot rolling on its toe is left to lift
+    its heel (:func:`_pin_feet`)."""
+    both = np.logical_or.reduce(standing) & ~np.logical_or.reduce(rolling)
     need = np.zeros(len(both))
     if not both.any():
         return need
