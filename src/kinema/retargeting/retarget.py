@@ -3,13 +3,13 @@
 The transfer (:mod:`.transfer`) puts every mapped limb along the source's and the hips on the
 source's path scaled by the leg-length ratio; toes whose tips would reach deeper below their toe
 joints than the source's are bent up (:func:`_toes_no_deeper`); the figure then goes up or down,
-frame by frame during the source's contacts, so its soles touch the target's ground where the
-source's touch its own (:func:`_ground_rise`). Then, unless ``contacts=False``, the feet planted in the source
-(:func:`kinema.ik.detect_contacts` on the source, its ankles and toes; contacts in which the
-source's own foot slides are left out) are pinned for as long as the source's contacts last, the
-legs re-solved by analytic two-bone IK (:mod:`.limbs`); with ``keep=("hands",)`` the wrists follow
-the source's wrist paths, turned and scaled as the root's, by two-bone IK of the arms. Many clips
-onto one target: :class:`Retargeter`.
+frame by frame during the source's contacts, so its feet's lowest joints and End Sites stand as
+high above the target's ground as the source's above its own (:func:`_ground_rise`). Then, unless
+``contacts=False``, the feet planted in the source (:func:`kinema.ik.detect_contacts` on the
+source, its ankles and toes; contacts in which the source's own foot slides are left out) are
+pinned for as long as the source's contacts last, the legs re-solved by analytic two-bone IK
+(:mod:`.limbs`); with ``keep=("hands",)`` the wrists follow the source's wrist paths, turned and
+scaled as the root's, by two-bone IK of the arms. Many clips onto one target: :class:`Retargeter`.
 """
 
 from __future__ import annotations
@@ -324,16 +324,23 @@ def _ground_rise(
     fps: float,
 ) -> np.ndarray:
     """The figure's move along the target's up, per frame ``(F, 3)``: during the source's contacts, what
-    puts the soles' lowest point (heels, toes and their End Sites: :func:`~.feet.heels`) as high above
-    the target's ground as the source's is above its own; between contacts the median of those moves,
-    reached over ``BLEND`` seconds. Without contacts, the one move that matches the lowest twentieth of
-    the frames."""
+    puts the feet's lowest point (ankles, toes and their End Sites) as high above the target's ground as
+    the source's is above its own; between contacts the median of those moves, reached over ``BLEND``
+    seconds. Without contacts, the one move that matches the lowest twentieth of the frames.
+
+    The points are the files' own, no heel modelled below a rig's ankle: a source whose joints stand
+    above its floor in every step (the HYU course's walk: its toes' End Site 3.3 to 4.4 cm up, the
+    foot level where its rest pose slopes it 27 degrees down) has the target's joints stand as high.
+    With a heel as far below each ankle as it stands above its toes at rest, the heels matched (within
+    0.3 cm), but the joints of a target whose ankle stands higher for its foot stood 2.5 to 3.4 cm above
+    the source's (onto Mixamo, Noitom, LaFAN1), and a foot lifted near the floor (CMU 05_02's dancer on
+    one tiptoe) set the height by its heel, the planted toe 2.3 cm off the floor."""
     jm = the_plan.joint_map
     s_ref, t_ref = the_plan.source_ref, the_plan.target_ref
     s_joints, s_sites = foot_points(jm.source, jm.source_roles)
     t_joints, t_sites = foot_points(jm.target, jm.target_roles)
-    hs = lowest_points(source_pose, s_joints, s_sites, s_ref.up, the_plan.source_heels) - source_ground
-    ht = lowest_points(result, t_joints, t_sites, t_ref.up, the_plan.target_heels) - the_plan.target_ground
+    hs = lowest_points(source_pose, s_joints, s_sites, s_ref.up) - source_ground
+    ht = lowest_points(result, t_joints, t_sites, t_ref.up) - the_plan.target_ground
     hs, ht = hs * s_ref.metres_per_unit, ht * t_ref.metres_per_unit
     off = (hs - ht) / t_ref.metres_per_unit  # target units
     down = found.contact.any(axis=1) if found is not None and found.contact.size else np.zeros(len(hs), bool)
@@ -384,9 +391,10 @@ def _pin_feet(
     the_plan: RetargetPlan, world: np.ndarray, translations: np.ndarray, found: Contacts, fps: float, notes: list[str]
 ) -> tuple[np.ndarray, np.ndarray, Contacts]:
     """World rotations and local translations with the legs re-solved so each planted foot is pinned
-    (:mod:`.limbs`) for as long as the source's contact lasts, a pinned ankle out of reach raised (the hips
-    never go down: on a straight leg a centimetre bends the knee by ten degrees, away from the source's);
-    and the frames each target foot joint was pinned. The heel is held while it rises within its contact
+    (:mod:`.limbs`) for as long as the source's contact lasts, a pinned ankle out of reach raised, or the
+    hips lowered where no foot rolls on its toe (:func:`_standing_drop`; not further: on a straight leg
+    a centimetre bends the knee by ten degrees, away from the source's); and the frames each target foot
+    joint was pinned. The heel is held while it rises within its contact
     (it is on the ground by the detector's measure) until the leg, stretched behind, no longer reaches it:
     from there to the contact's end the foot rolls on its planted toe. A foot with no toe joint has its
     toes' End Site pinned as a toe (a dancer pivoting on a planted foot would turn it about the ankle)."""
@@ -398,6 +406,8 @@ def _pin_feet(
     positions = pose.positions
     contacts = target_contacts(jm, the_plan.target_ref.up, mpu, positions, found)
     legs = []
+    standing: list[np.ndarray] = []
+    rolling: list[np.ndarray] = []
     held = np.zeros_like(contacts.contact)
     none = np.zeros(len(world), bool)
     for i, side in enumerate(SIDES):
@@ -434,6 +444,17 @@ def _pin_feet(
             held[:, contacts.joints.index(name)] = on_ankle
         moved = (np.linalg.norm(shift, axis=-1) > 0) | (np.linalg.norm(turn, axis=-1) > 0)
         legs.append((chain, positions[:, ankle] + shift, moved, turn, length))
+        standing.append(on_ankle)
+        rolling.append(on_toe & ~on_ankle)
+    if legs:
+        drop = _standing_drop(legs, standing, rolling, positions, up, _PIN_RISE / mpu, _DROP / mpu, BLEND * fps)
+        if drop.any():
+            mover_joint = mover(tgt, jm.target_roles["hips"])
+            assert mover_joint is not None
+            translations = translations.copy()
+            translations[:, mover_joint] -= world_to_local(tgt, world, mover_joint, drop[:, None] * up)
+            positions = positions.copy()
+            positions[:, tgt.subtree(mover_joint)] -= drop[:, None, None] * up
     missed = np.zeros(len(world), bool)
     for chain, goal, moved, turn, length in legs:
         goal = within_reach(goal, positions[:, chain[0]], length, up)
@@ -442,6 +463,43 @@ def _pin_feet(
     if missed.any():
         notes.append(f"{int(missed.sum())} frames where a leg fell more than 5 mm short of its pinned foot")
     return world, translations, dataclasses.replace(contacts, contact=held)
+
+
+_PIN_RISE = 0.005  # metres a pinned ankle out of reach rises before the hips go down (no foot rolling)
+_DROP = 0.02  # metres the hips may go down for a leg standing on its pinned ankle to reach it
+
+
+def _standing_drop(
+    legs: list,
+    standing: list[np.ndarray],
+    rolling: list[np.ndarray],
+    positions: np.ndarray,
+    up: np.ndarray,
+    allowed: float,
+    most: float,
+    blend: float,
+) -> np.ndarray:
+    """How far the hips go down per frame ``(F,)`` (file units) where a leg stands on its pinned ankle
+    (``standing``, per leg) and no foot rolls on its pinned toe alone (``rolling``): as far as the leg
+    farthest from its pin needs to reach it, less ``allowed`` (the pin rises that much), by at most
+    ``most``; faded in and out over ``blend`` frames. A source foot that rises within its contact (a
+    dancer shifting her weight: Perfume's right ankle, 1.9 cm in 7 s) lifts the source's hips with it,
+    and the target's leg would not reach its held foot: its pin raised with the hips, the foot drifted
+    up 2.2 cm (onto iPi's rig). Going down bends a knee held on its other foot away from the source's:
+    the pin rising half a centimetre first keeps that small. A foot rolling on its toe is left to lift
+    its heel (:func:`_pin_feet`)."""
+    both = np.logical_or.reduce(standing) & ~np.logical_or.reduce(rolling)
+    need = np.zeros(len(both))
+    if not both.any():
+        return need
+    for chain, goal, _, _, length in legs:
+        d = goal - positions[:, chain[0]]
+        v = d @ up
+        h2 = np.sum(d * d, axis=-1) - v * v
+        room = np.sqrt(np.maximum(length**2 - h2, 0.0))
+        need = np.maximum(need, np.where(h2 < length**2, -v - room, 0.0))
+    need = np.clip(np.where(both, need - allowed, 0.0), 0.0, most)
+    return fade(need[:, None], both, blend)[:, 0]
 
 
 def _trailing(mask: np.ndarray, hit: np.ndarray) -> np.ndarray:
