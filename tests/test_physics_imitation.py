@@ -147,11 +147,59 @@ def test_early_termination_when_the_torso_touches_the_ground(env):
     env.data.qpos[env.root_q + 2] = 0.12  # lying on its side: the trunk's capsules (9.4 cm) on the floor
     env.data.qvel[:] = 0
     mujoco.mj_forward(env.model, env.data)
-    _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
-    assert terminated and not truncated
+    _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+    assert terminated and info["fell"] and not truncated
     env.reset(options={"step": 0})
-    _, _, terminated, _, _ = env.step(np.zeros(env.action_space.shape))
-    assert not terminated
+    _, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
+    assert not terminated and not info["fell"] and not info["strayed"]
+
+
+def test_early_termination_when_the_body_strays_from_the_reference():
+    clip = str(mocap_file(CLIP))
+    for limit, ends in ((0.4, True), (None, False)):
+        e = ImitationEnv(clip, termination_distance=limit)
+        e.reset(options={"step": 0})
+        e.data.qpos[e.root_q : e.root_q + 2] += [0.35, 0.35]  # 49 cm sideways, standing as the reference
+        mujoco.mj_forward(e.model, e.data)
+        _, _, terminated, _, info = e.step(np.zeros(e.action_space.shape))
+        assert terminated == ends and info["strayed"] == ends and not info["fell"]
+        assert info["distance"] == pytest.approx(np.hypot(0.35, 0.35), abs=0.05)
+        e.close()
+
+
+def _target_positions(env, obs):
+    """The target observations' body positions ``(steps ahead, B, 3)`` (the observation's tail)."""
+    from kinema.physics.imitation import TARGET_STEPS
+
+    nb = len(env.bodies)
+    tail = obs[len(obs) - 9 * nb * len(TARGET_STEPS) :]
+    return tail[: 3 * nb * len(TARGET_STEPS)].reshape(len(TARGET_STEPS), nb, 3)
+
+
+def test_target_observations_are_the_reference_ahead_in_the_characters_heading_frame(env):
+    from scipy.spatial.transform import Rotation
+
+    from kinema.physics.imitation import TARGET_STEPS
+
+    s = 30
+    obs, _ = env.reset(options={"step": s})
+    d = mujoco.MjData(env.model)
+    root = env.data.xpos[env.root_body].copy()
+    forward = env.data.xmat[env.root_body].reshape(3, 3)[:, env.heading_axis]
+    yaw = Rotation.from_euler("z", np.arctan2(forward[1], forward[0]))
+    for k, ahead in enumerate(TARGET_STEPS):  # MuJoCo's bodies in the reference's state a control step on
+        d.qpos[:] = env.ref_q[s + 40 * ahead]
+        mujoco.mj_kinematics(env.model, d)
+        want = yaw.inv().apply(d.xpos[env.bodies] - root)
+        np.testing.assert_allclose(_target_positions(env, obs)[k], want, atol=1e-9)
+    # the character 1 m off to the side of the reference sees it: every target 1 m the other way
+    env.reset(options={"step": s})
+    env.data.qpos[env.root_q] += 1.0
+    mujoco.mj_forward(env.model, env.data)
+    moved = _target_positions(env, env._observation())
+    np.testing.assert_allclose(
+        moved - _target_positions(env, obs), np.broadcast_to(yaw.inv().apply([-1.0, 0, 0]), moved.shape), atol=1e-9
+    )
 
 
 def test_an_episode_that_reaches_the_clips_end_is_truncated(env):
@@ -223,6 +271,7 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
     policy = tmp_path / "p.npz"
     assert main(["physics", "train", clip, "-o", str(policy), "--minutes", "0.01", "--end", "0.5"]) == 0
     p = read_policy(policy)
+    assert p.meta["observations"] == imitation.OBSERVATIONS
     assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
     assert p.meta["phase_seconds"] == pytest.approx(0.5)
     ctrl = tmp_path / "ctrl.npz"
@@ -233,7 +282,7 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
 
 def _damaged_policies(tmp_path):
     from kinema.learn.ppo import init_policy, write_policy
-    from kinema.physics.imitation import IMITATION_PPO
+    from kinema.physics.imitation import IMITATION_PPO, OBSERVATIONS
 
     good = init_policy(4, -np.ones(2), np.ones(2), IMITATION_PPO)
     write_policy(good, tmp_path / "small.npz")
@@ -250,7 +299,10 @@ def _damaged_policies(tmp_path):
     members = {k: np.array(v, dtype=object) if k == "log_std" else v for k, v in dict(members).items()}
     np.savez(tmp_path / "pickle.npz", **members)
     yield "pickle", (tmp_path / "pickle.npz").read_bytes(), "not a policy file"
-    yield "wrong skeleton", cut, "observations"
+    yield "old layout", cut, "another layout (no target observations (an older kinema's)"
+    good.meta["observations"] = OBSERVATIONS
+    write_policy(good, tmp_path / "small.npz")
+    yield "wrong skeleton", (tmp_path / "small.npz").read_bytes(), "takes 4 observations"
 
 
 def test_cli_a_bad_policy_file_is_one_line_and_exit_2(tmp_path, capsys):
@@ -267,10 +319,11 @@ def test_cli_a_bad_policy_file_is_one_line_and_exit_2(tmp_path, capsys):
 
 def test_imitating_with_a_policy_needs_no_jax(tmp_path):
     from kinema.learn.ppo import init_policy, write_policy
-    from kinema.physics.imitation import IMITATION_PPO
+    from kinema.physics.imitation import IMITATION_PPO, OBSERVATIONS
 
     env = ImitationEnv(str(mocap_file(CLIP)))
     policy = init_policy(env.observation_space.shape[0], env.action_space.low, env.action_space.high, IMITATION_PPO)
+    policy.meta["observations"] = OBSERVATIONS
     write_policy(policy, tmp_path / "p.npz")
     code = (
         "import sys\n"

@@ -442,7 +442,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_imitate(args: argparse.Namespace) -> int:
-    from ..physics.imitation import ImitationEnv, imitate
+    from ..physics.imitation import ImitationEnv, check_policy, imitate
 
     if os.path.splitext(args.output)[1].lower() != ".bvh":
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
@@ -463,16 +463,8 @@ def cmd_imitate(args: argparse.Namespace) -> int:
     env = ImitationEnv(
         motion, seconds=args.seconds, random_start=False, character_options=_character_options(args), **options
     )
-    if policy is not None and policy.obs_mean.shape != env.observation_space.shape:
-        raise CommandError(
-            f"{args.policy}: the policy takes {len(policy.obs_mean)} observations, this clip's character gives "
-            f"{env.observation_space.shape[0]} (trained on another skeleton?)"
-        )
-    if policy is not None and len(policy.low) != env.action_space.shape[0]:
-        raise CommandError(
-            f"{args.policy}: the policy drives {len(policy.low)} joints, this clip's character has "
-            f"{env.action_space.shape[0]}"
-        )
+    if policy is not None:
+        check_policy(policy, env, args.policy)  # one line, exit 2
     result = imitate(env, policy, label=os.path.basename(args.policy))
     summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
     if args.save_controls:

@@ -14,8 +14,13 @@ actuators through ``data.ctrl`` (so a run can be saved and replayed), the root i
   force bounded by the character's human-scale ``torque_limit``.
 * **Observations** (Peng et al. section 5): the root's height; each body's position relative to
   the root, its orientation (6D: two columns of its matrix), its linear and angular velocity,
-  all in the character's heading frame (the root's yaw taken out); and the phase, the time
-  in the clip over its length (held at 1 past its end).
+  all in the character's heading frame (the root's yaw taken out); the phase, the time
+  in the clip over its length (held at 1 past its end); and the **target**: the reference's
+  bodies (positions and 6D orientations) at the next :data:`TARGET_STEPS` control steps, in the
+  simulated root's heading frame and relative to it, so the policy sees how far the character
+  has drifted, lagged or turned from the reference in the world (the target observations of
+  the authors' later code and of MimicKit's DeepMimic environment, ``enable_tar_obs``, Peng
+  2025). The layout is :data:`OBSERVATIONS`, kept in a policy's file (:func:`check_policy`).
 * **Reward** ``r = 0.65 r_pose + 0.1 r_vel + 0.15 r_end + 0.1 r_com`` (section 6):
   ``r_pose = exp(-2 sum_j |q_ref_j (-) q_j|^2)``, the angles of the bodies' local rotations
   (the root's in the world) from the reference's; ``r_vel = exp(-0.1 sum |qdot_ref - qdot|^2)``
@@ -27,7 +32,11 @@ actuators through ``data.ctrl`` (so a run can be saved and replayed), the root i
 * **Reference state initialisation**: an episode starts at a random time of the clip, in the
   reference's state there (raised out of the ground as :func:`~kinema.physics.track` raises it).
   **Early termination** when a torso or head geom touches the ground (or MuJoCo finds the
-  state unstable); an episode that reaches the clip's end (or ``seconds``) is truncated.
+  state unstable), and when the bodies stray from the reference's, on average, more than
+  ``termination_distance`` (:data:`TERMINATION_DISTANCE`, 0.4 m) in the world: the tracking
+  ("pose") termination of PHC (Luo et al. 2023: the joints 0.5 m from the reference on
+  average) and MimicKit (``pose_termination``), which stops training on hopeless drifted
+  states. An episode that reaches the clip's end (or ``seconds``) is truncated.
 
 The reference (the clip's ``qpos`` interpolated at every physics step, velocities by low-passed
 finite differences, see :mod:`.simulate`) and its bodies' poses are computed once for the whole
@@ -59,6 +68,10 @@ SCALES = {"pose": 2.0, "vel": 0.1, "end": 40.0, "com": 10.0}
 ENV_ID = "kinema/Imitation-v0"
 _FALL_SEGMENTS = ("trunk", "head")
 _END_ROLES = ("left_hand", "right_hand", "left_foot", "right_foot")
+TARGET_STEPS = (1, 2)  # the control steps ahead whose reference pose the policy sees
+TERMINATION_DISTANCE = 0.4  # metres: an episode ends when the bodies stray this far from the reference (mean)
+# the observation's layout, kept in a policy file's meta: a policy for another layout is refused
+OBSERVATIONS = "kinema-imitation-2: height, phase, bodies (position, 6D, velocity, angular velocity), targets 1 2"
 
 
 try:
@@ -113,6 +126,8 @@ class ImitationEnv(gymnasium.Env):
     ``gain_hz``: the PD gains' natural frequency; ``character_options``: more of
     :func:`~kinema.physics.build_character`'s arguments (``up``, ``total_mass``...).
     ``random_start``: reference state initialisation (else every episode starts at the clip's start).
+    ``termination_distance``: metres, the bodies' mean distance from the reference's (world) that ends an
+    episode (None: only a fall ends it).
     """
 
     metadata = {"render_modes": []}
@@ -130,6 +145,7 @@ class ImitationEnv(gymnasium.Env):
         gain_hz: float = 5.0,
         action_scale: float = 0.5,
         random_start: bool = True,
+        termination_distance: float | None = TERMINATION_DISTANCE,
         character_options: dict[str, Any] | None = None,
     ) -> None:
         mujoco = require_mujoco()
@@ -148,6 +164,7 @@ class ImitationEnv(gymnasium.Env):
         self.duration = length if seconds is None else float(seconds)
         self.phase_seconds = length if phase_seconds is None else float(phase_seconds)
         self.random_start = random_start
+        self.termination_distance = None if termination_distance is None else float(termination_distance)
         self.action_scale = float(action_scale)
         self.scale = np.array([1.0 if d.kind == "hinge" else 0.1 for d in c.dofs]) * self.action_scale
         # the reference at every physics step, the last frame held past the clip's end
@@ -167,7 +184,7 @@ class ImitationEnv(gymnasium.Env):
         self.ref_ctrl = targets
         self.ctrl_range = ctrl_range
         self._layout()
-        self.ref_pose = self._reference_poses()
+        self.ref_pose, self.ref_body_pos, self.ref_body_mat = self._reference_poses()
         nu = len(c.dofs)
         self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
         self.step_index = 0
@@ -213,20 +230,24 @@ class ImitationEnv(gymnasium.Env):
 
         return matrix_from_quat(qpos[self.root_q + 3 : self.root_q + 7])
 
-    def _reference_poses(self) -> list[np.ndarray]:
-        """The reference's local rotations, hands and feet, centre of mass at every physics step."""
+    def _reference_poses(self) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+        """The reference's local rotations, hands and feet, centre of mass at every physics step (what the
+        reward compares), and its bodies' world positions ``(steps, B, 3)`` and rotation matrices
+        ``(steps, B, 3, 3)`` (the target observations and the tracking termination)."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
-        n = len(self.ref_q)
-        local = np.empty((n, len(self.bodies), 4))
+        n, nb = len(self.ref_q), len(self.bodies)
+        local = np.empty((n, nb, 4))
         ends = np.empty((n, len(self.end_bodies), 3))
         com = np.empty((n, 3))
+        pos, mat = np.empty((n, nb, 3)), np.empty((n, nb, 3, 3))
         for s in range(n):  # one kinematics pass per reference instant, once per environment
             d.qpos[:] = self.ref_q[s]
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             local[s], ends[s], com[s] = self._pose_parts(d)
-        return [local, ends, com]
+            pos[s], mat[s] = d.xpos[self.bodies], d.xmat[self.bodies].reshape(nb, 3, 3)
+        return [local, ends, com], pos, mat
 
     def _pose_parts(self, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         xquat = d.xquat[self.bodies]
@@ -260,6 +281,11 @@ class ImitationEnv(gymnasium.Env):
         w = d.cvel[self.bodies, :3]
         v = d.cvel[self.bodies, 3:] + np.cross(w, d.xpos[self.bodies] - d.subtree_com[self.root_body])
         phase = min(self.step_index * self.dt / self.phase_seconds, 1.0) if self.phase_seconds > 0 else 1.0
+        # the reference's pose at the next control steps, in the simulated root's heading frame: where the
+        # policy should take the body, its drift from the reference in the world included
+        ahead = np.minimum(self.step_index + self.substeps * np.asarray(TARGET_STEPS), self.steps)
+        target_pos = (self.ref_body_pos[ahead] - origin) @ heading
+        target_mat = heading.T @ self.ref_body_mat[ahead]
         return np.concatenate(
             [
                 [origin[2] - self.character.ground, phase],
@@ -267,8 +293,15 @@ class ImitationEnv(gymnasium.Env):
                 sixd_from_matrix(mats).ravel(),
                 (v @ heading).ravel(),
                 (w @ heading).ravel(),
+                target_pos.ravel(),
+                sixd_from_matrix(target_mat).ravel(),
             ]
         )
+
+    def tracking_distance(self) -> float:
+        """The bodies' mean distance from the reference's now, in the world (metres)."""
+        s = min(self.step_index, self.steps)
+        return float(np.linalg.norm(self.data.xpos[self.bodies] - self.ref_body_pos[s], axis=1).mean())
 
     def _kinematics(self) -> None:
         """Bring positions, centres of mass and velocities up to date with the state (mj_step leaves
@@ -330,9 +363,17 @@ class ImitationEnv(gymnasium.Env):
         self._kinematics()
         unstable = bool(d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number) or not np.all(np.isfinite(d.qpos))
         terms = reward_terms(self.pose(), self.reference_pose())
-        terminated = unstable or self._fallen()
+        fell = self._fallen()
+        distance = self.tracking_distance()
+        strayed = self.termination_distance is not None and not distance <= self.termination_distance
+        terminated = unstable or fell or strayed
         truncated = not terminated and self.step_index >= self.steps
-        info = {k: terms[k] for k in WEIGHTS} | {"time": self.step_index * self.dt}
+        info = {k: terms[k] for k in WEIGHTS} | {
+            "time": self.step_index * self.dt,
+            "fell": fell,
+            "strayed": strayed,
+            "distance": distance,
+        }
         obs = self._observation()
         if unstable:
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
@@ -381,7 +422,29 @@ def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, 
     from ..learn.ppo import train
 
     policy, _ = train(make_env, envs=envs, seconds=seconds, seed=seed, settings=IMITATION_PPO, progress=progress)
+    policy.meta["observations"] = OBSERVATIONS
     return policy
+
+
+def check_policy(policy: Any, env: ImitationEnv, name: str) -> None:
+    """Refuse, in one line naming ``name``, a policy (:class:`kinema.learn.ppo.Policy`) that cannot drive
+    ``env``: one for another observation layout (an older kinema's) or another skeleton."""
+    layout = policy.meta.get("observations")
+    if layout != OBSERVATIONS:
+        was = "no target observations (an older kinema's)" if layout is None else repr(layout)
+        raise PhysicsError(
+            f"{name}: the policy was trained on observations of another layout ({was}; this kinema's: "
+            f"{OBSERVATIONS!r}): train it again with kinema physics train"
+        )
+    if policy.obs_mean.shape != env.observation_space.shape:
+        raise PhysicsError(
+            f"{name}: the policy takes {len(policy.obs_mean)} observations, this clip's character gives "
+            f"{env.observation_space.shape[0]} (trained on another skeleton?)"
+        )
+    if len(policy.low) != env.action_space.shape[0]:
+        raise PhysicsError(
+            f"{name}: the policy drives {len(policy.low)} joints, this clip's character has {env.action_space.shape[0]}"
+        )
 
 
 _SURVIVAL_HEIGHT = 0.6  # of the reference's pelvis height: below it, the character has fallen
@@ -401,7 +464,8 @@ class Imitation:
     pelvis_height: np.ndarray  # (frames,) metres above the ground
     reference_pelvis_height: np.ndarray
     survived: float  # seconds until the pelvis fell below 60% of the reference's (all of them: never)
-    terminated: float | None  # when a torso or head geom first touched the ground (the training's end)
+    terminated: float | None  # when a torso or head geom first touched the ground (a training episode's end)
+    strayed: float | None  # when the bodies first strayed termination_distance from the reference (another end)
     rewards: np.ndarray  # (control steps,)
     seconds: float
     wall: float
@@ -439,6 +503,7 @@ class Imitation:
             "survived_seconds": self.survived,
             "fell": self.survived < self.seconds,
             "torso_or_head_contact_seconds": self.terminated,
+            "strayed_seconds": self.strayed,
             "mean_joint_error_cm": float(err.mean() * 100),
             "mean_joint_error_survived_cm": float(err[:alive].mean() * 100),
             "max_frame_joint_error_cm": float(err.mean(axis=1).max() * 100),
@@ -465,15 +530,17 @@ def imitate(env: ImitationEnv, policy: Any | None, *, label: str = "none") -> Im
     qpos0, qvel0 = env.data.qpos.copy(), env.data.qvel.copy()
     record: list = []
     rewards = []
-    terminated = None
+    terminated = strayed = None
     zero = np.zeros(env.action_space.shape)
     start = time.perf_counter()
     while env.step_index < env.steps:
         action = zero if policy is None else policy.act(obs)
-        obs, reward, term, _trunc, _ = env.step(action, record)
+        obs, reward, _term, _trunc, info = env.step(action, record)
         rewards.append(reward)
-        if term and terminated is None:
+        if info["fell"] and terminated is None:
             terminated = env.step_index * env.dt
+        if info["strayed"] and strayed is None:
+            strayed = env.step_index * env.dt
         if not np.all(np.isfinite(env.data.qpos)):
             break
     wall = time.perf_counter() - start
@@ -505,6 +572,7 @@ def imitate(env: ImitationEnv, policy: Any | None, *, label: str = "none") -> Im
         ref_height,
         float(frames[down[0]] * env.dt) if len(down) else seconds,
         terminated,
+        strayed,
         np.array(rewards),
         seconds,
         wall,
