@@ -407,9 +407,11 @@ def register() -> None:
 def _ppo_settings() -> Any:
     from ..learn.ppo import PPOSettings
 
-    # DeepMimic's discount (0.95) and a bigger batch and network than CleanRL's MuJoCo defaults
+    # DeepMimic's discount (0.95), a bigger network than CleanRL's MuJoCo defaults, CleanRL's 2048 samples and
+    # 10 epochs per update (screened on games105_walk_and_turn_left, 4 minutes each: 2048 x 10 epochs beat
+    # 4096 x 5, 1024 x 10, and a learning rate of 6e-4)
     return PPOSettings(
-        steps=4096, minibatches=8, epochs=5, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-2.0
+        steps=2048, minibatches=8, epochs=10, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-2.0
     )
 
 
