@@ -38,6 +38,10 @@ def main(paths: list[str]) -> None:
             label += f", {policy.meta['ppo_steps']:.0f} samples per update"
         if "gain_hz" in policy.meta:
             label += f", PD {policy.meta['gain_hz']:g} Hz"
+        if "observations" in policy.meta:
+            label += ", target obs."
+        if "termination_distance" in policy.meta:
+            label += f", ends {policy.meta['termination_distance']:g} m off"
         length = curve[:, column["episode_length"]] / 30.0  # 30 Hz actions: seconds
         return_ax.plot(samples, curve[:, column["episode_return"]], label=label)
         length_ax.plot(samples, length, label=label)

@@ -393,7 +393,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     import functools
 
     from ..learn.ppo import write_policy
-    from ..physics.imitation import IMITATION_PPO, ImitationEnv, train_imitation
+    from ..physics.imitation import IMITATION_PPO, TERMINATION_DISTANCE, ImitationEnv, train_imitation
 
     check_output(args.output)
     motion = _segment(load(args.file, args), args.file, args.start, args.end)
@@ -428,6 +428,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             "envs": float(args.envs),
             "seed": float(args.seed),
             "ppo_steps": float(IMITATION_PPO.steps),
+            "termination_distance": float(TERMINATION_DISTANCE),
         }
     )
     with writing(args.output):
