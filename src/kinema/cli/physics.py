@@ -618,7 +618,8 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
         "learn a policy that imitates the clip (DeepMimic, PPO)",
         "Learn a control policy by PPO that makes the character imitate the clip with joint torques only "
         "(DeepMimic, Peng et al. 2018): PD-target corrections at 30 Hz, physics at 1200 Hz, the paper's reward, "
-        "reference state initialisation and early termination. Needs the learn extra (JAX). Writes the policy "
+        "reference state initialisation, the reference's next poses observed, and early termination (a fall, or the "
+        "body 0.4 m off the reference). Needs the learn extra (JAX). Writes the policy "
         "as a plain .npz (weights, observation normalisation, the learning curve).",
         examples=("kinema physics train walk.bvh -o walk_policy.npz --minutes 10 --start 1 --end 4 --envs 2",),
     )
