@@ -299,7 +299,7 @@ def _damaged_policies(tmp_path):
     members = {k: np.array(v, dtype=object) if k == "log_std" else v for k, v in dict(members).items()}
     np.savez(tmp_path / "pickle.npz", **members)
     yield "pickle", (tmp_path / "pickle.npz").read_bytes(), "not a policy file"
-    yield "old layout", cut, "another layout (no target observations (an older kinema's)"
+    yield "old layout", cut, "trained on an older kinema's observations (no target observations)"
     good.meta["observations"] = OBSERVATIONS
     write_policy(good, tmp_path / "small.npz")
     yield "wrong skeleton", (tmp_path / "small.npz").read_bytes(), "takes 4 observations"

@@ -433,10 +433,10 @@ def check_policy(policy: Any, env: ImitationEnv, name: str) -> None:
     ``env``: one for another observation layout (an older kinema's) or another skeleton."""
     layout = policy.meta.get("observations")
     if layout != OBSERVATIONS:
-        was = "no target observations (an older kinema's)" if layout is None else repr(layout)
+        was = "an older kinema's observations (no target observations)" if layout is None else repr(layout)
         raise PhysicsError(
-            f"{name}: the policy was trained on observations of another layout ({was}; this kinema's: "
-            f"{OBSERVATIONS!r}): train it again with kinema physics train"
+            f"{name}: the policy was trained on {was}, not this kinema's {OBSERVATIONS!r}: train it again "
+            "with kinema physics train"
         )
     if policy.obs_mean.shape != env.observation_space.shape:
         raise PhysicsError(
