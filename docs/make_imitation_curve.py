@@ -33,15 +33,11 @@ def main(paths: list[str]) -> None:
         curve = policy.curve
         samples = curve[:, column["samples"]]
         minutes = curve[-1, column["seconds"]] / 60
-        label = f"{policy.meta.get('clip', Path(path).stem)}, {minutes:.0f} min"
+        label = f"{Path(str(policy.meta.get('clip', path))).stem}, {minutes:.0f} min"
+        if "seed" in policy.meta:
+            label += f", seed {policy.meta['seed']:.0f}"
         if "ppo_steps" in policy.meta:
-            label += f", {policy.meta['ppo_steps']:.0f} samples per update"
-        if "gain_hz" in policy.meta:
-            label += f", PD {policy.meta['gain_hz']:g} Hz"
-        if "observations" in policy.meta:
-            label += ", target obs."
-        if "termination_distance" in policy.meta:
-            label += f", ends {policy.meta['termination_distance']:g} m off"
+            label += f", {policy.meta['ppo_steps']:.0f}/update"
         length = curve[:, column["episode_length"]] / 30.0  # 30 Hz actions: seconds
         return_ax.plot(samples, curve[:, column["episode_return"]], label=label)
         length_ax.plot(samples, length, label=label)
