@@ -393,7 +393,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     import functools
 
     from ..learn.ppo import write_policy
-    from ..physics.imitation import IMITATION_PPO, ImitationEnv, train_imitation
+    from ..physics.imitation import IMITATION_PPO, TERMINATION_DISTANCE, ImitationEnv, train_imitation
 
     check_output(args.output)
     motion = _segment(load(args.file, args), args.file, args.start, args.end)
@@ -428,6 +428,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             "envs": float(args.envs),
             "seed": float(args.seed),
             "ppo_steps": float(IMITATION_PPO.steps),
+            "termination_distance": float(TERMINATION_DISTANCE),
         }
     )
     with writing(args.output):
@@ -442,7 +443,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_imitate(args: argparse.Namespace) -> int:
-    from ..physics.imitation import ImitationEnv, imitate
+    from ..physics.imitation import ImitationEnv, check_policy, imitate
 
     if os.path.splitext(args.output)[1].lower() != ".bvh":
         raise CommandError(f"{args.output}: expected an output ending in .bvh")
@@ -463,16 +464,8 @@ def cmd_imitate(args: argparse.Namespace) -> int:
     env = ImitationEnv(
         motion, seconds=args.seconds, random_start=False, character_options=_character_options(args), **options
     )
-    if policy is not None and policy.obs_mean.shape != env.observation_space.shape:
-        raise CommandError(
-            f"{args.policy}: the policy takes {len(policy.obs_mean)} observations, this clip's character gives "
-            f"{env.observation_space.shape[0]} (trained on another skeleton?)"
-        )
-    if policy is not None and len(policy.low) != env.action_space.shape[0]:
-        raise CommandError(
-            f"{args.policy}: the policy drives {len(policy.low)} joints, this clip's character has "
-            f"{env.action_space.shape[0]}"
-        )
+    if policy is not None:
+        check_policy(policy, env, args.policy)  # one line, exit 2
     result = imitate(env, policy, label=os.path.basename(args.policy))
     summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
     if args.save_controls:
@@ -630,7 +623,8 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
         "learn a policy that imitates the clip (DeepMimic, PPO)",
         "Learn a control policy by PPO that makes the character imitate the clip with joint torques only "
         "(DeepMimic, Peng et al. 2018): PD-target corrections at 30 Hz, physics at 1200 Hz, the paper's reward, "
-        "reference state initialisation and early termination. Needs the learn extra (JAX). Writes the policy "
+        "reference state initialisation, the reference's next poses observed, and early termination (a fall, or the "
+        "body 0.4 m off the reference). Needs the learn extra (JAX). Writes the policy "
         "as a plain .npz (weights, observation normalisation, the learning curve).",
         examples=("kinema physics train walk.bvh -o walk_policy.npz --minutes 10 --start 1 --end 4 --envs 2",),
     )
