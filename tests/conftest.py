@@ -16,6 +16,7 @@ the viewer and editing still run on real data in a plain clone.
 from __future__ import annotations
 
 import os
+import shutil
 from functools import cache
 from pathlib import Path
 from typing import NoReturn
@@ -48,7 +49,7 @@ ASF_AMC = _folder("KINEMA_ASF_AMC", ROOT.parent / "shared" / "asf-amc")
 def _missing(message: str) -> NoReturn:
     """Skip, or fail under CI=true: CI must not pass because its data went missing."""
     if CI:
-        pytest.fail(f"{message} [CI=true: missing test data is a failure]", pytrace=False)
+        pytest.fail(f"{message} [CI=true: missing test data or programs are a failure]", pytrace=False)
     pytest.skip(message)
 
 
@@ -172,6 +173,24 @@ def offscreen_fixture(size: tuple[int, int]):  # noqa: ANN201 - a pytest fixture
         off.release()
 
     return offscreen
+
+
+# The programs a test drives, and the Debian package each comes from (.ci/run installs them).
+PROGRAMS = {"Xvfb": "xvfb", "xdotool": "xdotool", "import": "imagemagick", "unzip": "unzip"}
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line("markers", "programs(*names): outside programs a test runs (skip without; fail in CI)")
+
+
+def pytest_runtest_setup(item) -> None:
+    """A test marked ``programs(...)`` skips when one is not on PATH, and fails under ``CI=true``:
+    CI must not pass because the window tests quietly skipped."""
+    for mark in item.iter_markers("programs"):
+        missing = [name for name in mark.args if shutil.which(name) is None]
+        if missing:
+            packages = " ".join(sorted({PROGRAMS.get(name, name) for name in missing}))
+            _missing(f"needs {', '.join(missing)} on PATH (apt-get install {packages})")
 
 
 def need_jax() -> None:

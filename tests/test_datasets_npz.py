@@ -96,7 +96,7 @@ def test_zip64_members_stay_aligned_and_readable(tmp_path, monkeypatch):
         assert proc.returncode == 0 and "No errors detected" in proc.stdout, proc.stdout + proc.stderr
 
 
-@pytest.mark.skipif(shutil.which("unzip") is None, reason="needs Info-ZIP's unzip (apt-get install unzip)")
+@pytest.mark.programs("unzip")  # Info-ZIP's, a reader we did not write
 def test_info_zip_reads_what_we_write(tmp_path):
     path = tmp_path / "a.npz"
     write_arrays(path, _arrays())

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import time
 
 import numpy as np
@@ -20,11 +19,7 @@ from .test_viewer_window import display, find_window, first_frame, launch, scree
 
 pytest.importorskip("glfw")
 pytestmark = [
-    pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)"),
-    pytest.mark.skipif(
-        shutil.which("xdotool") is None or shutil.which("import") is None,
-        reason="drives the window with xdotool and takes screenshots with ImageMagick's import",
-    ),
+    pytest.mark.programs("Xvfb", "xdotool", "import"),  # the window, keys held with xdotool, screenshots with import
     pytest.mark.usefixtures("mesa_cache"),
 ]
 

@@ -11,7 +11,6 @@ layout's own rule (neighbours never touch, at any moment) is checked on the figu
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 import time
@@ -193,10 +192,7 @@ def test_several_side_by_side_start_nearly_from_the_front():
 
 # -- the real window, under Xvfb, driven with xdotool ------------------------------------------------
 
-needs_x = pytest.mark.skipif(
-    shutil.which("Xvfb") is None or shutil.which("xdotool") is None or shutil.which("import") is None,
-    reason="a real window under Xvfb, driven with xdotool, screenshots with ImageMagick's import",
-)
+needs_x = pytest.mark.programs("Xvfb", "xdotool", "import")  # driven with xdotool, screenshots with import
 
 
 @needs_x

@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -23,7 +22,7 @@ from .test_viewer_ik import colour_near
 
 pytest.importorskip("glfw")
 pytestmark = [
-    pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)"),
+    pytest.mark.programs("Xvfb"),
     pytest.mark.usefixtures("mesa_cache"),
 ]
 
@@ -243,10 +242,7 @@ def quit_window(env: dict, window: str, proc: subprocess.Popen) -> None:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads CPU time from /proc (Linux)")
-@pytest.mark.skipif(
-    shutil.which("xdotool") is None or shutil.which("import") is None,
-    reason="drives the window with xdotool and takes screenshots with ImageMagick's import",
-)
+@pytest.mark.programs("xdotool", "import")
 def test_kinema_view_as_a_user_plays_in_view_and_sleeps_when_paused(display, tmp_path):
     """Space plays the bundled walk with the figure in view; paused, the window uses under 5% of a core."""
     env = x_env(display)
@@ -321,10 +317,7 @@ IK_SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.skipif(
-    shutil.which("xdotool") is None or shutil.which("import") is None,
-    reason="drives the window with xdotool and takes screenshots with ImageMagick's import",
-)
+@pytest.mark.programs("xdotool", "import")
 def test_ik_mode_as_a_user_pins_the_feet_drags_a_hand_and_writes_the_clip(display, tmp_path):
     """i, click a foot and p (twice), drag the right hand with the mouse, Ctrl+S, q: at 30 frames/s or more."""
     from kinema.figure import figure_height
@@ -449,10 +442,7 @@ def window_shots(
             proc.wait()
 
 
-needs_x = pytest.mark.skipif(
-    shutil.which("xdotool") is None or shutil.which("import") is None,
-    reason="drives the window with xdotool and takes screenshots with ImageMagick's import",
-)
+needs_x = pytest.mark.programs("xdotool", "import")  # driven with xdotool, screenshots with ImageMagick's import
 
 
 @needs_x
