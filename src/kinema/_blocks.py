@@ -10,8 +10,9 @@ variable ``KINEMA_THREADS`` or :func:`set_threads` changes that number; ``1`` tu
 threads off and every block runs in the calling thread. Work submitted from inside a
 pool thread runs in that thread, so nested calls never wait on the pool they run in;
 :func:`in_this_thread` does the same for a task on another engine's threads (a Dask worker's).
-kinema never forks; the one place it starts processes is :mod:`kinema.datasets`' process pool
-(``spawn``), when a batch over many files asks for workers.
+kinema never forks. It starts processes (always with ``spawn``) only where a caller asks for
+workers: :mod:`kinema.datasets`' process pool for a batch over many files, and PPO's environment
+workers (``envs`` > 1). SAMCON's ``workers`` are threads of its own call (MuJoCo releases the GIL).
 """
 
 from __future__ import annotations

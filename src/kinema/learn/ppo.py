@@ -16,15 +16,22 @@ No maintained JAX PPO fits a CPU MuJoCo environment without PyTorch: Stable-Base
 the whole training loop, environment included, with ``jax.jit``, so the environment must be
 written in JAX (gymnax, Brax).
 
-**Environments in worker processes**: ``envs`` > 1 runs them in Gymnasium's
-``AsyncVectorEnv`` with the ``spawn`` start method (fresh interpreters; the caller's process is
-never forked), ``envs=1`` in the caller's process. The policy acts on all of them at once,
-in NumPy; a :class:`Policy` is plain arrays (:func:`write_policy`, :func:`read_policy`: an
-``.npz``, no pickles), so acting needs no JAX. Only :func:`train` imports JAX.
+**Environments in worker processes**: ``envs`` > 1 runs each environment in a worker process
+started with the ``spawn`` start method (a fresh interpreter; the caller's process is never
+forked), ``envs=1`` in the caller's process. A worker is sent the policy's weights and the
+observations' normalisation once per update and collects its whole share of the rollout on its
+own, acting in NumPy (:class:`_Actor`): the environments never wait on each other or on the
+trainer between steps. Stepping in lockstep (Gymnasium's ``AsyncVectorEnv``, one exchange per
+step) kept two workers on two cores about half busy: 400 to 530 steps/s where two independent
+environments make 930. While the workers collect, the observations' normalisation is held; it is
+updated with the rollout's observations after it (rewards are scaled step by step as before).
+A :class:`Policy` is plain arrays (:func:`write_policy`, :func:`read_policy`: an ``.npz``, no
+pickles), so acting needs no JAX. Only :func:`train` imports JAX.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -79,7 +86,7 @@ class Policy:
     curve: np.ndarray | None = None  # (updates, len(CURVE_COLUMNS)): the learning curve
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + 1e-8), -_OBS_CLIP, _OBS_CLIP)
+        return _normalize(obs, self.obs_mean, self.obs_var)
 
     def mean(self, obs: np.ndarray) -> np.ndarray:
         """The action's mean for ``obs`` ``(..., obs_dim)`` (raw observations)."""
@@ -239,101 +246,188 @@ class Progress:
     step_reward: float  # mean reward per step of the rollout
 
 
-def vector_env(make_env: Callable[[], Any], envs: int, seed: int) -> Any:
-    """``envs`` copies of ``make_env()`` (picklable: it is sent to spawned workers), auto-reset in the same step."""
-    import gymnasium
+class _Actor:
+    """One environment, its running episode and its random numbers: collects rollouts with the
+    weights it is given (NumPy), in a worker process or in the trainer's own."""
 
-    mode = gymnasium.vector.AutoresetMode.SAME_STEP
-    fns = [make_env] * envs
-    if envs == 1:
-        return gymnasium.vector.SyncVectorEnv(fns, autoreset_mode=mode)
-    return gymnasium.vector.AsyncVectorEnv(fns, context="spawn", autoreset_mode=mode)
+    def __init__(self, make_env: Callable[[], Any], index: int, seed: int) -> None:
+        self.env = make_env()
+        self.rng = np.random.default_rng((seed, index))
+        obs, _ = self.env.reset(seed=seed + index)
+        self.obs = np.asarray(obs, np.float64).reshape(-1)
+        self.ep_ret, self.ep_len = 0.0, 0
+        space = self.env.action_space
+        self.low, self.high = np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
 
-
-class _Rollout:
-    """One rollout's buffers ``(steps, envs, ...)`` and the episodes' running sums across rollouts."""
-
-    def __init__(
-        self,
-        steps: int,
-        envs: int,
-        obs_dim: int,
-        act_dim: int,
-        s: PPOSettings,
-        obs_stats: _Running,
-        ret_stats: _Running,
-    ) -> None:
-        self.s, self.obs_stats, self.ret_stats = s, obs_stats, ret_stats
-        self.obs, self.act = np.zeros((steps, envs, obs_dim)), np.zeros((steps, envs, act_dim))
-        self.logp, self.val = np.zeros((steps, envs)), np.zeros((steps, envs))
-        self.rew, self.done = np.zeros((steps, envs)), np.zeros((steps, envs))
-        self.discounted = np.zeros(envs)
-        self.ep_ret, self.ep_len = np.zeros(envs), np.zeros(envs, np.int64)
-        self.finished_ret: list[float] = []
-        self.finished_len: list[int] = []
-
-    def collect(
-        self, venv: Any, obs: np.ndarray, params: dict, low: np.ndarray, high: np.ndarray, rng: np.random.Generator
-    ) -> np.ndarray:
-        """Fill the buffers from ``obs`` on, acting with ``params`` (NumPy); the last observation."""
-        s = self.s
-        self.finished_ret, self.finished_len = [], []
-        for t in range(len(self.obs)):  # sequential: each step needs the last observation
-            self.obs_stats.update(obs)
-            norm = _normalize(obs, self.obs_stats)
+    def rollout(self, params: dict, obs_mean: np.ndarray, obs_var: np.ndarray, steps: int) -> dict[str, Any]:
+        """``steps`` steps from the current state on, acting with ``params`` on observations
+        normalised by ``obs_mean`` and ``obs_var``; an episode that ends is reset at once."""
+        dim, acts = len(self.obs), len(self.low)
+        out = {
+            "raw": np.zeros((steps, dim)),
+            "obs": np.zeros((steps, dim)),
+            "act": np.zeros((steps, acts)),
+            "logp": np.zeros(steps),
+            "val": np.zeros(steps),
+            "rew": np.zeros(steps),
+            "done": np.zeros(steps),
+        }
+        cut_steps, cut_obs, finished_ret, finished_len = [], [], [], []
+        std = np.exp(params["log_std"])
+        for t in range(steps):  # sequential: each step needs the last observation
+            norm = _normalize(self.obs, obs_mean, obs_var)
             mean = _mlp(params["actor"], norm, np)
-            action = mean + np.exp(params["log_std"]) * rng.standard_normal(mean.shape)
-            value = _mlp(params["critic"], norm, np)[:, 0]
-            logp = _log_prob(action, mean, params["log_std"], np)
-            next_obs, reward, terminated, truncated, info = venv.step(np.clip(action, low, high))
-            reward = np.asarray(reward, np.float64)
+            action = mean + std * self.rng.standard_normal(mean.shape)
+            out["raw"][t], out["obs"][t], out["act"][t] = self.obs, norm, action
+            out["logp"][t] = _log_prob(action, mean, params["log_std"], np)
+            out["val"][t] = _mlp(params["critic"], norm, np)[0]
+            obs, reward, terminated, truncated, _ = self.env.step(np.clip(action, self.low, self.high))
+            obs = np.asarray(obs, np.float64).reshape(-1)
+            out["rew"][t] = reward = float(reward)
             self.ep_ret += reward
             self.ep_len += 1
-            if s.normalize_reward:
-                self.discounted = self.discounted * s.gamma + reward
-                self.ret_stats.update(self.discounted)
-                scaled = reward / np.sqrt(self.ret_stats.var + 1e-8)
-            else:
-                scaled = reward.copy()
-            ended = np.logical_or(terminated, truncated)
-            cut = np.flatnonzero(np.asarray(truncated) & ~np.asarray(terminated))
-            if len(cut):  # bootstrap a time limit with the value of the state it cut off
-                final = np.stack([np.asarray(info["final_obs"][i], np.float64) for i in cut])
-                scaled[cut] += s.gamma * _mlp(params["critic"], _normalize(final, self.obs_stats), np)[:, 0]
-            for i in np.flatnonzero(ended):
-                self.finished_ret.append(float(self.ep_ret[i]))
-                self.finished_len.append(int(self.ep_len[i]))
-                self.ep_ret[i], self.ep_len[i], self.discounted[i] = 0.0, 0, 0.0
-            self.obs[t], self.act[t], self.logp[t], self.val[t] = norm, action, logp, value
-            self.rew[t], self.done[t] = scaled, ended
-            obs = np.asarray(next_obs, np.float64)
-        return obs
+            if terminated or truncated:
+                out["done"][t] = 1.0
+                if truncated and not terminated:  # a time limit: bootstrapped with its last state's value
+                    cut_steps.append(t)
+                    cut_obs.append(obs)
+                finished_ret.append(self.ep_ret)
+                finished_len.append(self.ep_len)
+                self.ep_ret, self.ep_len = 0.0, 0
+                obs, _ = self.env.reset()
+                obs = np.asarray(obs, np.float64).reshape(-1)
+            self.obs = obs
+        out["cut_steps"] = np.asarray(cut_steps, np.int64)
+        out["cut_obs"] = np.asarray(cut_obs, np.float64).reshape(-1, dim)
+        out["finished_ret"], out["finished_len"] = finished_ret, finished_len
+        out["last"] = self.obs
+        return out
 
-    def batch(self, params: dict, obs: np.ndarray) -> dict[str, np.ndarray]:
-        """The rollout as one flat batch, with GAE advantages and returns bootstrapped from ``obs``."""
-        last_value = _mlp(params["critic"], _normalize(obs, self.obs_stats), np)[:, 0]
-        adv, ret = _gae(self.rew, self.val, self.done, last_value, self.s.gamma, self.s.gae_lambda)
-        n = self.rew.size
-        return {
-            "obs": self.obs.reshape(n, -1),
-            "act": self.act.reshape(n, -1),
-            "logp": self.logp.reshape(n),
-            "adv": adv.reshape(n),
-            "ret": ret.reshape(n),
-            "val": self.val.reshape(n),
-        }
+    def close(self) -> None:
+        self.env.close()
 
-    def progress(self, samples: int, seconds: float, samples_per_second: float) -> Progress:
-        scale = np.sqrt(self.ret_stats.var + 1e-8) if self.s.normalize_reward else 1.0
-        return Progress(
-            samples,
-            seconds,
-            float(np.mean(self.finished_ret)) if self.finished_ret else float("nan"),
-            float(np.mean(self.finished_len)) if self.finished_len else float("nan"),
-            len(self.finished_ret),
-            samples_per_second,
-            float(self.rew.mean() * scale),
-        )
+
+def _serve(conn: Any, make_env: Callable[[], Any], index: int, seed: int) -> None:
+    """A worker process's loop: one :class:`_Actor`, rollouts on request, errors sent back."""
+    import traceback
+
+    actor: _Actor | None = None
+    try:
+        actor = _Actor(make_env, index, seed)
+        conn.send(("ready", (len(actor.obs), actor.low, actor.high)))
+        while True:
+            message = conn.recv()
+            if message[0] == "close":
+                break
+            conn.send(("rollout", actor.rollout(*message[1:])))
+    except KeyboardInterrupt:
+        pass
+    except BaseException as exc:  # sent to the trainer, which raises it (a bug keeps its traceback)
+        conn.send(("error", (exc if isinstance(exc, PhysicsError) else None, traceback.format_exc())))
+    finally:
+        if actor is not None:
+            actor.close()
+        conn.close()
+
+
+class _Actors:
+    """``envs`` copies of ``make_env()``: in spawned worker processes when ``envs`` > 1, else here."""
+
+    def __init__(self, make_env: Callable[[], Any], envs: int, seed: int) -> None:
+        self.local: _Actor | None = None
+        self.workers: list[tuple[Any, Any]] = []
+        if envs == 1:
+            self.local = _Actor(make_env, 0, seed)
+            self.obs_dim, self.low, self.high = len(self.local.obs), self.local.low, self.local.high
+            return
+        import multiprocessing
+
+        context = multiprocessing.get_context("spawn")
+        try:
+            for i in range(envs):
+                ours, theirs = context.Pipe()
+                process = context.Process(target=_serve, args=(theirs, make_env, i, seed), daemon=True)
+                process.start()
+                theirs.close()
+                self.workers.append((ours, process))
+            self.obs_dim, self.low, self.high = [self._receive(i, "ready") for i in range(envs)][0]
+        except BaseException:
+            self.close()
+            raise
+
+    def _receive(self, i: int, kind: str) -> Any:
+        conn, process = self.workers[i]
+        try:
+            got, value = conn.recv()
+        except EOFError:
+            process.join(5)
+            raise RuntimeError(f"environment worker {i} exited (code {process.exitcode})") from None
+        if got == "error":
+            exc, trace = value
+            if exc is not None:
+                raise exc
+            raise RuntimeError(f"environment worker {i} failed:\n{trace}")
+        assert got == kind, (got, kind)
+        return value
+
+    def rollout(self, params: dict, obs_mean: np.ndarray, obs_var: np.ndarray, steps: int) -> list[dict[str, Any]]:
+        """Each environment's ``steps`` steps, collected in parallel."""
+        if self.local is not None:
+            return [self.local.rollout(params, obs_mean, obs_var, steps)]
+        for conn, _ in self.workers:
+            conn.send(("rollout", params, obs_mean, obs_var, steps))
+        return [self._receive(i, "rollout") for i in range(len(self.workers))]
+
+    def close(self) -> None:
+        if self.local is not None:
+            self.local.close()
+        for conn, process in self.workers:
+            with contextlib.suppress(OSError, ValueError):  # a worker that already exited
+                conn.send(("close",))
+            process.join(10)
+            if process.is_alive():
+                process.terminate()
+                process.join(5)
+            conn.close()
+        self.workers = []
+
+
+def _batch(
+    parts: list[dict[str, Any]],
+    params: dict,
+    obs_mean: np.ndarray,
+    obs_var: np.ndarray,
+    ret_stats: _Running,
+    discounted: np.ndarray,
+    s: PPOSettings,
+) -> dict[str, np.ndarray]:
+    """The environments' rollouts as one flat batch ``(steps * envs, ...)``: rewards scaled by the
+    running deviation of the discounted return (step by step, as before acting in parallel), time
+    limits bootstrapped, GAE advantages and returns."""
+    stack = {k: np.stack([p[k] for p in parts], axis=1) for k in ("obs", "act", "logp", "val", "rew", "done")}
+    rew, done = stack["rew"], stack["done"]
+    scaled = rew.copy()
+    if s.normalize_reward:
+        for t in range(len(rew)):  # sequential: the running return of each environment
+            discounted[:] = discounted * s.gamma + rew[t]
+            ret_stats.update(discounted)
+            scaled[t] = rew[t] / np.sqrt(ret_stats.var + 1e-8)
+            discounted[done[t] > 0] = 0.0
+    for i, p in enumerate(parts):
+        if len(p["cut_steps"]):
+            final = _normalize(p["cut_obs"], obs_mean, obs_var)
+            scaled[p["cut_steps"], i] += s.gamma * _mlp(params["critic"], final, np)[:, 0]
+    last = _normalize(np.stack([p["last"] for p in parts]), obs_mean, obs_var)
+    adv, ret = _gae(scaled, stack["val"], done, _mlp(params["critic"], last, np)[:, 0], s.gamma, s.gae_lambda)
+    n = rew.size
+    return {
+        "obs": stack["obs"].reshape(n, -1),
+        "act": stack["act"].reshape(n, -1),
+        "logp": stack["logp"].reshape(n),
+        "adv": adv.reshape(n),
+        "ret": ret.reshape(n),
+        "val": stack["val"].reshape(n),
+    }
 
 
 def train(
@@ -367,32 +461,29 @@ def train(
     steps = max(s.steps // envs, 1)
     batch = steps * envs
     minibatch = max(batch // s.minibatches, 1)
-    venv = vector_env(make_env, envs, seed)
+    actors = _Actors(make_env, envs, seed)
     try:
-        space = venv.single_action_space
-        obs_dim = int(np.prod(venv.single_observation_space.shape))
-        low, high = np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
+        obs_dim, low, high = actors.obs_dim, actors.low, actors.high
         pol = policy or init_policy(obs_dim, low, high, s, seed)
         obs_stats = _Running((obs_dim,))
         obs_stats.mean, obs_stats.var = pol.obs_mean.copy(), pol.obs_var.copy()
         ret_stats = _Running(())
+        discounted = np.zeros(envs)
         params = _to_jax(pol, jnp)
         tx = optax.chain(optax.clip_by_global_norm(s.max_grad_norm), optax.adam(s.learning_rate, eps=1e-5))
         opt_state = tx.init(params)
         update = _update_fn(jax, jnp, optax, tx, s)
         rng = np.random.default_rng(seed)
-
-        rollout = _Rollout(steps, envs, obs_dim, len(low), s, obs_stats, ret_stats)
-        obs, _ = venv.reset(seed=seed)
-        obs = np.asarray(obs, np.float64)
         curve: list[Progress] = []
         start = time.perf_counter()
         done_samples = 0
         while True:
             rollout_start = time.perf_counter()
             np_params = _to_numpy(params)
-            obs = rollout.collect(venv, obs, np_params, low, high, rng)
-            data = rollout.batch(np_params, obs)
+            held = (obs_stats.mean.copy(), obs_stats.var.copy())  # the normalisation this rollout acts with
+            parts = actors.rollout(np_params, *held, steps)
+            data = _batch(parts, np_params, *held, ret_stats, discounted, s)
+            obs_stats.update(np.concatenate([p["raw"] for p in parts]))
             rollout_seconds = time.perf_counter() - rollout_start
             for _ in range(s.epochs):
                 order = rng.permutation(batch)
@@ -401,21 +492,34 @@ def train(
                     params, opt_state = update(params, opt_state, {k: v[idx] for k, v in data.items()})
             done_samples += batch
             elapsed = time.perf_counter() - start
-            point = rollout.progress(done_samples, elapsed, batch / rollout_seconds if rollout_seconds > 0 else np.inf)
+            finished_ret = [r for p in parts for r in p["finished_ret"]]
+            finished_len = [n for p in parts for n in p["finished_len"]]
+            point = Progress(
+                done_samples,
+                elapsed,
+                float(np.mean(finished_ret)) if finished_ret else float("nan"),
+                float(np.mean(finished_len)) if finished_len else float("nan"),
+                len(finished_ret),
+                batch / rollout_seconds if rollout_seconds > 0 else np.inf,
+                float(np.mean([p["rew"].mean() for p in parts])),
+            )
             curve.append(point)
             if progress is not None:
                 progress(point)
             if (seconds is not None and elapsed >= seconds) or (samples is not None and done_samples >= samples):
                 break
     finally:
-        venv.close()
-    out = _from_jax(params, pol, obs_stats)
+        actors.close()
+    stats = _Running((obs_dim,))
+    stats.mean, stats.var = held  # the normalisation the last update's batch was made with
+    out = _from_jax(params, pol, stats)
     out.curve = np.array([[getattr(p, k) for k in CURVE_COLUMNS] for p in curve], np.float64)
     return out, curve
 
 
-def _normalize(obs: np.ndarray, stats: _Running) -> np.ndarray:
-    return np.clip((obs - stats.mean) / np.sqrt(stats.var + 1e-8), -_OBS_CLIP, _OBS_CLIP)
+def _normalize(obs: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """Observations by their running mean and variance, clipped at 10 deviations."""
+    return np.clip((obs - mean) / np.sqrt(var + 1e-8), -_OBS_CLIP, _OBS_CLIP)
 
 
 def _log_prob(action: Any, mean: Any, log_std: Any, xp: Any) -> Any:
