@@ -28,8 +28,10 @@ Dask's defaults. Also:
 resident memory at ``--memory`` files and at ``--files`` (goal: flat); and pybvh (PyPI, in the
 peers' own virtual environment ``benchmarks/out/peers``, >= 0.9 for these functions):
 ``read_bvh_directory`` then ``batch_to_numpy(representation="6d")`` per skeleton (it needs one
-skeleton per call), in memory, writing nothing; it reads fewer of the files than kinema (it skips
-what it cannot read), so frames per second are printed besides the times.
+skeleton per call), in memory, writing nothing. It reads fewer of the files than kinema (it skips
+what it cannot read: 242 of the 1,000), so the 6D goal compares kinema on the files pybvh reads
+(the names its warnings give), the same work for both; on all 1,000 files the times and the frames
+per second are printed too.
 
 Goals (issue 14): 2 workers, pool and Dask, >= 1.6x serial on both inputs; kinema's 6D batch,
 written, faster than pybvh's in memory. The machine's load is printed before and after: on a
@@ -121,12 +123,14 @@ print(json.dumps({"total": total, "stages": stages}))
 """
 
 PYBVH_RUN = """
-import json, sys, time, warnings
+import json, re, sys, time, warnings
 warnings.simplefilter("ignore")
 import pybvh
 src = sys.argv[1]
 t = time.perf_counter()
-clips = pybvh.read_bvh_directory(src, skip_errors=True)
+with warnings.catch_warnings(record=True) as skipped:  # one UserWarning per file it skips, naming it
+    warnings.simplefilter("always")
+    clips = pybvh.read_bvh_directory(src, skip_errors=True)
 groups = {}
 for clip in clips:  # batch_to_numpy takes clips of one skeleton: the same joints and the same offsets
     key = tuple((node.name, tuple(node.offset)) for node in clip.nodes)
@@ -141,8 +145,25 @@ print(json.dumps({
     "peak_bytes": peak_bytes(),
     "cpu": me.ru_utime + me.ru_stime,
     "version": pybvh.__version__ if hasattr(pybvh, "__version__") else "?",
+    "skipped": sorted({m.group(1).rsplit("/", 1)[-1] for w in skipped
+                       if (m := re.search(r"skipping (.+?) \\(", str(w.message)))}),
 }))
 """
+
+
+PEER = "big: pybvh read_bvh_directory + batch_to_numpy(6d)"
+SIX = "big: serial, rotations_6d only"
+SIX_SAME = "big, the files pybvh reads: serial, rotations_6d only"
+
+
+def same_files(big: Path, folder: Path, skipped: list[str]) -> Path:
+    """The files of ``big`` that pybvh read (all but those it skipped), linked into ``folder``: the
+    same work for both, so their times compare directly."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for path in sorted(big.iterdir()):
+        if path.name not in set(skipped):
+            (folder / path.name).symlink_to(path.resolve())
+    return folder
 
 
 def corpus_files() -> list[Path]:
@@ -270,10 +291,14 @@ def report(results: dict[str, dict], args: argparse.Namespace, load_before, load
         print(f"  {label:5s} Dask 2 workers vs serial: {ratio(serial, f'{label}: Dask, 2 workers')}   (goal >= 1.6x)")
         trimmed = ratio(serial, f"{label}: Dask, 2 workers, Dask's trim")
         print(f"  {label:5s}   with Dask's MALLOC_TRIM_THRESHOLD_=65536: {trimmed}")
-    peer, six = "big: pybvh read_bvh_directory + batch_to_numpy(6d)", "big: serial, rotations_6d only"
+    peer, six = PEER, SIX
     print(
-        f"  kinema serial (6D, written) vs pybvh (6D, in memory): {ratio(peer, six)} in time, "
-        f"{ratio(peer, six, 'frames')} in frames per second   (goal > 1x)"
+        f"  kinema serial (6D, written) vs pybvh (6D, in memory), the files pybvh reads: "
+        f"{ratio(peer, SIX_SAME)} in time   (goal > 1x)"
+    )
+    print(
+        f"  kinema serial (6D, written) vs pybvh (6D, in memory), all {args.files} files: {ratio(peer, six)} in "
+        f"time, {ratio(peer, six, 'frames')} in frames per second"
     )
     print(f"  kinema serial (all features, written) vs pybvh (6D, in memory): {ratio(peer, 'big: serial')} in time")
     for label, a, b in (
@@ -303,13 +328,14 @@ def ratios(results: dict[str, dict]) -> dict[str, float]:
             f"{label}: serial",
             f"{label}: Dask, 2 workers, Dask's trim",
         )
-    peer = "big: pybvh read_bvh_directory + batch_to_numpy(6d)"
-    pairs["kinema 6D (written) vs pybvh 6D (in memory)"] = (peer, "big: serial, rotations_6d only")
+    peer = PEER
+    pairs["kinema 6D (written) vs pybvh 6D (in memory)"] = (peer, SIX)
+    pairs["kinema 6D (written) vs pybvh 6D (in memory), the files pybvh reads"] = (peer, SIX_SAME)
     pairs["kinema all features (written) vs pybvh 6D (in memory)"] = (peer, "big: serial")
     out = {
         name: results[a]["seconds"] / results[b]["seconds"] for name, (a, b) in pairs.items() if {a, b} <= set(results)
     }
-    six = "big: serial, rotations_6d only"
+    six = SIX
     if {peer, six} <= set(results):
         out["kinema 6D (written) vs pybvh 6D (in memory), frames per second"] = (
             results[six]["frames"] / results[six]["seconds"]
@@ -409,13 +435,18 @@ def main() -> None:
                         kinema(f"{label}: Dask, 2 workers, Dask's trim", src, dask="default")
             if args.scaling_only:
                 continue
-            kinema("big: serial, rotations_6d only", inputs["big"], features="rotations_6d")
+            if peer:
+                print("  pybvh read_bvh_directory + batch_to_numpy ...", file=sys.stderr, flush=True)
+                res = run(peer, PYBVH_RUN, str(inputs["big"]))
+                keep(PEER, res)
+                if res and "same" not in inputs:
+                    inputs["same"] = same_files(inputs["big"], work / "same", res.get("skipped", []))
+            kinema(SIX, inputs["big"], features="rotations_6d")
+            if "same" in inputs:
+                kinema(SIX_SAME, inputs["same"], features="rotations_6d")
             if not args.features_only:
                 kinema(f"{args.memory} files: serial", memory)
                 kinema(f"{args.memory} files: --workers 2", memory, workers=2)
-            if peer:
-                print("  pybvh read_bvh_directory + batch_to_numpy ...", file=sys.stderr, flush=True)
-                keep("big: pybvh read_bvh_directory + batch_to_numpy(6d)", run(peer, PYBVH_RUN, str(inputs["big"])))
     finally:
         shutil.rmtree(work, ignore_errors=True)  # the outputs run to gigabytes
     load_after = os.getloadavg()

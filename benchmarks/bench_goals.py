@@ -11,8 +11,8 @@ Goals (issue 14, section 2):
   1,000-file input and on the 756 small files (``bench_datasets.py --scaling-only --no-dask-trim``, best
   of 3; the Dask runs are the ones with the worker environment the README advises);
 * ``kinema batch features --features rotations_6d``, written, faster than pybvh 0.9's in-memory
-  ``read_bvh_directory`` + ``batch_to_numpy("6d")`` on the same 1,000 files
-  (``bench_datasets.py --features-only``, best of 3);
+  ``read_bvh_directory`` + ``batch_to_numpy("6d")`` on the same files: the 758 of the 1,000 that pybvh
+  reads (it skips the rest; ``bench_datasets.py --features-only``, best of 3);
 * ``kinema render`` to MP4 at 1280x720 of the bundled 120 fps CMU clip at least real time
   (``bench_viewer.py render --goal-only``, best of 3).
 
@@ -105,9 +105,9 @@ GOALS = [
     ),
     (
         "features",
-        "batch features 6D (written) vs pybvh, {files} files",
+        "batch features 6D (written) vs pybvh, the files it reads",
         "features",
-        ("ratios", "kinema 6D (written) vs pybvh 6D (in memory)"),
+        ("ratios", "kinema 6D (written) vs pybvh 6D (in memory), the files pybvh reads"),
         ">",
         1.0,
     ),

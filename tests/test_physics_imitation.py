@@ -241,6 +241,30 @@ def test_ppo_learns_the_inverted_pendulum():
     assert upright == 300
 
 
+def test_ppo_returns_the_best_scored_policy_not_the_last():
+    pytest.importorskip("jax", reason="JAX is not installed: pip install 'kinema[learn]'")
+    from functools import partial
+
+    from kinema.learn.ppo import train
+
+    scores = iter([1.0, 5.0, 2.0, 3.0])  # the second candidate is the best
+    seen = []
+
+    def select(candidate):
+        seen.append((candidate.actor[0][0].copy(), candidate.obs_mean.copy()))
+        return next(scores)
+
+    settings_samples = 4 * 2048
+    policy, curve = train(
+        partial(gymnasium.make, "InvertedPendulum-v5"), samples=settings_samples, seed=0, select=select, select_every=1
+    )
+    assert len(seen) == 4 and len(curve) == 4
+    np.testing.assert_array_equal(policy.actor[0][0], seen[1][0])
+    np.testing.assert_array_equal(policy.obs_mean, seen[1][1])
+    assert not np.array_equal(seen[1][0], seen[3][0])  # the last was another policy
+    assert policy.meta["kept_samples"] == 2 * 2048 and policy.meta["kept_score"] == 5.0
+
+
 # -- the command line ----------------------------------------------------------------------------------------------
 def test_cli_imitate_with_no_policy_replays_honestly(tmp_path, capsys):
     out, report, ctrl = tmp_path / "sim.bvh", tmp_path / "r.json", tmp_path / "ctrl.npz"
@@ -274,10 +298,16 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
     assert p.meta["observations"] == imitation.OBSERVATIONS
     assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
     assert p.meta["phase_seconds"] == pytest.approx(0.5)
-    ctrl = tmp_path / "ctrl.npz"
+    ctrl, report = tmp_path / "ctrl.npz", tmp_path / "r.json"
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
-    assert main([*args, "--save-controls", str(ctrl)]) == 0
+    assert main([*args, "--save-controls", str(ctrl), "--report", str(report)]) == 0
     assert_honest(mujoco, ctrl)
+    # the policy kept was scored by its deterministic run of the clip: the reward imitate reports, summed
+    summary = json.loads(report.read_text())
+    assert p.meta["kept_samples"] == 256
+    if not summary["fell"]:
+        steps = summary["physics_steps"] // 40
+        assert p.meta["kept_score"] == pytest.approx(summary["mean_reward"] * steps, rel=1e-9)
 
 
 def _damaged_policies(tmp_path):

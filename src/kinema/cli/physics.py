@@ -437,7 +437,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     written(
         args.output,
         f" ({p.samples} samples in {p.seconds:.0f} s on {args.envs} environment(s); last update: reward "
-        f"{p.step_reward:.3f} per step, episodes of {p.episode_length:.0f} steps)",
+        f"{p.step_reward:.3f} per step, episodes of {p.episode_length:.0f} steps; kept the policy after "
+        f"{policy.meta['kept_samples']:.0f} samples, return {policy.meta['kept_score']:.2f} from the clip's start)",
     )
     return 0
 

@@ -440,9 +440,16 @@ def train(
     settings: PPOSettings | None = None,
     policy: Policy | None = None,
     progress: Callable[[Progress], None] | None = None,
+    select: Callable[[Policy], float] | None = None,
+    select_every: int = 5,
 ) -> tuple[Policy, list[Progress]]:
     """Train a policy on ``envs`` copies of ``make_env()`` for ``seconds`` of wall time or ``samples``
     environment steps (whichever comes first; at least one update). Returns it and its learning curve.
+
+    ``select``: a score of a policy (higher is better, e.g. the return of a deterministic test
+    episode), taken after every ``select_every`` updates and after the last: the policy returned is
+    the best scored one (``meta``: ``kept_samples``, ``kept_score``), as early stopping keeps the best
+    validation model. Without it, the last.
 
     With ``envs`` > 1 the environments run in spawned processes, which import the caller's main
     module: a script that calls this must guard its work with ``if __name__ == "__main__":``.
@@ -475,6 +482,7 @@ def train(
         update = _update_fn(jax, jnp, optax, tx, s)
         rng = np.random.default_rng(seed)
         curve: list[Progress] = []
+        best: tuple[Policy, float, int] | None = None
         start = time.perf_counter()
         done_samples = 0
         while True:
@@ -506,13 +514,21 @@ def train(
             curve.append(point)
             if progress is not None:
                 progress(point)
-            if (seconds is not None and elapsed >= seconds) or (samples is not None and done_samples >= samples):
+            last = (seconds is not None and elapsed >= seconds) or (samples is not None and done_samples >= samples)
+            if select is not None and (len(curve) % select_every == 0 or last):
+                candidate = _from_jax(params, pol, held)  # with the normalisation its last batch was made with
+                score = float(select(candidate))
+                if best is None or score > best[1]:
+                    best = (candidate, score, done_samples)
+            if last:
                 break
     finally:
         actors.close()
-    stats = _Running((obs_dim,))
-    stats.mean, stats.var = held  # the normalisation the last update's batch was made with
-    out = _from_jax(params, pol, stats)
+    if best is not None:
+        out = best[0]
+        out.meta.update({"kept_samples": float(best[2]), "kept_score": best[1]})
+    else:
+        out = _from_jax(params, pol, held)
     out.curve = np.array([[getattr(p, k) for k in CURVE_COLUMNS] for p in curve], np.float64)
     return out, curve
 
@@ -558,11 +574,9 @@ def _to_numpy(params: dict) -> dict:
     }
 
 
-def _from_jax(params: dict, template: Policy, stats: _Running) -> Policy:
+def _from_jax(params: dict, template: Policy, stats: tuple[np.ndarray, np.ndarray]) -> Policy:
     p = _to_numpy(params)
-    return Policy(
-        p["actor"], p["critic"], p["log_std"], stats.mean.copy(), stats.var.copy(), template.low, template.high
-    )
+    return Policy(p["actor"], p["critic"], p["log_std"], stats[0].copy(), stats[1].copy(), template.low, template.high)
 
 
 def _update_fn(jax: Any, jnp: Any, optax: Any, tx: Any, s: PPOSettings) -> Callable:

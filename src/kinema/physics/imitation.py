@@ -416,14 +416,41 @@ def _ppo_settings() -> Any:
 
 
 IMITATION_PPO = _ppo_settings()
+SELECT_EVERY = 5  # updates between the test runs that pick the policy kept (about 15 s of training)
+
+
+def deterministic_return(env: ImitationEnv, policy: Any) -> float:
+    """The return of ``policy``'s deterministic run from the clip's start (:func:`imitate`, no early
+    termination): the reward summed over the control steps until the character falls (its pelvis below
+    60% of the reference's), so it grows with the time it stays up and with how closely it tracks."""
+    result = imitate(env, policy)
+    up = int(np.ceil(result.survived / (env.dt * env.substeps) - 1e-9))
+    return float(result.rewards[:up].sum())
 
 
 def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, progress: Any = None) -> Any:
     """A policy for ``make_env()`` (an :class:`ImitationEnv`, picklable) by :func:`kinema.learn.ppo.train`
-    with :data:`IMITATION_PPO` for ``seconds`` of wall time."""
+    with :data:`IMITATION_PPO` for ``seconds`` of wall time. Every :data:`SELECT_EVERY` updates the
+    policy runs the clip from its start, deterministically (:func:`deterministic_return`), and the best of those
+    is kept: the return of PPO's stochastic training episodes peaks within the first 50k samples and
+    then falls while the policy trades tracking for survival (walkF: 13 to 6 per episode over 400k
+    samples), so the last policy is not the best one."""
     from ..learn.ppo import train
 
-    policy, _ = train(make_env, envs=envs, seconds=seconds, seed=seed, settings=IMITATION_PPO, progress=progress)
+    judge = make_env(random_start=False)
+    try:
+        policy, _ = train(
+            make_env,
+            envs=envs,
+            seconds=seconds,
+            seed=seed,
+            settings=IMITATION_PPO,
+            progress=progress,
+            select=lambda candidate: deterministic_return(judge, candidate),
+            select_every=SELECT_EVERY,
+        )
+    finally:
+        judge.close()
     policy.meta["observations"] = OBSERVATIONS
     return policy
 
