@@ -302,12 +302,15 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
     assert main([*args, "--save-controls", str(ctrl), "--report", str(report)]) == 0
     assert_honest(mujoco, ctrl)
-    # the policy kept was scored by its deterministic run of the clip: the reward imitate reports, summed
+    # the policy kept was scored by its deterministic episode of the clip, ended as training ends one
     summary = json.loads(report.read_text())
     assert p.meta["kept_samples"] == 256
-    if not summary["fell"]:
+    ends = [summary[k] for k in ("torso_or_head_contact_seconds", "strayed_seconds") if summary[k] is not None]
+    if not summary["fell"] and not ends:  # the whole run: the reward imitate reports, summed
         steps = summary["physics_steps"] // 40
         assert p.meta["kept_score"] == pytest.approx(summary["mean_reward"] * steps, rel=1e-9)
+    else:
+        assert 0 < p.meta["kept_score"] < summary["mean_reward"] * summary["physics_steps"] // 40 + 1
 
 
 def _damaged_policies(tmp_path):

@@ -420,11 +420,14 @@ SELECT_EVERY = 5  # updates between the test runs that pick the policy kept (abo
 
 
 def deterministic_return(env: ImitationEnv, policy: Any) -> float:
-    """The return of ``policy``'s deterministic run from the clip's start (:func:`imitate`, no early
-    termination): the reward summed over the control steps until the character falls (its pelvis below
-    60% of the reference's), so it grows with the time it stays up and with how closely it tracks."""
+    """The return of ``policy``'s deterministic episode from the clip's start, under the training's own
+    rules: the reward summed over the control steps until the episode would end (a torso or head
+    contact, the bodies :data:`TERMINATION_DISTANCE` from the reference's, or the pelvis below 60% of
+    the reference's), so it grows with the time the character stays up *and* near the reference in
+    the world, not with time spent up but drifted away."""
     result = imitate(env, policy)
-    up = int(np.ceil(result.survived / (env.dt * env.substeps) - 1e-9))
+    ends = [t for t in (result.survived, result.terminated, result.strayed) if t is not None]
+    up = int(np.ceil(min(ends) / (env.dt * env.substeps) - 1e-9))
     return float(result.rewards[:up].sum())
 
 
@@ -433,8 +436,7 @@ def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, 
     with :data:`IMITATION_PPO` for ``seconds`` of wall time. Every :data:`SELECT_EVERY` updates the
     policy runs the clip from its start, deterministically (:func:`deterministic_return`), and the best of those
     is kept: the return of PPO's stochastic training episodes peaks within the first 50k samples and
-    then falls while the policy trades tracking for survival (walkF: 13 to 6 per episode over 400k
-    samples), so the last policy is not the best one."""
+    then falls (walkF: 13 to 6 per episode over 400k samples), so the last policy is not the best one."""
     from ..learn.ppo import train
 
     judge = make_env(random_start=False)
