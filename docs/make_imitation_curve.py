@@ -4,8 +4,8 @@
 
 Reads each policy's learning curve (``kinema physics train`` keeps it in the policy file) and writes
 docs/images/imitation_curve.png: samples against the mean episode return, the mean episode length
-and the mean reward per step, one line per policy; and the last policy's curve as numbers,
-docs/images/imitation_curve.csv.
+and the mean reward per step, one line per policy (a dot where the policy that was kept was taken);
+and the last policy's curve as numbers, docs/images/imitation_curve.csv.
 """
 
 from __future__ import annotations
@@ -39,14 +39,17 @@ def main(paths: list[str]) -> None:
         if "ppo_steps" in policy.meta:
             label += f", {policy.meta['ppo_steps']:.0f}/update"
         length = curve[:, column["episode_length"]] / 30.0  # 30 Hz actions: seconds
-        return_ax.plot(samples, curve[:, column["episode_return"]], label=label)
+        (line,) = return_ax.plot(samples, curve[:, column["episode_return"]], label=label)
+        if "kept_samples" in policy.meta:  # the policy kept: the best deterministic episode from the start
+            at = int(np.argmin(np.abs(samples - policy.meta["kept_samples"])))
+            return_ax.plot(samples[at], curve[at, column["episode_return"]], "o", color=line.get_color(), ms=8, mec="k")
         length_ax.plot(samples, length, label=label)
         reward_ax.plot(samples, curve[:, column["step_reward"]], label=label)
     return_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode return", title="reward per episode")
     length_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode length (s)", title="episode length")
     reward_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean reward per step", title="reward per step")
     reward_ax.set_ylim(0, 1)
-    return_ax.legend(loc="upper left", fontsize=7)
+    return_ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     fig.savefig(OUT)
     np.savetxt(OUT.with_suffix(".csv"), policy.curve, delimiter=",", fmt="%.6g", header=",".join(CURVE_COLUMNS))

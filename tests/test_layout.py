@@ -134,8 +134,9 @@ def test_no_function_is_over_100_lines():
 
 
 def test_the_library_never_forks_and_starts_processes_only_for_batches():
-    """No fork anywhere (a caller may have threads); processes only in kinema.datasets, the batch
-    engine a user asks for workers from (spawned, never forked)."""
+    """No fork anywhere (a caller may have threads); processes only where a user asks for workers
+    (spawned, never forked): kinema.datasets, the batch engine, and PPO's environment workers
+    (``envs`` > 1), as kinema._blocks' policy says."""
     forks = ("os.fork", "os.forkpty", "os.system", "os.spawn", "os.posix_spawn", "os.popen")
     processes = ("subprocess", "multiprocessing", "ProcessPoolExecutor")
     offenders = []
@@ -145,8 +146,10 @@ def test_the_library_never_forks_and_starts_processes_only_for_batches():
         mods = _imported_modules(path)
         hits = [b for b in forks if b + "(" in text]
         hits += ["fork start method"] if '"fork"' in text or "'fork'" in text else []
-        if rel.parts[0] != "datasets":
+        if rel.parts[0] != "datasets" and str(rel) != "learn/ppo.py":
             hits += [b for b in processes if b in text or any(m.split(".")[0] == b for m in mods)]
+        elif "multiprocessing" in text and 'get_context("spawn")' not in text:
+            hits += ["multiprocessing without the spawn start method"]
         if hits:
             offenders.append((str(rel), hits))
     assert offenders == []

@@ -500,17 +500,7 @@ def train(
                     params, opt_state = update(params, opt_state, {k: v[idx] for k, v in data.items()})
             done_samples += batch
             elapsed = time.perf_counter() - start
-            finished_ret = [r for p in parts for r in p["finished_ret"]]
-            finished_len = [n for p in parts for n in p["finished_len"]]
-            point = Progress(
-                done_samples,
-                elapsed,
-                float(np.mean(finished_ret)) if finished_ret else float("nan"),
-                float(np.mean(finished_len)) if finished_len else float("nan"),
-                len(finished_ret),
-                batch / rollout_seconds if rollout_seconds > 0 else np.inf,
-                float(np.mean([p["rew"].mean() for p in parts])),
-            )
+            point = _progress(parts, done_samples, elapsed, batch / rollout_seconds if rollout_seconds > 0 else np.inf)
             curve.append(point)
             if progress is not None:
                 progress(point)
@@ -531,6 +521,21 @@ def train(
         out = _from_jax(params, pol, held)
     out.curve = np.array([[getattr(p, k) for k in CURVE_COLUMNS] for p in curve], np.float64)
     return out, curve
+
+
+def _progress(parts: list[dict[str, Any]], samples: int, seconds: float, rate: float) -> Progress:
+    """One update's point of the learning curve, from the environments' rollouts."""
+    finished_ret = [r for p in parts for r in p["finished_ret"]]
+    finished_len = [n for p in parts for n in p["finished_len"]]
+    return Progress(
+        samples,
+        seconds,
+        float(np.mean(finished_ret)) if finished_ret else float("nan"),
+        float(np.mean(finished_len)) if finished_len else float("nan"),
+        len(finished_ret),
+        rate,
+        float(np.mean([p["rew"].mean() for p in parts])),  # the raw reward per step
+    )
 
 
 def _normalize(obs: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
