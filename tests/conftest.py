@@ -46,10 +46,10 @@ MOCAP_DB = _folder("KINEMA_MOCAP_DB", ROOT.parent / "shared" / "mocap-db")
 ASF_AMC = _folder("KINEMA_ASF_AMC", ROOT.parent / "shared" / "asf-amc")
 
 
-def _missing(message: str) -> NoReturn:
-    """Skip, or fail under CI=true: CI must not pass because its data went missing."""
+def _missing(message: str, what: str = "missing test data is") -> NoReturn:
+    """Skip, or fail under CI=true: CI must not pass because its data (or a program) went missing."""
     if CI:
-        pytest.fail(f"{message} [CI=true: missing test data or programs are a failure]", pytrace=False)
+        pytest.fail(f"{message} [CI=true: {what} a failure]", pytrace=False)
     pytest.skip(message)
 
 
@@ -190,7 +190,7 @@ def pytest_runtest_setup(item) -> None:
         missing = [name for name in mark.args if shutil.which(name) is None]
         if missing:
             packages = " ".join(sorted({PROGRAMS.get(name, name) for name in missing}))
-            _missing(f"needs {', '.join(missing)} on PATH (apt-get install {packages})")
+            _missing(f"needs {', '.join(missing)} on PATH (apt-get install {packages})", "a missing program is")
 
 
 def need_jax() -> None:
