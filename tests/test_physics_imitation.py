@@ -265,6 +265,22 @@ def test_ppo_returns_the_best_scored_policy_not_the_last():
     assert policy.meta["kept_samples"] == 2 * 2048 and policy.meta["kept_score"] == 5.0
 
 
+def test_ppo_learning_rate_annealing_follows_the_budget():
+    pytest.importorskip("jax", reason="JAX is not installed: pip install 'kinema[learn]'")
+    from dataclasses import replace
+    from functools import partial
+
+    from kinema.learn.ppo import PPOSettings, _remaining, train
+
+    assert _remaining(30.0, 120.0, 0, None) == 0.75  # a quarter of the time used
+    assert _remaining(0.0, None, 3000, 4000) == 0.25
+    assert _remaining(60.0, 120.0, 3000, 4000) == 0.25  # the budget nearer its end decides
+    assert _remaining(200.0, 120.0, 0, None) == 0.0
+    settings = replace(PPOSettings(), anneal_lr=True)
+    _, curve = train(partial(gymnasium.make, "InvertedPendulum-v5"), samples=4096, seed=1, settings=settings)
+    assert [p.samples for p in curve] == [2048, 4096]
+
+
 # -- the command line ----------------------------------------------------------------------------------------------
 def test_cli_imitate_with_no_policy_replays_honestly(tmp_path, capsys):
     out, report, ctrl = tmp_path / "sim.bvh", tmp_path / "r.json", tmp_path / "ctrl.npz"

@@ -65,6 +65,7 @@ class PPOSettings:
     hidden: tuple[int, ...] = (64, 64)
     log_std: float = 0.0  # initial log standard deviation of the actions
     normalize_reward: bool = True
+    anneal_lr: bool = False  # the learning rate falls linearly to 0 over the time (or samples) budget, as CleanRL's
 
 
 @dataclass
@@ -477,7 +478,8 @@ def train(
         ret_stats = _Running(())
         discounted = np.zeros(envs)
         params = _to_jax(pol, jnp)
-        tx = optax.chain(optax.clip_by_global_norm(s.max_grad_norm), optax.adam(s.learning_rate, eps=1e-5))
+        adam = optax.inject_hyperparams(optax.adam)(learning_rate=s.learning_rate, eps=1e-5)
+        tx = optax.chain(optax.clip_by_global_norm(s.max_grad_norm), adam)
         opt_state = tx.init(params)
         update = _update_fn(jax, jnp, optax, tx, s)
         rng = np.random.default_rng(seed)
@@ -493,6 +495,9 @@ def train(
             data = _batch(parts, np_params, *held, ret_stats, discounted, s)
             obs_stats.update(np.concatenate([p["raw"] for p in parts]))
             rollout_seconds = time.perf_counter() - rollout_start
+            if s.anneal_lr:
+                share = _remaining(time.perf_counter() - start, seconds, done_samples, samples)
+                opt_state[1].hyperparams["learning_rate"] = jnp.asarray(s.learning_rate * share, jnp.float32)
             for _ in range(s.epochs):
                 order = rng.permutation(batch)
                 for a in range(0, batch - minibatch + 1, minibatch):
@@ -521,6 +526,13 @@ def train(
         out = _from_jax(params, pol, held)
     out.curve = np.array([[getattr(p, k) for k in CURVE_COLUMNS] for p in curve], np.float64)
     return out, curve
+
+
+def _remaining(elapsed: float, seconds: float | None, done: int, samples: int | None) -> float:
+    """The share of the budget (time or samples, whichever is nearer its end) not yet used."""
+    shares = [1 - elapsed / seconds] if seconds else []
+    shares += [1 - done / samples] if samples else []
+    return max(min(shares, default=1.0), 0.0)
 
 
 def _progress(parts: list[dict[str, Any]], samples: int, seconds: float, rate: float) -> Progress:
