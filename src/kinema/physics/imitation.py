@@ -409,9 +409,16 @@ def _ppo_settings() -> Any:
 
     # DeepMimic's discount (0.95), a bigger network than CleanRL's MuJoCo defaults, CleanRL's 2048 samples and
     # 10 epochs per update (screened on games105_walk_and_turn_left, 4 minutes each: 2048 x 10 epochs beat
-    # 4096 x 5, 1024 x 10, and a learning rate of 6e-4)
+    # 4096 x 5, 1024 x 10, and a learning rate of 6e-4), the rate annealed to 0 over the budget (as CleanRL's)
     return PPOSettings(
-        steps=2048, minibatches=8, epochs=10, gamma=0.95, gae_lambda=0.95, hidden=(256, 256), log_std=-2.0
+        steps=2048,
+        minibatches=8,
+        epochs=10,
+        gamma=0.95,
+        gae_lambda=0.95,
+        hidden=(256, 256),
+        log_std=-2.0,
+        anneal_lr=True,  # with a constant rate the return fell after 40k to 70k samples (README)
     )
 
 
@@ -435,8 +442,9 @@ def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, 
     """A policy for ``make_env()`` (an :class:`ImitationEnv`, picklable) by :func:`kinema.learn.ppo.train`
     with :data:`IMITATION_PPO` for ``seconds`` of wall time. Every :data:`SELECT_EVERY` updates the
     policy runs the clip from its start, deterministically (:func:`deterministic_return`), and the best of those
-    is kept: the return of PPO's stochastic training episodes peaks within the first 50k samples and
-    then falls (walkF: 13 to 6 per episode over 400k samples), so the last policy is not the best one."""
+    is kept: with a constant learning rate the return of PPO's stochastic training episodes peaked
+    within the first 50k samples and then fell (walkF: 13 to 6 per episode over 400k samples); with
+    the rate annealed it rises to the end, and the best is then often the last."""
     from ..learn.ppo import train
 
     judge = make_env(random_start=False)
