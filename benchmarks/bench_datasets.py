@@ -160,8 +160,9 @@ def same_files(big: Path, folder: Path, skipped: list[str]) -> Path:
     """The files of ``big`` that pybvh read (all but those it skipped), linked into ``folder``: the
     same work for both, so their times compare directly."""
     folder.mkdir(parents=True, exist_ok=True)
+    skipped_names = set(skipped)
     for path in sorted(big.iterdir()):
-        if path.name not in set(skipped):
+        if path.name not in skipped_names:
             (folder / path.name).symlink_to(path.resolve())
     return folder
 
