@@ -353,6 +353,10 @@ def test_the_page_plays_the_figure_follows_play_pause_and_the_timeline_and_loads
     )
 
     frame = frame_shown(browser)
+    if frame == 523:  # paused on the last frame (a loaded machine's late pause): nothing lies beyond it
+        key(browser, "ArrowLeft", 37)
+        assert frame_shown(browser) == frame - 1  # one frame back
+        frame -= 1
     key(browser, "ArrowRight", 39)
     assert frame_shown(browser) == frame + 1  # one frame on
     bar = rect(browser, "#timeline")

@@ -15,7 +15,16 @@ import numpy as np
 import pytest
 
 from ._synthesis_support import mocap_paths
-from .test_viewer_window import display, find_window, first_frame, launch, screenshot, x_env, xdo  # noqa: F401 - the display fixture
+from .test_viewer_window import (  # noqa: F401 - the display fixture
+    display,
+    find_window,
+    first_frame,
+    launch,
+    quit_window,
+    screenshot,
+    x_env,
+    xdo,
+)
 
 pytest.importorskip("glfw")
 pytestmark = [
@@ -63,7 +72,7 @@ def play_argv(env: dict, tmp_path, argv: list[str], keys: list[tuple[str, float]
             shots.append(screenshot(env, window))
             if key:
                 xdo(env, "keyup", "--window", window, key)
-        xdo(env, "key", "--window", window, "q")
+        quit_window(env, window, proc)  # a press only: the window may be gone before a release
         assert proc.wait(timeout=60) == 0, proc.stderr.read()[-3000:]
         return shots, proc.stderr.read()
     finally:
