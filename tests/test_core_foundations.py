@@ -147,6 +147,21 @@ def test_motions_are_read_only_and_derived_motions_cannot_change_their_parent(wa
     assert m.values[0, 0] == before[0, 0]
 
 
+def test_the_rest_pose_is_computed_once_read_only_and_is_the_sum_of_offsets(walk):
+    """A skeleton is immutable, so its rest pose is kept and shared; nobody may change it for the rest.
+    Each joint stands at the sum of the OFFSETs down its chain (no rotation: the rest pose's definition)."""
+    s = walk.skeleton
+    rest = s.rest_world()
+    assert s.rest_world() is rest
+    for array in (rest.positions, rest.rotations, rest.end_positions):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0
+    summed = np.array([s.offsets[s.chain(j)].sum(axis=0) for j in range(len(s))])
+    np.testing.assert_allclose(rest.positions, summed, atol=1e-12)
+    np.testing.assert_allclose(rest.end_positions, summed[s.end_parents] + s.end_offsets, atol=1e-12)
+    np.testing.assert_array_equal(rest.rotations, np.broadcast_to(np.eye(3), rest.rotations.shape))
+
+
 @pytest.mark.parametrize("frame_time", [0.0, -0.01, float("nan"), float("inf")])
 def test_frame_time_must_be_positive(walk, frame_time):
     with pytest.raises(ValueError, match="frame_time"):

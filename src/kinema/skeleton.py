@@ -210,11 +210,20 @@ class Skeleton:
         return np.flatnonzero(marked)
 
     def rest_world(self) -> WorldPose:
-        """The rest pose in world space (identity rotations, every joint at its OFFSET), no frame axis."""
-        return forward_kinematics(
+        """The rest pose in world space (identity rotations, every joint at its OFFSET), no frame axis.
+
+        Computed once per skeleton (it is immutable) and shared: its arrays are read-only."""
+        return self._rest_world
+
+    @cached_property
+    def _rest_world(self) -> WorldPose:
+        rest = forward_kinematics(
             self.parents,
             np.broadcast_to(np.eye(3), (len(self), 3, 3)),
             self.offsets,
             end_parents=self.end_parents,
             end_offsets=self.end_offsets,
         )
+        for array in (rest.positions, rest.rotations, rest.end_positions):
+            array.flags.writeable = False
+        return rest

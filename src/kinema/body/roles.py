@@ -144,6 +144,7 @@ def body_joint(body: Skeleton | Motion) -> int:
         j = int(children[0])
 
 
+@lru_cache(maxsize=64)
 def _skeleton_roles(skeleton: Skeleton) -> Roles:
     finder = _Finder(skeleton, None)
     joints, how = finder.find()
