@@ -406,7 +406,9 @@ def test_resume_after_killing_the_pool_halfway(tiled, tmp_path, kill):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
-        env=dict(os.environ, PYTHONFAULTHANDLER="1"),  # a hang below is shown by its threads' stacks
+        # a hang below is shown by its threads' stacks; the pool's temporary folder goes in tmp_path (killed
+        # whole, the batch cannot remove it)
+        env=dict(os.environ, PYTHONFAULTHANDLER="1", TMPDIR=str(tmp_path)),
     )
     deadline = time.monotonic() + 120
     while _rows_so_far(out) < 4 and proc.poll() is None and time.monotonic() < deadline:
@@ -425,6 +427,7 @@ def test_resume_after_killing_the_pool_halfway(tiled, tmp_path, kill):
             raise AssertionError(f"the batch hung after its workers were killed:\n{stacks}") from None
         assert proc.returncode == 3
         assert "the worker pool stopped" in stderr and "--resume" in stderr and "Traceback" not in stderr
+        assert not list(tmp_path.glob("kinema-pool-*")), "the batch left its pool's results folder behind"
     else:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=60)
