@@ -49,7 +49,7 @@ def main(paths: list[str]) -> None:
     length_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean episode length (s)", title="episode length")
     reward_ax.set(xlabel="samples (30 Hz actions)", ylabel="mean reward per step", title="reward per step")
     reward_ax.set_ylim(0, 1)
-    return_ax.legend(loc="upper right", fontsize=7)
+    reward_ax.legend(loc="upper right", fontsize=7)  # the reward per step leaves its top free
     fig.tight_layout()
     fig.savefig(OUT)
     np.savetxt(OUT.with_suffix(".csv"), policy.curve, delimiter=",", fmt="%.6g", header=",".join(CURVE_COLUMNS))
