@@ -212,11 +212,23 @@ def test_edge_tokens():
         b"1.",
         b"-1.",
         b"12345678901234",
+        b"5.1072e-06",
+        b"-1.0557e-17",
+        b"1E+05",
+        b"-0e5",
+        b"1.e3",
+        b".5e1",
+        b"7E0",
+        b"2.5e22",
+        b"3e-22",
+        b"1e-023",
+        b"12345678901234e-8",
     ]
     for t in tokens:
         check(t + b"\n", 1, regular=True)
     check(b" ".join(tokens) + b"\n", len(tokens), regular=True)
-    for t in (b"-", b"+", b".", b"-.", b"+.", b"1.2.3", b"--1", b"1-2", b"1e", b"e1", b"0x1", b"1\x002"):
+    bad = (b"-", b"+", b".", b"-.", b"+.", b"1.2.3", b"--1", b"1-2", b"1e", b"e1", b"0x1", b"1\x002")
+    for t in (*bad, b"1e+", b"1e-", b"-e5", b".e5", b"1ee5", b"1e5e5", b"1e5.5", b"1.5e+-3"):
         assert parse(t + b"\n", 1) is None, t
 
 
