@@ -112,8 +112,8 @@ _STEP = 45 / 512  # degrees between table entries: 4,096 to the turn, exact in b
 def _cos_sin_tables() -> tuple[np.ndarray, np.ndarray]:
     """Sine and cosine of ``k * _STEP`` degrees for k in 0..4095, from the first eighth of
     the turn by symmetry (so multiples of 90 degrees are exactly 0 and 1). The C library's ``sin`` and
-    ``cos``, not NumPy's: NumPy 1.24's vectorised float64 ``sin`` (SVML, on AVX-512 machines) is off
-    by more ulps, and the table's error is every angle's."""
+    ``cos``, not NumPy's vectorised loops, whose accuracy varies with the version and the machine (NumPy
+    1.24's SVML ``sin`` on AVX-512 was 3 ulps off): the table's error is every angle's."""
     radians = [math.radians(k * _STEP) for k in range(513)]
     first_sin = np.array([math.sin(a) for a in radians])  # 0..45 degrees
     first_cos = np.array([math.cos(a) for a in radians])
