@@ -227,8 +227,9 @@ def test_edge_tokens():
     for t in tokens:
         check(t + b"\n", 1, regular=True)
     check(b" ".join(tokens) + b"\n", len(tokens), regular=True)
-    bad = (b"-", b"+", b".", b"-.", b"+.", b"1.2.3", b"--1", b"1-2", b"1e", b"e1", b"0x1", b"1\x002")
-    for t in (*bad, b"1e+", b"1e-", b"-e5", b".e5", b"1ee5", b"1e5e5", b"1e5.5", b"1.5e+-3"):
+    bad = [b"-", b"+", b".", b"-.", b"+.", b"1.2.3", b"--1", b"1-2", b"1e", b"e1", b"0x1", b"1\x002"]
+    bad += [b"1e+", b"1e-", b"-e5", b".e5", b"1ee5", b"1e5e5", b"1e5.5", b"1.5e+-3"]  # broken exponents
+    for t in bad:
         assert parse(t + b"\n", 1) is None, t
 
 
