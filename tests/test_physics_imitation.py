@@ -307,13 +307,14 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
 
     # one small update (256 samples), not the 2048 of a real one: this checks the command, not learning
     monkeypatch.setattr(imitation, "IMITATION_PPO", replace(imitation.IMITATION_PPO, steps=256, minibatches=2))
+    monkeypatch.setattr(imitation, "SELECT_RUNS", 1)  # scored on the unperturbed run alone: imitate's own
     clip = str(mocap_file(CLIP))
     policy = tmp_path / "p.npz"
     assert main(["physics", "train", clip, "-o", str(policy), "--minutes", "0.01", "--end", "0.5"]) == 0
     p = read_policy(policy)
     assert p.meta["observations"] == imitation.OBSERVATIONS
     assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
-    assert p.meta["phase_seconds"] == pytest.approx(0.5)
+    assert p.meta["phase_seconds"] == pytest.approx(0.5) and p.meta["select_runs"] == 1
     ctrl, report = tmp_path / "ctrl.npz", tmp_path / "r.json"
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
     assert main([*args, "--save-controls", str(ctrl), "--report", str(report)]) == 0
@@ -327,6 +328,46 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
         assert p.meta["kept_score"] == pytest.approx(summary["mean_reward"] * steps, rel=1e-9)
     else:
         assert 0 < p.meta["kept_score"] < summary["mean_reward"] * summary["physics_steps"] // 40 + 1
+
+
+def test_pelvis_down_below_60_percent_of_the_reference_height(env):
+    env.reset(options={"step": 0})
+    assert not env.pelvis_down()
+    ground = env.character.ground
+    height = env.data.xpos[env.bodies[env.pelvis], 2] - ground
+    assert height == pytest.approx(env.ref_body_pos[0, env.pelvis, 2] - ground, abs=1e-9)
+    z = env.root_q + 2  # the free joint's height
+    env.data.qpos[z] -= 0.39 * height  # 61% of the reference's: up
+    env._kinematics()
+    assert not env.pelvis_down()
+    env.data.qpos[z] -= 0.02 * height  # 59%: down
+    env._kinematics()
+    assert env.pelvis_down()
+
+
+def test_selection_scores_perturbed_starts_the_same_for_every_policy(env):
+    from kinema.physics.imitation import deterministic_return, imitate
+
+    # a perturbed start: Gaussian noise of the asked deviation on every velocity, from reset's seed
+    def start_noise(seed):
+        env.reset(seed=seed, options={"step": 0, "velocity_noise": 0.05})
+        return env.data.qvel - env.ref_v[0]
+
+    noise = [start_noise(k) for k in (1, 2, 1)]
+    assert 0.035 < np.std(np.concatenate(noise[:2])) < 0.065 and len(noise[0]) == env.model.nv
+    np.testing.assert_array_equal(noise[0], noise[2])  # seed 1 twice: the same start
+    assert not np.allclose(noise[0], noise[1])
+    env.reset(options={"step": 0})
+    np.testing.assert_array_equal(env.data.qvel, env.ref_v[0])  # no noise asked: the reference's state
+    # the unperturbed run alone is imitate's run from the clip's start, its rewards summed to its end
+    run = imitate(env, None)
+    ends = [t for t in (run.survived, run.terminated, run.strayed) if t is not None]
+    up = int(np.ceil(min(ends) / (env.dt * env.substeps) - 1e-9))
+    assert deterministic_return(env, None) == pytest.approx(run.rewards[:up].sum(), rel=1e-12)
+    # the mean over perturbed runs differs from the one run, and is the same every time it is taken
+    four = deterministic_return(env, None, 4, 0.05)
+    assert four != pytest.approx(deterministic_return(env, None), rel=1e-6)
+    assert four == deterministic_return(env, None, 4, 0.05)
 
 
 def _damaged_policies(tmp_path):

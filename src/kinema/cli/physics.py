@@ -393,6 +393,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     import functools
 
     from ..learn.ppo import write_policy
+    from ..physics import imitation
     from ..physics.imitation import IMITATION_PPO, TERMINATION_DISTANCE, ImitationEnv, train_imitation
 
     check_output(args.output)
@@ -429,6 +430,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             "seed": float(args.seed),
             "ppo_steps": float(IMITATION_PPO.steps),
             "termination_distance": float(TERMINATION_DISTANCE),
+            "select_runs": float(imitation.SELECT_RUNS),
+            "select_noise": float(imitation.SELECT_NOISE),
         }
     )
     with writing(args.output):
@@ -438,7 +441,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         args.output,
         f" ({p.samples} samples in {p.seconds:.0f} s on {args.envs} environment(s); last update: reward "
         f"{p.step_reward:.3f} per step, episodes of {p.episode_length:.0f} steps; kept the policy after "
-        f"{policy.meta['kept_samples']:.0f} samples, return {policy.meta['kept_score']:.2f} from the clip's start)",
+        f"{policy.meta['kept_samples']:.0f} samples, mean return {policy.meta['kept_score']:.2f} of "
+        f"{imitation.SELECT_RUNS} runs from the clip's start)",
     )
     return 0
 

@@ -69,6 +69,7 @@ ENV_ID = "kinema/Imitation-v0"
 _FALL_SEGMENTS = ("trunk", "head")
 _END_ROLES = ("left_hand", "right_hand", "left_foot", "right_foot")
 TARGET_STEPS = (1, 2)  # the control steps ahead whose reference pose the policy sees
+_SURVIVAL_HEIGHT = 0.6  # of the reference's pelvis height: below it, the character has fallen
 TERMINATION_DISTANCE = 0.4  # metres: an episode ends when the bodies stray this far from the reference (mean)
 # the observation's layout, kept in a policy file's meta: a policy for another layout is refused
 OBSERVATIONS = "kinema-imitation-2: height, phase, bodies (position, 6D, velocity, angular velocity), targets 1 2"
@@ -205,6 +206,8 @@ class ImitationEnv(gymnasium.Env):
         from ..body.roles import find_roles
 
         roles = find_roles(skel)
+        pelvis = skel.names[roles["hips"] if "hips" in roles else root]
+        self.pelvis = names.index(pelvis)  # of self.bodies
         ends = [roles[r] for r in _END_ROLES if r in roles]
         if not ends:
             raise PhysicsError("the character has no hands or feet to imitate (no end effectors found)")
@@ -224,6 +227,13 @@ class ImitationEnv(gymnasium.Env):
         # the root's most horizontal axis gives its heading
         mat = self._root_matrix(self.ref_q[0])
         self.heading_axis = int(np.argmin(np.abs(mat[2])))
+
+    def pelvis_down(self) -> bool:
+        """Whether the pelvis is now below 60% of the reference's height above the ground (fallen, as
+        :func:`imitate` judges survival)."""
+        s, ground = min(self.step_index, self.steps), self.character.ground
+        height = self.data.xpos[self.bodies[self.pelvis], 2] - ground
+        return bool(height < _SURVIVAL_HEIGHT * (self.ref_body_pos[s, self.pelvis, 2] - ground))
 
     def _root_matrix(self, qpos: np.ndarray) -> np.ndarray:
         from ..rotations import matrix_from_quat
@@ -336,6 +346,9 @@ class ImitationEnv(gymnasium.Env):
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self.ref_q[s0]
         d.qvel[:] = self.ref_v[s0]
+        noise = float(options.get("velocity_noise", 0.0))
+        if noise > 0:  # a perturbed start: Gaussian noise on every velocity (rad/s, m/s), from reset's seed
+            d.qvel[:] += self.np_random.normal(0.0, noise, m.nv)
         d.ctrl[:] = self.ref_ctrl[s0]
         mujoco.mj_forward(m, d)
         self.step_index = s0
@@ -373,6 +386,7 @@ class ImitationEnv(gymnasium.Env):
             "fell": fell,
             "strayed": strayed,
             "distance": distance,
+            "pelvis_down": self.pelvis_down(),
         }
         obs = self._observation()
         if unstable:
@@ -424,25 +438,40 @@ def _ppo_settings() -> Any:
 
 IMITATION_PPO = _ppo_settings()
 SELECT_EVERY = 5  # updates between the test runs that pick the policy kept (about 15 s of training)
+# each candidate is scored on this many deterministic runs, all but the first from a perturbed start (this
+# Gaussian noise on the initial velocities, rad/s and m/s): a policy kept on one run was often kept by luck,
+# its run 0.4 mm from the judged one fell 1.3 s sooner (README)
+SELECT_RUNS = 8
+SELECT_NOISE = 0.05
 
 
-def deterministic_return(env: ImitationEnv, policy: Any) -> float:
-    """The return of ``policy``'s deterministic episode from the clip's start, under the training's own
-    rules: the reward summed over the control steps until the episode would end (a torso or head
-    contact, the bodies :data:`TERMINATION_DISTANCE` from the reference's, or the pelvis below 60% of
-    the reference's), so it grows with the time the character stays up *and* near the reference in
-    the world, not with time spent up but drifted away."""
-    result = imitate(env, policy)
-    ends = [t for t in (result.survived, result.terminated, result.strayed) if t is not None]
-    up = int(np.ceil(min(ends) / (env.dt * env.substeps) - 1e-9))
-    return float(result.rewards[:up].sum())
+def deterministic_return(env: ImitationEnv, policy: Any, runs: int = 1, noise: float = 0.0) -> float:
+    """The mean return of ``policy``'s deterministic episodes from the clip's start, under the training's
+    own rules: the reward summed over the control steps until the episode ends (a torso or head contact,
+    the bodies :data:`TERMINATION_DISTANCE` from the reference's, or the pelvis below 60% of the
+    reference's), so it grows with the time the character stays up *and* near the reference in the
+    world, not with time spent up but drifted away. The first of ``runs`` episodes starts in the
+    reference's state, each other one with Gaussian ``noise`` on the initial velocities (reset seeds 1,
+    2, ...: the same perturbations for every policy scored). Sequential: each step needs the last."""
+    zero = np.zeros(len(env.ctrl_range))
+    total = 0.0
+    for k in range(runs):
+        options = {"step": 0} | ({"velocity_noise": noise} if k > 0 else {})
+        obs, _ = env.reset(seed=k if k > 0 else None, options=options)
+        while env.step_index < env.steps:
+            obs, reward, terminated, _truncated, info = env.step(zero if policy is None else policy.act(obs))
+            total += reward
+            if terminated or info["pelvis_down"]:
+                break
+    return total / runs
 
 
 def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, progress: Any = None) -> Any:
     """A policy for ``make_env()`` (an :class:`ImitationEnv`, picklable) by :func:`kinema.learn.ppo.train`
     with :data:`IMITATION_PPO` for ``seconds`` of wall time. Every :data:`SELECT_EVERY` updates the
-    policy runs the clip from its start, deterministically (:func:`deterministic_return`), and the best of those
-    is kept: with a constant learning rate the return of PPO's stochastic training episodes peaked
+    policy runs the clip from its start, deterministically, :data:`SELECT_RUNS` times (one start in the
+    reference's state, the others perturbed: :func:`deterministic_return`), and the one with the best mean
+    return is kept: with a constant learning rate the return of PPO's stochastic training episodes peaked
     within the first 50k samples and then fell (walkF: 13 to 6 per episode over 400k samples); with
     the rate annealed it rises to the end, and the best is then often the last."""
     from ..learn.ppo import train
@@ -456,7 +485,7 @@ def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, 
             seed=seed,
             settings=IMITATION_PPO,
             progress=progress,
-            select=lambda candidate: deterministic_return(judge, candidate),
+            select=lambda candidate: deterministic_return(judge, candidate, SELECT_RUNS, SELECT_NOISE),
             select_every=SELECT_EVERY,
         )
     finally:
@@ -484,9 +513,6 @@ def check_policy(policy: Any, env: ImitationEnv, name: str) -> None:
         raise PhysicsError(
             f"{name}: the policy drives {len(policy.low)} joints, this clip's character has {env.action_space.shape[0]}"
         )
-
-
-_SURVIVAL_HEIGHT = 0.6  # of the reference's pelvis height: below it, the character has fallen
 
 
 @dataclass(frozen=True)
