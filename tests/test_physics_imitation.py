@@ -208,6 +208,26 @@ def test_an_episode_that_reaches_the_clips_end_is_truncated(env):
     assert truncated and not terminated
 
 
+def test_episodes_run_on_into_the_hold_past_the_clips_end_but_never_start_there():
+    clip = mocap_file(CLIP)
+    held = ImitationEnv(str(clip), end=0.5, seconds=1.0)  # half a second of clip, half a second held
+    try:
+        assert held.clip_steps == 600 and held.steps == 1200
+        starts = []
+        for seed in range(40):
+            held.reset(seed=seed)
+            starts.append(held.step_index)
+        assert max(starts) <= 600 - 40 < 1200 - 40 and len(set(starts)) > 10
+        np.testing.assert_array_equal(held.ref_q[600:], np.broadcast_to(held.ref_q[600], (601, held.model.nq)))
+        obs, _ = held.reset(options={"step": 600 - 40})
+        for _ in range(2):  # on past the clip's end (600), not truncated there
+            obs, _, _, truncated, _ = held.step(np.zeros(held.action_space.shape))
+            assert not truncated
+        assert held.step_index == 640 and obs[1] == 1.0  # the phase held at 1
+    finally:
+        held.close()
+
+
 def test_gymnasium_id_registered_by_its_module_only():
     code = (
         "import gymnasium, kinema, kinema.physics\n"
@@ -315,6 +335,7 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
     assert p.meta["observations"] == imitation.OBSERVATIONS
     assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
     assert p.meta["phase_seconds"] == pytest.approx(0.5) and p.meta["select_runs"] == 1
+    assert p.meta["hold_seconds"] == 2.0  # episodes ran on 2 s past the segment's end
     ctrl, report = tmp_path / "ctrl.npz", tmp_path / "r.json"
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
     assert main([*args, "--save-controls", str(ctrl), "--report", str(report)]) == 0

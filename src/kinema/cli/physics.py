@@ -49,6 +49,7 @@ from .options import (
     count,
     floats,
     load,
+    non_negative,
     number,
     positive,
     reading,
@@ -61,6 +62,9 @@ from .options import (
 from .progress import Progress
 
 IMITATION_GAIN_HZ = 5.0  # the PD gains' frequency for train and imitate (ImitationEnv's default)
+# seconds a training episode may run on past the segment's end, the reference holding its last frame (and the
+# phase at 1): a policy trained only up to the end never saw what follows it (README, walkF seed 1)
+IMITATION_HOLD_SECONDS = 2.0
 
 
 def _add_model_options(p: argparse.ArgumentParser, gain_hz: float = 10.0) -> None:
@@ -398,7 +402,14 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     check_output(args.output)
     motion = _segment(load(args.file, args), args.file, args.start, args.end)
-    make_env = functools.partial(ImitationEnv, motion, gain_hz=args.gain_hz, character_options=_character_options(args))
+    length = (motion.num_frames - 1) * motion.frame_time
+    make_env = functools.partial(
+        ImitationEnv,
+        motion,
+        seconds=length + args.hold,
+        gain_hz=args.gain_hz,
+        character_options=_character_options(args),
+    )
     if args.envs > 1:
         make_env().close()  # a clip the environment cannot take is one line here, not a worker's failure
     seconds = args.minutes * 60
@@ -424,7 +435,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         {
             "clip": os.path.basename(args.file),
             "start": float(args.start),
-            "phase_seconds": float((motion.num_frames - 1) * motion.frame_time),
+            "phase_seconds": float(length),
+            "hold_seconds": float(args.hold),
             "gain_hz": float(args.gain_hz),
             "envs": float(args.envs),
             "seed": float(args.seed),
@@ -638,6 +650,14 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--minutes", type=positive, required=True, metavar="M", help="train for M minutes (wall time)")
     _add_start_option(p, "the segment's start, T seconds into the clip")
     p.add_argument("--end", type=positive, default=None, metavar="T", help="the segment's end (default the clip's)")
+    p.add_argument(
+        "--hold",
+        type=non_negative,
+        default=IMITATION_HOLD_SECONDS,
+        metavar="S",
+        help="episodes run on S seconds past the segment's end, the reference holding its last frame "
+        f"(default {IMITATION_HOLD_SECONDS:g}; 0: they end at the segment's end)",
+    )
     p.add_argument(
         "--envs",
         type=count,

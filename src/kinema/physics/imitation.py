@@ -123,7 +123,8 @@ class ImitationEnv(gymnasium.Env):
     reads) from ``start`` to ``end`` seconds; see :mod:`kinema.physics.imitation`.
 
     ``seconds``: the episode's longest (default the segment's; past its end the reference holds its
-    last frame); ``phase_seconds``: the length the phase is measured over (default the segment's);
+    last frame, and an episode started in the segment runs on into that hold; the random starts are all
+    in the segment); ``phase_seconds``: the length the phase is measured over (default the segment's);
     ``gain_hz``: the PD gains' natural frequency; ``character_options``: more of
     :func:`~kinema.physics.build_character`'s arguments (``up``, ``total_mass``...).
     ``random_start``: reference state initialisation (else every episode starts at the clip's start).
@@ -170,6 +171,7 @@ class ImitationEnv(gymnasium.Env):
         self.scale = np.array([1.0 if d.kind == "hinge" else 0.1 for d in c.dofs]) * self.action_scale
         # the reference at every physics step, the last frame held past the clip's end
         self.steps = int(round(self.duration * physics_hz))
+        self.clip_steps = min(int(round(length * physics_hz)), self.steps)  # the reference's own, the rest held
         base_xml = mjcf(c)
         base = mujoco.MjModel.from_xml_string(base_xml)
         ref = _Reference(c, motion, 8.0, base)
@@ -338,8 +340,8 @@ class ImitationEnv(gymnasium.Env):
             s0 = int(np.clip(options["step"], 0, last))
         elif "time" in options:
             s0 = int(np.clip(round(float(options["time"]) / self.dt), 0, last))
-        elif self.random_start:
-            s0 = int(self.np_random.integers(0, last + 1))
+        elif self.random_start:  # anywhere in the clip's segment, never in the hold past its end
+            s0 = int(self.np_random.integers(0, max(self.clip_steps - self.substeps, 0) + 1))
         else:
             s0 = 0
         m, d, mujoco = self.model, self.data, self.mujoco
