@@ -318,6 +318,22 @@ def test_cli_imitate_with_no_policy_replays_honestly(tmp_path, capsys):
     assert again.read_bytes() == out.read_bytes()  # the written BVH is the replayed states
 
 
+def test_cli_imitate_perturbed_start_is_seeded_and_replays_honestly(tmp_path):
+    clip = str(mocap_file("games105_walkF.bvh"))
+    qvel0 = {}
+    for name, extra in (("plain", []), ("one", ["--seed", "1"]), ("again", ["--seed", "1"]), ("two", ["--seed", "2"])):
+        ctrl, report = tmp_path / f"{name}.npz", tmp_path / f"{name}.json"
+        perturb = [] if name == "plain" else ["--perturb", "0.05"]
+        args = ["physics", "imitate", clip, "--policy", "none", "--seconds", "0.3", "-o", str(tmp_path / f"{name}.bvh")]
+        assert main([*args, *perturb, *extra, "--report", str(report), "--save-controls", str(ctrl)]) == 0
+        qvel0[name] = assert_honest(mujoco, ctrl)["qvel0"]
+        summary = json.loads(report.read_text())
+        assert summary.get("start_velocity_noise") == (None if name == "plain" else 0.05)
+    np.testing.assert_array_equal(qvel0["one"], qvel0["again"])  # the same seed, the same start
+    assert 0.03 < np.std(qvel0["one"] - qvel0["plain"]) < 0.07
+    assert not np.allclose(qvel0["one"], qvel0["two"])
+
+
 def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypatch):
     pytest.importorskip("jax", reason="JAX is not installed: pip install 'kinema[learn]'")
     from dataclasses import replace

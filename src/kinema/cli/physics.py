@@ -483,8 +483,10 @@ def cmd_imitate(args: argparse.Namespace) -> int:
     )
     if policy is not None:
         check_policy(policy, env, args.policy)  # one line, exit 2
-    result = imitate(env, policy, label=os.path.basename(args.policy))
+    result = imitate(env, policy, label=os.path.basename(args.policy), velocity_noise=args.perturb, seed=args.seed)
     summary = result.summary() | {"file": os.path.basename(args.file), "output": os.path.basename(args.output)}
+    if args.perturb:
+        summary |= {"start_velocity_noise": args.perturb, "seed": args.seed}
     if args.save_controls:
         with writing(args.save_controls):
             result.record(env).save(args.save_controls)
@@ -689,6 +691,15 @@ def _add_imitate(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", required=True, metavar="POLICY.npz|none", help="a policy file, or none")
     p.add_argument("--seconds", type=positive, required=True, metavar="S", help="simulate S seconds")
     _add_start_option(p, "start T seconds into the clip")
+    p.add_argument(
+        "--perturb",
+        type=non_negative,
+        default=0.0,
+        metavar="SIGMA",
+        help="start perturbed: Gaussian noise of SIGMA on every joint's velocity (rad/s, m/s), drawn from --seed "
+        "(default 0: the reference's state). A run is one sample; a few seeds show how robust a policy is",
+    )
+    add_seed_option(p, "of --perturb's noise")
     _add_save_controls_option(p)
     add_report_option(p, "the imitation report")
     _add_model_options(p, gain_hz=IMITATION_GAIN_HZ)

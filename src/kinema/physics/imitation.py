@@ -581,11 +581,15 @@ class Imitation:
         }
 
 
-def imitate(env: ImitationEnv, policy: Any | None, *, label: str = "none") -> Imitation:
+def imitate(
+    env: ImitationEnv, policy: Any | None, *, label: str = "none", velocity_noise: float = 0.0, seed: int | None = None
+) -> Imitation:
     """Run ``env`` from the clip's start for its whole length (``seconds``) with ``policy`` (an object with
     ``act(obs)``, e.g. :class:`kinema.learn.ppo.Policy`; None: the zero action, PD toward the reference),
     recording every control and state (sequential: each step needs the last). A torso touching the ground
-    does not stop it; it is reported."""
+    does not stop it; it is reported. ``velocity_noise``: start perturbed, Gaussian noise of this deviation
+    on every velocity (rad/s, m/s) drawn from ``seed``: one deterministic run is one sample of a policy,
+    and tiny changes of the start change where it falls (README)."""
     import time
 
     from ..body.roles import find_roles
@@ -593,7 +597,7 @@ def imitate(env: ImitationEnv, policy: Any | None, *, label: str = "none") -> Im
     from .qpos import local_from_qpos, motion_from_qpos
 
     c = env.character
-    obs, _ = env.reset(options={"step": 0})
+    obs, _ = env.reset(seed=seed, options={"step": 0, "velocity_noise": velocity_noise})
     qpos0, qvel0 = env.data.qpos.copy(), env.data.qvel.copy()
     record: list = []
     rewards = []
