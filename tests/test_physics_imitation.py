@@ -318,6 +318,17 @@ def test_cli_imitate_with_no_policy_replays_honestly(tmp_path, capsys):
     assert again.read_bytes() == out.read_bytes()  # the written BVH is the replayed states
 
 
+def test_cli_defaults_are_the_environments():
+    import inspect
+
+    from kinema.cli import physics as cli
+    from kinema.physics.imitation import TERMINATION_DISTANCE
+
+    defaults = {k: v.default for k, v in inspect.signature(ImitationEnv).parameters.items()}
+    assert cli.IMITATION_GAIN_HZ == defaults["gain_hz"]
+    assert cli.IMITATION_TERMINATION_DISTANCE == TERMINATION_DISTANCE == defaults["termination_distance"]
+
+
 def test_cli_imitate_perturbed_start_is_seeded_and_replays_honestly(tmp_path):
     clip = str(mocap_file("games105_walkF.bvh"))
     qvel0 = {}
@@ -352,6 +363,7 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
     assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
     assert p.meta["phase_seconds"] == pytest.approx(0.5) and p.meta["select_runs"] == 1
     assert p.meta["hold_seconds"] == 2.0  # episodes ran on 2 s past the segment's end
+    assert p.meta["termination_distance"] == imitation.TERMINATION_DISTANCE
     ctrl, report = tmp_path / "ctrl.npz", tmp_path / "r.json"
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]
     assert main([*args, "--save-controls", str(ctrl), "--report", str(report)]) == 0

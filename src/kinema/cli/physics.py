@@ -65,6 +65,7 @@ IMITATION_GAIN_HZ = 5.0  # the PD gains' frequency for train and imitate (Imitat
 # seconds a training episode may run on past the segment's end, the reference holding its last frame (and the
 # phase at 1): a policy trained only up to the end never saw what follows it (README, walkF seed 1)
 IMITATION_HOLD_SECONDS = 2.0
+IMITATION_TERMINATION_DISTANCE = 0.4  # metres (ImitationEnv's default, TERMINATION_DISTANCE)
 
 
 def _add_model_options(p: argparse.ArgumentParser, gain_hz: float = 10.0) -> None:
@@ -398,7 +399,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     from ..learn.ppo import write_policy
     from ..physics import imitation
-    from ..physics.imitation import IMITATION_PPO, TERMINATION_DISTANCE, ImitationEnv, train_imitation
+    from ..physics.imitation import IMITATION_PPO, ImitationEnv, train_imitation
 
     check_output(args.output)
     motion = _segment(load(args.file, args), args.file, args.start, args.end)
@@ -407,6 +408,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         ImitationEnv,
         motion,
         seconds=length + args.hold,
+        termination_distance=args.termination_distance,
         gain_hz=args.gain_hz,
         character_options=_character_options(args),
     )
@@ -441,7 +443,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             "envs": float(args.envs),
             "seed": float(args.seed),
             "ppo_steps": float(IMITATION_PPO.steps),
-            "termination_distance": float(TERMINATION_DISTANCE),
+            "termination_distance": float(args.termination_distance),
             "select_runs": float(imitation.SELECT_RUNS),
             "select_noise": float(imitation.SELECT_NOISE),
         }
@@ -643,7 +645,7 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
         "Learn a control policy by PPO that makes the character imitate the clip with joint torques only "
         "(DeepMimic, Peng et al. 2018): PD-target corrections at 30 Hz, physics at 1200 Hz, the paper's reward, "
         "reference state initialisation, the reference's next poses observed, and early termination (a fall, or the "
-        "body 0.4 m off the reference). Needs the learn extra (JAX). Writes the policy "
+        "body --termination-distance off the reference). Needs the learn extra (JAX). Writes the policy "
         "as a plain .npz (weights, observation normalisation, the learning curve).",
         examples=("kinema physics train walk.bvh -o walk_policy.npz --minutes 10 --start 1 --end 4 --envs 2",),
     )
@@ -659,6 +661,14 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
         metavar="S",
         help="episodes run on S seconds past the segment's end, the reference holding its last frame "
         f"(default {IMITATION_HOLD_SECONDS:g}; 0: they end at the segment's end)",
+    )
+    p.add_argument(
+        "--termination-distance",
+        type=positive,
+        default=IMITATION_TERMINATION_DISTANCE,
+        metavar="M",
+        help="an episode ends when the bodies are M metres from the reference's on average, in the world "
+        f"(default {IMITATION_TERMINATION_DISTANCE:g}; and always at a torso or head contact)",
     )
     p.add_argument(
         "--envs",
