@@ -362,7 +362,7 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
     assert p.meta["observations"] == imitation.OBSERVATIONS
     assert p.curve.shape == (1, len(CURVE_COLUMNS)) and p.curve[0, 0] == 256 and p.meta["clip"] == CLIP
     assert p.meta["phase_seconds"] == pytest.approx(0.5) and p.meta["select_runs"] == 1
-    assert p.meta["hold_seconds"] == 2.0  # episodes ran on 2 s past the segment's end
+    assert p.meta["hold_seconds"] == 0.0  # episodes ended at the segment's end
     assert p.meta["termination_distance"] == imitation.TERMINATION_DISTANCE
     ctrl, report = tmp_path / "ctrl.npz", tmp_path / "r.json"
     args = ["physics", "imitate", clip, "--policy", str(policy), "--seconds", "0.5", "-o", str(tmp_path / "s.bvh")]

@@ -63,8 +63,8 @@ from .progress import Progress
 
 IMITATION_GAIN_HZ = 5.0  # the PD gains' frequency for train and imitate (ImitationEnv's default)
 # seconds a training episode may run on past the segment's end, the reference holding its last frame (and the
-# phase at 1): a policy trained only up to the end never saw what follows it (README, walkF seed 1)
-IMITATION_HOLD_SECONDS = 2.0
+# phase at 1). None by default: 2 s made the judged policies no better (README, "Two changes tried")
+IMITATION_HOLD_SECONDS = 0.0
 IMITATION_TERMINATION_DISTANCE = 0.4  # metres (ImitationEnv's default, TERMINATION_DISTANCE)
 
 
@@ -660,7 +660,7 @@ def _add_train(commands: argparse._SubParsersAction) -> None:
         default=IMITATION_HOLD_SECONDS,
         metavar="S",
         help="episodes run on S seconds past the segment's end, the reference holding its last frame "
-        f"(default {IMITATION_HOLD_SECONDS:g}; 0: they end at the segment's end)",
+        f"(default {IMITATION_HOLD_SECONDS:g}: they end at the segment's end)",
     )
     p.add_argument(
         "--termination-distance",
