@@ -354,7 +354,7 @@ def test_cli_train_writes_a_policy_that_imitate_runs(tmp_path, capsys, monkeypat
 
     # one small update (256 samples), not the 2048 of a real one: this checks the command, not learning
     monkeypatch.setattr(imitation, "IMITATION_PPO", replace(imitation.IMITATION_PPO, steps=256, minibatches=2))
-    monkeypatch.setattr(imitation, "SELECT_RUNS", 1)  # scored on the unperturbed run alone: imitate's own
+    monkeypatch.setattr(imitation, "SELECT_RUNS", 1)  # the default: scored on imitate's own run alone
     clip = str(mocap_file(CLIP))
     policy = tmp_path / "p.npz"
     assert main(["physics", "train", clip, "-o", str(policy), "--minutes", "0.01", "--end", "0.5"]) == 0

@@ -455,8 +455,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         args.output,
         f" ({p.samples} samples in {p.seconds:.0f} s on {args.envs} environment(s); last update: reward "
         f"{p.step_reward:.3f} per step, episodes of {p.episode_length:.0f} steps; kept the policy after "
-        f"{policy.meta['kept_samples']:.0f} samples, mean return {policy.meta['kept_score']:.2f} of "
-        f"{imitation.SELECT_RUNS} runs from the clip's start)",
+        f"{policy.meta['kept_samples']:.0f} samples, return {policy.meta['kept_score']:.2f} from the clip's start"
+        f"{f', the mean of {imitation.SELECT_RUNS} runs' if imitation.SELECT_RUNS > 1 else ''})",
     )
     return 0
 

@@ -441,9 +441,9 @@ def _ppo_settings() -> Any:
 IMITATION_PPO = _ppo_settings()
 SELECT_EVERY = 5  # updates between the test runs that pick the policy kept (about 15 s of training)
 # each candidate is scored on this many deterministic runs, all but the first from a perturbed start (this
-# Gaussian noise on the initial velocities, rad/s and m/s): a policy kept on one run was often kept by luck,
-# its run 0.4 mm from the judged one fell 1.3 s sooner (README)
-SELECT_RUNS = 8
+# Gaussian noise on the initial velocities, rad/s and m/s). One: scored on eight, the judged policies passed on
+# 20 of 48 perturbed starts against 24 with one (README, "Three changes tried")
+SELECT_RUNS = 1
 SELECT_NOISE = 0.05
 
 
@@ -472,7 +472,7 @@ def train_imitation(make_env: Any, *, envs: int, seconds: float, seed: int = 0, 
     """A policy for ``make_env()`` (an :class:`ImitationEnv`, picklable) by :func:`kinema.learn.ppo.train`
     with :data:`IMITATION_PPO` for ``seconds`` of wall time. Every :data:`SELECT_EVERY` updates the
     policy runs the clip from its start, deterministically, :data:`SELECT_RUNS` times (one start in the
-    reference's state, the others perturbed: :func:`deterministic_return`), and the one with the best mean
+    reference's state, any others perturbed: :func:`deterministic_return`), and the one with the best mean
     return is kept: with a constant learning rate the return of PPO's stochastic training episodes peaked
     within the first 50k samples and then fell (walkF: 13 to 6 per episode over 400k samples); with
     the rate annealed it rises to the end, and the best is then often the last."""
