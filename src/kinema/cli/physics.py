@@ -63,7 +63,7 @@ from .progress import Progress
 
 IMITATION_GAIN_HZ = 5.0  # the PD gains' frequency for train and imitate (ImitationEnv's default)
 # seconds a training episode may run on past the segment's end, the reference holding its last frame (and the
-# phase at 1). None by default: 2 s made the judged policies no better (README, "Two changes tried")
+# phase at 1). None by default: 2 s made the judged policies no better (README, "Three changes tried")
 IMITATION_HOLD_SECONDS = 0.0
 IMITATION_TERMINATION_DISTANCE = 0.4  # metres (ImitationEnv's default, TERMINATION_DISTANCE)
 

@@ -388,7 +388,6 @@ class ImitationEnv(gymnasium.Env):
             "fell": fell,
             "strayed": strayed,
             "distance": distance,
-            "pelvis_down": self.pelvis_down(),
         }
         obs = self._observation()
         if unstable:
@@ -442,7 +441,7 @@ IMITATION_PPO = _ppo_settings()
 SELECT_EVERY = 5  # updates between the test runs that pick the policy kept (about 15 s of training)
 # each candidate is scored on this many deterministic runs, all but the first from a perturbed start (this
 # Gaussian noise on the initial velocities, rad/s and m/s). One: scored on eight, the judged policies passed on
-# 20 of 48 perturbed starts against 24 with one (README, "Three changes tried")
+# 24 of 56 perturbed starts against 28 with one (README, "Three changes tried")
 SELECT_RUNS = 1
 SELECT_NOISE = 0.05
 
@@ -461,9 +460,9 @@ def deterministic_return(env: ImitationEnv, policy: Any, runs: int = 1, noise: f
         options = {"step": 0} | ({"velocity_noise": noise} if k > 0 else {})
         obs, _ = env.reset(seed=k if k > 0 else None, options=options)
         while env.step_index < env.steps:
-            obs, reward, terminated, _truncated, info = env.step(zero if policy is None else policy.act(obs))
+            obs, reward, terminated, _truncated, _info = env.step(zero if policy is None else policy.act(obs))
             total += reward
-            if terminated or info["pelvis_down"]:
+            if terminated or env.pelvis_down():
                 break
     return total / runs
 
